@@ -1,0 +1,59 @@
+"""The ``barnlab`` command line. Each command lives in ``app/commands/<name>.py``.
+
+Commands import their heavy libraries (Qt, Open3D, VTK, onnxruntime) inside
+their ``run`` function, so ``barnlab --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from labeling.errors import BarnlabError
+
+# Modules in app/commands, each with ``register(subparsers)``; listed in help order.
+COMMAND_MODULES = (
+    "project",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="barnlab",
+        description="Label cows and silage in RGB-D barn runs, build leak-free splits, export training sets "
+                    "and preview masked TSDF reconstructions. `barnlab [PROJECT]` opens the app.")
+    parser.add_argument("--version", action="version", version=f"barnlab {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"app.commands.{name}").register(sub)
+    return parser
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("barnlab")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    if not argv or (not argv[0].startswith("-") and argv[0] not in parser._subparsers._group_actions[0].choices):
+        argv = ["gui", *argv]
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args) or 0
+    except BarnlabError as exc:
+        print(f"barnlab: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("barnlab: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""`barnlab new`, `barnlab info` and `barnlab gui`."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("new", help="create an empty project folder")
+    p.add_argument("dir")
+    p.set_defaults(run=_new)
+
+    p = sub.add_parser("info", help="runs, frame counts and labeled counts per class")
+    p.add_argument("dir")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(run=_info)
+
+    p = sub.add_parser("gui", help="open the app (the default when no command is given)")
+    p.add_argument("project", nargs="?", help="project folder to open")
+    p.set_defaults(run=_gui)
+
+
+def _new(args) -> int:
+    from labeling.project import Project
+
+    Project.create(args.dir).close()
+    print(f"created project {args.dir}")
+    return 0
+
+
+def project_summary(project) -> dict:
+    """The facts `info` prints, as plain data."""
+    runs = []
+    for info in project.runs():
+        run = project.run(info.name)
+        k = run.intrinsics
+        runs.append({
+            "name": info.name, "format": info.source_format, "source": run.source,
+            "frames": info.frame_count, "labeling_frames": info.labeling_count, "has_depth": run.has_depth,
+            "first_timestamp": run.frames[0].timestamp, "last_timestamp": run.frames[-1].timestamp,
+            "intrinsics": {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
+                           "distortion": list(k.distortion)},
+            "depth_scale": run.depth_scale, "groundtruth": str(run.groundtruth) if run.groundtruth else None,
+            "labeled": project.labeled_counts(info.name),
+        })
+    return {"project": str(project.folder),
+            "classes": [{"name": c.name, "color": c.color, "priority": c.priority} for c in project.classes()],
+            "runs": runs, "splits": [s.name for s in project.splits()]}
+
+
+def _info(args) -> int:
+    from labeling.project import Project
+
+    with Project.open(args.dir) as project:
+        summary = project_summary(project)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"project {summary['project']}")
+    print("classes: " + ", ".join(f"{c['name']} (priority {c['priority']})" for c in summary["classes"]))
+    names = [c["name"] for c in summary["classes"]]
+    print(f"{'run':24} {'frames':>7} {'label':>6} {'depth':>5}  " + " ".join(f"{n:>8}" for n in names))
+    for run in summary["runs"]:
+        print(f"{run['name']:24} {run['frames']:7d} {run['labeling_frames']:6d} {'yes' if run['has_depth'] else 'no':>5}  "
+              + " ".join(f"{run['labeled'].get(n, 0):8d}" for n in names))
+    if summary["splits"]:
+        print("splits: " + ", ".join(summary["splits"]))
+    return 0
+
+
+def _gui(args) -> int:
+    from app.main_window import run_app
+
+    return run_app(args.project)

@@ -1,0 +1,32 @@
+"""A text progress bar on stderr, used as a ``labeling.progress.Progress`` callback."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+class ProgressBar:
+    """Redraws at most ten times a second; prints a final line when ``done == total``."""
+
+    def __init__(self, label: str, stream=None, width: int = 30):
+        self.label = label
+        self.stream = stream or sys.stderr
+        self.width = width
+        self._last = 0.0
+        self._start = time.monotonic()
+
+    def __call__(self, done: int, total: int, text: str = "") -> None:
+        now = time.monotonic()
+        finished = total > 0 and done >= total
+        if not finished and now - self._last < 0.1:
+            return
+        self._last = now
+        fraction = done / total if total else 0.0
+        filled = int(self.width * fraction)
+        bar = "#" * filled + "-" * (self.width - filled)
+        line = f"\r{self.label} [{bar}] {done}/{total} {now - self._start:5.1f}s {text}"[:120]
+        self.stream.write(line.ljust(80))
+        if finished:
+            self.stream.write("\n")
+        self.stream.flush()

@@ -1,0 +1,34 @@
+"""Masks as COCO RLE (pycocotools): encode, decode, area and bounding box."""
+
+from __future__ import annotations
+
+import numpy as np
+from pycocotools import mask as coco_mask
+
+
+def encode(mask: np.ndarray) -> dict:
+    """H×W bool mask -> ``{"size": [h, w], "counts": str}`` (compressed COCO RLE)."""
+    rle = coco_mask.encode(np.asfortranarray(mask.astype(np.uint8)))
+    return {"size": [int(rle["size"][0]), int(rle["size"][1])], "counts": rle["counts"].decode("ascii")}
+
+
+def decode(rle: dict) -> np.ndarray:
+    """COCO RLE (compressed or uncompressed counts) -> H×W bool mask."""
+    return coco_mask.decode(_compressed(rle)).astype(bool)
+
+
+def area(rle: dict) -> int:
+    return int(coco_mask.area(_compressed(rle)))
+
+
+def bbox(rle: dict) -> list[float]:
+    """``[x, y, width, height]`` of the mask, as COCO stores it."""
+    return [float(v) for v in coco_mask.toBbox(_compressed(rle))]
+
+
+def _compressed(rle: dict) -> dict:
+    counts = rle["counts"]
+    h, w = rle["size"]
+    if isinstance(counts, list):
+        return coco_mask.frPyObjects({"size": [h, w], "counts": counts}, h, w)
+    return {"size": [h, w], "counts": counts.encode("ascii") if isinstance(counts, str) else counts}
