@@ -1,0 +1,1 @@
+"""Promptable segmenters: one protocol, several backends."""
