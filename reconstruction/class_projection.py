@@ -1,0 +1,50 @@
+"""Carry 2D class labels into a 3D model: each model point votes with the labels it projects onto."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from labeling.run import Intrinsics
+
+
+@dataclass(frozen=True)
+class LabeledView:
+    """One frame that carries labels: its pose (world_from_camera), depth in metres and label map."""
+
+    world_from_camera: np.ndarray
+    depth_m: np.ndarray
+    labels: np.ndarray  # H×W uint8, 0 = background, k = class index k
+
+
+def point_classes(points: np.ndarray, views: Iterable[LabeledView], intrinsics: Intrinsics,
+                  class_count: int, depth_tolerance: float = 0.03) -> np.ndarray:
+    """Class index per point (0 where no view saw it with a label), by majority vote.
+
+    A view votes for a point only where the point is in front of the camera,
+    inside the image, and within ``depth_tolerance`` metres of the view's
+    measured depth there, so occluded points get no vote.
+    """
+    votes = np.zeros((len(points), class_count + 1), dtype=np.int32)
+    homogeneous = np.c_[points, np.ones(len(points))]
+    for view in views:
+        camera_from_world = np.linalg.inv(view.world_from_camera)
+        local = homogeneous @ camera_from_world.T
+        z = local[:, 2]
+        front = z > 1e-6
+        u = np.full(len(points), -1, dtype=np.int64)
+        v = np.full(len(points), -1, dtype=np.int64)
+        u[front] = np.round(intrinsics.fx * local[front, 0] / z[front] + intrinsics.cx).astype(np.int64)
+        v[front] = np.round(intrinsics.fy * local[front, 1] / z[front] + intrinsics.cy).astype(np.int64)
+        height, width = view.labels.shape
+        inside = front & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+        index = np.flatnonzero(inside)
+        measured = view.depth_m[v[index], u[index]]
+        visible = index[(measured > 0) & (np.abs(measured - z[index]) < depth_tolerance)]
+        np.add.at(votes, (visible, view.labels[v[visible], u[visible]].astype(np.int64)), 1)
+    labeled = votes[:, 1:].sum(axis=1) > votes[:, 0]
+    result = np.zeros(len(points), dtype=np.uint8)
+    result[labeled] = 1 + np.argmax(votes[labeled, 1:], axis=1)
+    return result

@@ -1,0 +1,74 @@
+"""Silage volume and class projection on synthetic surfaces with known geometry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from labeling.run import Intrinsics
+from reconstruction.class_projection import LabeledView, point_classes
+from reconstruction.volume import silage_volume
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    axis = axis / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+def _windrow_scene(cell: float, rng: np.random.Generator):
+    """A floor with a parabolic windrow (height H, width W, length L) and a wall; tilted and shifted."""
+    height, width, length = 0.35, 0.9, 4.0
+    xs = np.arange(-1.0, length + 1.0, cell / 2)
+    ys = np.arange(-1.5, 1.5, cell / 2)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    z = np.where((np.abs(gy) < width / 2) & (gx >= 0) & (gx < length),
+                 height * (1 - (2 * gy / width) ** 2), 0.0)
+    surface = np.c_[gx.ravel(), gy.ravel(), z.ravel()]
+    is_silage = surface[:, 2] > 0
+    wall = np.c_[rng.uniform(-1, length + 1, 4000), np.full(4000, 1.5), rng.uniform(0, 1.0, 4000)]
+    points = np.r_[surface, wall] + rng.normal(0, 0.002, (len(surface) + len(wall), 3))
+    labels = np.r_[is_silage, np.zeros(len(wall), bool)]
+    rotation = _rotation(np.array([0.3, -0.2, 1.0]), 0.7) @ _rotation(np.array([1.0, 0, 0]), 2.0)
+    points = points @ rotation.T + np.array([0.4, -1.2, 2.5])
+    return points, labels, 2.0 / 3.0 * height * width * length, length
+
+
+@pytest.mark.parametrize("cell", [0.01, 0.02])
+def test_volume_of_parabolic_windrow_matches_integral(cell):
+    points, labels, true_volume, true_length = _windrow_scene(cell, np.random.default_rng(1))
+    result = silage_volume(points, labels, cell)
+    assert result.volume_m3 == pytest.approx(true_volume, rel=0.03)
+    assert result.length_m == pytest.approx(true_length, rel=0.03)
+    assert result.volume_per_m == pytest.approx(true_volume / true_length, rel=0.04)
+    assert result.height_map.max() == pytest.approx(0.35, abs=0.01)
+    image = result.height_image()
+    assert image.shape == (*result.height_map.shape, 3) and image.dtype == np.uint8
+
+
+def test_volume_fills_gaps_where_silage_was_not_seen():
+    points, labels, true_volume, _ = _windrow_scene(0.02, np.random.default_rng(2))
+    rng = np.random.default_rng(3)
+    keep = ~labels | (rng.random(len(points)) > 0.3)
+    result = silage_volume(points[keep], labels[keep], 0.02)
+    assert result.volume_m3 == pytest.approx(true_volume, rel=0.04)
+
+
+def test_volume_without_silage_is_an_error():
+    points, labels, _, _ = _windrow_scene(0.02, np.random.default_rng(4))
+    with pytest.raises(Exception, match="no silage"):
+        silage_volume(points, np.zeros(len(points), bool), 0.02)
+
+
+def test_point_classes_vote_only_where_visible():
+    intrinsics = Intrinsics(64, 48, 50.0, 50.0, 32.0, 24.0)
+    pose = np.eye(4)
+    depth = np.full((48, 64), 2.0)
+    labels = np.zeros((48, 64), np.uint8)
+    labels[:, 32:] = 2
+    points = np.array([[0.5, 0.0, 2.0],     # right half, on the surface -> class 2
+                       [-0.5, 0.0, 2.0],    # left half -> background
+                       [0.5, 0.0, 3.0],     # behind the surface (occluded) -> no vote
+                       [0.0, 0.0, -1.0]])   # behind the camera -> no vote
+    classes = point_classes(points, [LabeledView(pose, depth, labels)], intrinsics, class_count=2)
+    assert classes.tolist() == [2, 0, 0, 0]
