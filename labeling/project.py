@@ -27,6 +27,10 @@ CACHE_NAME = "cache"
 SOURCES = ("prompt", "manual", "propagated", "model", "groundtruth", "imported")
 FRAME_STATUSES = ("todo", "in_progress", "done", "skipped")
 DEFAULT_CLASSES = (("cow", "#e6194b", 2), ("silage", "#3cb44b", 1))
+# How a class moves between frames: "moving" objects are propagated by prompting the
+# segmenter, "static" ones by warping through depth and the camera pose.
+MOTIONS = ("moving", "static")
+STATIC_DEFAULT_CLASSES = ("silage",)
 
 # Each entry migrates the schema from version i to i + 1. Append, never edit.
 MIGRATIONS: tuple[str, ...] = (
@@ -89,6 +93,10 @@ MIGRATIONS: tuple[str, ...] = (
         PRIMARY KEY (split_id, fold, frame_id)
     );
     """,
+    """
+    ALTER TABLE classes ADD COLUMN motion TEXT NOT NULL DEFAULT 'moving';
+    UPDATE classes SET motion = 'static' WHERE name = 'silage';
+    """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 
@@ -99,6 +107,7 @@ class ClassInfo:
     name: str
     color: str
     priority: int
+    motion: str = "moving"  # one of MOTIONS
 
 
 @dataclass(frozen=True)
@@ -155,6 +164,8 @@ class Project:
         project = cls._connect(folder)
         with project._transaction() as db:
             db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
+            db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?",
+                           [(name,) for name in STATIC_DEFAULT_CLASSES])
         return project
 
     @classmethod
@@ -319,7 +330,8 @@ class Project:
 
     def classes(self) -> list[ClassInfo]:
         """Classes in label-index order (index 1, 2, ...; 0 is the implicit background)."""
-        return [ClassInfo(*r) for r in self._db.execute("SELECT id, name, color, priority FROM classes ORDER BY id")]
+        return [ClassInfo(*r) for r in self._db.execute(
+            "SELECT id, name, color, priority, motion FROM classes ORDER BY id")]
 
     def class_info(self, name: str) -> ClassInfo:
         for info in self.classes():
@@ -328,20 +340,23 @@ class Project:
         known = ", ".join(c.name for c in self.classes())
         raise BarnlabError(f"{self.folder}: no class named {name!r} (classes: {known})")
 
-    def add_class(self, name: str, color: str, priority: int) -> ClassInfo:
+    def add_class(self, name: str, color: str, priority: int, motion: str = "moving") -> ClassInfo:
+        _check_motion(motion)
         with self._transaction() as db:
             if db.execute("SELECT 1 FROM classes WHERE name = ?", (name,)).fetchone():
                 raise BarnlabError(f"a class named {name!r} already exists")
-            db.execute("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", (name, color, priority))
+            db.execute("INSERT INTO classes (name, color, priority, motion) VALUES (?, ?, ?, ?)",
+                       (name, color, priority, motion))
         return self.class_info(name)
 
     def update_class(self, name: str, *, new_name: str | None = None, color: str | None = None,
-                     priority: int | None = None) -> ClassInfo:
+                     priority: int | None = None, motion: str | None = None) -> ClassInfo:
         info = self.class_info(name)
+        _check_motion(motion or info.motion)
         with self._transaction() as db:
-            db.execute("UPDATE classes SET name = ?, color = ?, priority = ? WHERE id = ?",
+            db.execute("UPDATE classes SET name = ?, color = ?, priority = ?, motion = ? WHERE id = ?",
                        (new_name or info.name, color or info.color,
-                        info.priority if priority is None else priority, info.id))
+                        info.priority if priority is None else priority, motion or info.motion, info.id))
         return self.class_info(new_name or info.name)
 
     # ----- annotations ---------------------------------------------------
@@ -487,6 +502,11 @@ class Project:
         self.split_roles(name)
         with self._transaction() as db:
             db.execute("DELETE FROM splits WHERE name = ?", (name,))
+
+
+def _check_motion(motion: str) -> None:
+    if motion not in MOTIONS:
+        raise BarnlabError(f"unknown class motion {motion!r}; use one of {', '.join(MOTIONS)}")
 
 
 def _annotation(row) -> Annotation:
