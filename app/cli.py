@@ -16,6 +16,7 @@ from labeling.errors import BarnlabError
 COMMAND_MODULES = (
     "project",
     "evaluate",
+    "propagation",
 )
 
 

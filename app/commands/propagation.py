@@ -1,0 +1,66 @@
+"""`barnlab propagate` (masks to the next labeled frame) and `barnlab prelabel` (semantic ONNX model)."""
+
+from __future__ import annotations
+
+from labeling.errors import BarnlabError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("propagate", help="carry the masks of one frame over to another frame")
+    p.add_argument("dir")
+    p.add_argument("--run", dest="run_name", required=True, metavar="R")
+    p.add_argument("--from", dest="source", type=int, required=True, metavar="I", help="frame with the masks")
+    p.add_argument("--to", dest="target", type=int, required=True, metavar="J", help="frame to label")
+    p.add_argument("--class", dest="classes", action="append", metavar="C",
+                   help="only this class (repeatable; default: every class on frame I)")
+    p.add_argument("--model", default="builtin", help="segmenter for moving classes (default: builtin)")
+    p.add_argument("--models", metavar="DIR", help="folder with NAME.encoder.onnx + NAME.decoder.onnx")
+    p.set_defaults(run=_propagate)
+
+    p = sub.add_parser("prelabel", help="propose all masks of frames with a semantic segmentation ONNX model")
+    p.add_argument("dir")
+    p.add_argument("--run", dest="run_name", required=True, metavar="R")
+    p.add_argument("--model-file", required=True, metavar="M.onnx",
+                   help="model with M.json beside it naming the classes")
+    p.add_argument("--frames", default="labeled", metavar="labeled|all|I,J,...",
+                   help="frames selected for labeling (default), every frame, or a list of indices")
+    p.set_defaults(run=_prelabel)
+
+
+def _propagate(args) -> int:
+    from labeling.project import Project
+    from labeling.propagation import propagate
+
+    with Project.open(args.dir) as project:
+        made = propagate(project, args.run_name, args.source, args.target, classes=args.classes,
+                         segmenter_name=args.model, models_dir=args.models)
+    counts: dict[str, int] = {}
+    for annotation in made:
+        counts[annotation.class_name] = counts.get(annotation.class_name, 0) + 1
+    summary = ", ".join(f"{n} {name}" for name, n in counts.items()) or "nothing"
+    print(f"propagated {summary} from frame {args.source} to frame {args.target}")
+    return 0
+
+
+def _prelabel(args) -> int:
+    from app.progress_bar import ProgressBar
+    from labeling.prelabel import prelabel
+    from labeling.project import Project
+
+    with Project.open(args.dir) as project:
+        frames = _frame_selection(args.frames, len(project.run(args.run_name).frames))
+        count = prelabel(project, args.run_name, args.model_file, frames=frames, progress=ProgressBar("prelabel"))
+    print(f"stored {count} masks")
+    return 0
+
+
+def _frame_selection(text: str, frame_count: int) -> list[int] | None:
+    """``labeled`` -> None (the run's labeling frames), ``all`` -> every index, else ``I,J,...``."""
+    if text == "labeled":
+        return None
+    if text == "all":
+        return list(range(frame_count))
+    try:
+        return [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise BarnlabError(f"--frames takes labeled, all or a list like 0,10,20, not {text!r}") from None

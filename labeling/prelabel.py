@@ -1,0 +1,142 @@
+"""A semantic segmentation ONNX model as pre-labeler: propose every mask of a frame at once.
+
+The model takes ``[1, 3, H, W]`` float32 RGB normalised with the ImageNet mean and
+std and returns logits ``[1, C, h, w]`` (any output size; logits are resized to
+the frame before the arg-max). ``model.json`` beside ``model.onnx`` names the
+classes by output index and may fix the input size::
+
+    {"classes": ["background", "cow", "silage"], "input_size": [512, 640]}
+
+``input_size`` is ``[height, width]``; without it a model with a fixed input shape
+is fed that size and a model with dynamic height and width the frame's own size.
+A class named ``background`` is never stored.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from labeling import masks as rle
+from labeling.errors import BarnlabError, InputError
+from labeling.progress import Progress, silent
+from labeling.run import Frame
+
+BACKGROUND = "background"
+IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
+IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
+MIN_INSTANCE_AREA = 50  # pixels; smaller components of a moving class are dropped as noise
+
+
+class SemanticModel:
+    """An ONNX semantic segmentation model and its class list (``classes[i]`` names output channel i)."""
+
+    def __init__(self, path: str | Path):
+        import onnxruntime as ort
+
+        self.path = Path(path)
+        self.classes, json_size = _read_class_file(self.path)
+        if not self.path.is_file():
+            raise InputError(self.path, "model file is missing")
+        try:
+            self._session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types for unreadable models
+            raise InputError(self.path, f"is not a loadable ONNX model ({exc})") from None
+        inputs, outputs = self._session.get_inputs(), self._session.get_outputs()
+        shape = inputs[0].shape
+        if len(inputs) != 1 or len(shape) != 4 or shape[1] != 3:
+            found = ", ".join(f"{i.name} {i.shape}" for i in inputs)
+            raise InputError(self.path, f"expected one input of shape [1, 3, H, W], found {found}")
+        out_shape = outputs[0].shape
+        if len(out_shape) != 4 or (isinstance(out_shape[1], int) and out_shape[1] != len(self.classes)):
+            raise InputError(self.path, f"expected logits [1, {len(self.classes)}, H, W] (one channel per class "
+                             f"in {self.path.with_suffix('.json').name}), found {out_shape}")
+        self._input = inputs[0].name
+        fixed = tuple(shape[2:]) if all(isinstance(d, int) for d in shape[2:]) else None
+        self.input_size: tuple[int, int] | None = json_size or fixed
+
+    def predict(self, frame: Frame | np.ndarray) -> np.ndarray:
+        """H×W uint8 map of class indices into :attr:`classes` for a frame (or an H×W×3 RGB array)."""
+        import cv2
+
+        color = frame.color if isinstance(frame, Frame) else frame
+        height, width = color.shape[:2]
+        image = color
+        if self.input_size is not None and self.input_size != (height, width):
+            image = cv2.resize(color, (self.input_size[1], self.input_size[0]), interpolation=cv2.INTER_AREA)
+        tensor = ((image.astype(np.float32) / 255.0 - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1)[None]
+        logits = self._session.run(None, {self._input: np.ascontiguousarray(tensor)})[0]
+        if logits.ndim != 4 or logits.shape[1] != len(self.classes):
+            raise InputError(self.path, f"returned logits of shape {list(logits.shape)}, expected "
+                             f"[1, {len(self.classes)}, H, W]")
+        scores = logits[0].transpose(1, 2, 0)
+        if scores.shape[:2] != (height, width):
+            scores = cv2.resize(scores, (width, height), interpolation=cv2.INTER_LINEAR)
+            scores = scores.reshape(height, width, len(self.classes))
+        return np.argmax(scores, axis=2).astype(np.uint8)
+
+    def masks(self, frame: Frame | np.ndarray) -> dict[str, np.ndarray]:
+        """Bool mask per predicted non-background class present in the frame."""
+        labels = self.predict(frame)
+        return {name: labels == index for index, name in enumerate(self.classes)
+                if name != BACKGROUND and (labels == index).any()}
+
+
+def _read_class_file(model_path: Path) -> tuple[list[str], tuple[int, int] | None]:
+    path = model_path.with_suffix(".json")
+    if not path.is_file():
+        raise InputError(path, f"class file is missing; put a JSON like {{\"classes\": [\"background\", \"cow\", "
+                         f"\"silage\"]}} beside {model_path.name}")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(path, f"is not readable JSON ({exc})") from None
+    classes = data.get("classes") if isinstance(data, dict) else None
+    if not isinstance(classes, list) or not classes or not all(isinstance(c, str) for c in classes):
+        raise InputError(path, "needs \"classes\": a list of class names, one per model output channel")
+    size = data.get("input_size")
+    if size is not None and not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and v > 0
+                                                                                   for v in size)):
+        raise InputError(path, "\"input_size\" must be [height, width] in pixels")
+    return classes, tuple(size) if size else None
+
+
+def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None = None,
+             progress: Progress = silent) -> int:
+    """Store the model's masks for ``frames`` of ``run`` (default: its labeling frames) as source ``model``.
+
+    Static classes get one annotation per frame, moving classes one per connected
+    component (instance). All annotations are written in one transaction at the
+    end, so a cancelled run stores nothing. Returns the number stored.
+    """
+    model = SemanticModel(model_path)
+    known = {c.name: c for c in project.classes()}
+    unknown = [c for c in model.classes if c != BACKGROUND and c not in known]
+    if unknown:
+        raise InputError(model.path.with_suffix(".json"), f"names classes the project lacks: {', '.join(unknown)} "
+                         f"(project classes: {', '.join(known)})")
+    source = project.run(run)
+    indices = [f.index for f in source.labeling_frames()] if frames is None else list(frames)
+    for index in indices:
+        if not 0 <= index < len(source.frames):
+            raise BarnlabError(f"run {run!r} has no frame {index} (frames 0-{len(source.frames) - 1})")
+    rows = []
+    for done, index in enumerate(indices):
+        progress(done, len(indices), f"frame {index}")
+        for name, mask in model.masks(source.load(index)).items():
+            parts = instances(mask) if known[name].motion == "moving" else [mask]
+            rows += [(run, index, name, rle.encode(part), "model", {"model": model.path.name}) for part in parts]
+    count = project.add_annotations(rows)
+    progress(len(indices), len(indices), f"{count} masks")
+    return count
+
+
+def instances(mask: np.ndarray, min_area: int = MIN_INSTANCE_AREA) -> list[np.ndarray]:
+    """Connected components (8-connected) of a bool mask with at least ``min_area`` pixels, largest first."""
+    import cv2
+
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    order = sorted(range(1, count), key=lambda i: -stats[i, cv2.CC_STAT_AREA])
+    return [labels == i for i in order if stats[i, cv2.CC_STAT_AREA] >= min_area]

@@ -1,0 +1,202 @@
+"""The semantic pre-labeler through real onnxruntime sessions on tiny ONNX test doubles.
+
+The test double is a 1×1 convolution with identity weights: its logits are the
+ImageNet-normalised R, G, B channels, so the label of a pixel is the arg-max of
+its normalised colour (red -> channel 0, green -> 1, blue -> 2).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import onnx
+import pytest
+from onnx import TensorProto, helper
+
+from labeling.errors import InputError
+from labeling.prelabel import IMAGENET_MEAN, IMAGENET_STD, SemanticModel, instances, prelabel
+from labeling.project import Project
+from labeling.run import FrameRef, Intrinsics, Run
+
+CLASSES = ["background", "cow", "silage"]
+RED, GREEN, BLUE = (220, 30, 30), (30, 200, 40), (20, 40, 210)
+
+
+def semantic_test_double(path: Path, classes=CLASSES, input_shape=(1, 3, "H", "W"), pool: bool = False,
+                         input_size: list[int] | None = None) -> Path:
+    """Write ``path`` (.onnx) and its class JSON: identity 1×1 conv, optionally followed by 2×2 average pooling."""
+    weight = helper.make_tensor("w", TensorProto.FLOAT, [3, 3, 1, 1], np.eye(3, dtype=np.float32).ravel())
+    nodes, conv_input = [], "image"
+    if len(input_shape) == 3:
+        axes = helper.make_tensor("axes", TensorProto.INT64, [1], [0])
+        nodes.append(helper.make_node("Unsqueeze", ["image", "axes"], ["batched"]))
+        conv_input, initializers = "batched", [weight, axes]
+    else:
+        initializers = [weight]
+    nodes.append(helper.make_node("Conv", [conv_input, "w"], ["conv" if pool else "logits"]))
+    if pool:
+        nodes.append(helper.make_node("AveragePool", ["conv"], ["logits"], kernel_shape=[2, 2], strides=[2, 2]))
+    graph = helper.make_graph(
+        nodes, "semantic_test_double",
+        [helper.make_tensor_value_info("image", TensorProto.FLOAT, list(input_shape))],
+        [helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, 3, None, None])], initializers)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    onnx.save(model, path)
+    meta = {"classes": list(classes)}
+    if input_size:
+        meta["input_size"] = input_size
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    return path
+
+
+def blocks_image(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """An RGB image of red, green and blue blocks and the label map the double must give for it."""
+    image = np.zeros((height, width, 3), np.uint8)
+    image[:] = RED
+    image[height // 4: 3 * height // 4, width // 8: width // 2] = GREEN
+    image[height // 3:, 5 * width // 8:] = BLUE
+    normalised = (image / 255.0 - IMAGENET_MEAN) / IMAGENET_STD
+    return image, np.argmax(normalised, axis=2).astype(np.uint8)
+
+
+def agreement(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a == b).mean())
+
+
+def test_predict_dynamic_size_is_exact(tmp_path):
+    model = SemanticModel(semantic_test_double(tmp_path / "m.onnx"))
+    image, expected = blocks_image(61, 83)
+    labels = model.predict(image)
+    assert labels.dtype == np.uint8 and labels.shape == (61, 83)
+    assert np.array_equal(labels, expected)
+    assert set(np.unique(labels)) == {0, 1, 2}
+
+
+@pytest.mark.parametrize("height,width", [(48, 64), (97, 131), (30, 200)])
+def test_predict_resizes_to_fixed_input_and_back(tmp_path, height, width):
+    model = SemanticModel(semantic_test_double(tmp_path / "m.onnx", input_shape=(1, 3, 40, 56), pool=True))
+    assert model.input_size == (40, 56)
+    image, expected = blocks_image(height, width)
+    labels = model.predict(image)
+    assert labels.shape == (height, width)
+    # only block borders may differ after the down- and up-sampling
+    assert agreement(labels, expected) > 0.93
+    for index in (0, 1, 2):
+        inter = np.logical_and(labels == index, expected == index).sum()
+        assert inter / np.logical_or(labels == index, expected == index).sum() > 0.85
+
+
+def test_input_size_from_json_overrides_dynamic_model(tmp_path):
+    model = SemanticModel(semantic_test_double(tmp_path / "m.onnx", input_size=[32, 32]))
+    assert model.input_size == (32, 32)
+    image, expected = blocks_image(64, 96)
+    assert agreement(model.predict(image), expected) > 0.95
+
+
+def test_wrong_input_rank_names_the_model(tmp_path):
+    path = semantic_test_double(tmp_path / "rank3.onnx", input_shape=(3, "H", "W"))
+    with pytest.raises(InputError) as err:
+        SemanticModel(path)
+    assert err.value.path == path and "[1, 3, H, W]" in err.value.problem
+
+
+def test_missing_json_names_the_json(tmp_path):
+    path = semantic_test_double(tmp_path / "m.onnx")
+    path.with_suffix(".json").unlink()
+    with pytest.raises(InputError) as err:
+        SemanticModel(path)
+    assert err.value.path == tmp_path / "m.json" and "missing" in err.value.problem
+
+
+def test_class_count_mismatch_is_reported(tmp_path):
+    path = semantic_test_double(tmp_path / "m.onnx", classes=["background", "cow"])
+    with pytest.raises(InputError) as err:
+        SemanticModel(path).predict(blocks_image(20, 20)[0])
+    assert err.value.path == path
+
+
+def test_not_an_onnx_file(tmp_path):
+    path = tmp_path / "junk.onnx"
+    path.write_bytes(b"not a model")
+    path.with_suffix(".json").write_text(json.dumps({"classes": CLASSES}))
+    with pytest.raises(InputError) as err:
+        SemanticModel(path)
+    assert err.value.path == path
+
+
+def test_instances_splits_components_and_drops_specks():
+    mask = np.zeros((40, 60), bool)
+    mask[5:20, 5:20] = True
+    mask[25:35, 30:55] = True
+    mask[2, 50] = True
+    parts = instances(mask)
+    assert [int(p.sum()) for p in parts] == [250, 225]
+    assert not np.logical_and(parts[0], parts[1]).any()
+
+
+@pytest.fixture
+def colour_project(tmp_path):
+    """A project with one run of three frames: two green 'cows' and a blue 'silage' strip on red."""
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    refs = []
+    for index in range(3):
+        image = np.zeros((60, 80, 3), np.uint8)
+        image[:] = RED
+        image[10:30, 5 + index * 2: 25 + index * 2] = GREEN
+        image[10:30, 40:60] = GREEN
+        image[45:, :] = BLUE
+        path = folder / f"{index}.png"
+        cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        refs.append(FrameRef(index, float(index), path, labeling=index != 1))
+    project = Project.create(tmp_path / "project")
+    project.add_run(Run("r", Intrinsics(80, 60, 50.0, 50.0, 40.0, 30.0), 1000.0, refs))
+    yield project
+    project.close()
+
+
+def test_prelabel_stores_instances_and_static_classes(colour_project, tmp_path):
+    path = semantic_test_double(tmp_path / "m.onnx")
+    calls = []
+    count = prelabel(colour_project, "r", path, progress=lambda d, t, s: calls.append((d, t)))
+    assert count == 2 * 3  # frames 0 and 2 (labeling frames): two cows and one silage each
+    assert calls[-1] == (2, 2)
+    stored = colour_project.annotations("r")
+    assert {a.frame_index for a in stored} == {0, 2}
+    assert all(a.source == "model" and a.prompts["model"] == "m.onnx" for a in stored)
+    cows = [a for a in stored if a.class_name == "cow" and a.frame_index == 2]
+    assert sorted(a.area for a in cows) == [400, 400]
+    silage = [a for a in stored if a.class_name == "silage"]
+    assert [a.area for a in silage] == [15 * 80, 15 * 80]
+
+
+def test_prelabel_rejects_unknown_class_names(colour_project, tmp_path):
+    path = semantic_test_double(tmp_path / "m.onnx", classes=["background", "cow", "hay"])
+    with pytest.raises(InputError) as err:
+        prelabel(colour_project, "r", path, frames=[0])
+    assert err.value.path == tmp_path / "m.json" and "hay" in err.value.problem
+    assert colour_project.annotations("r") == []
+
+
+def test_cli_prelabel_frame_list(colour_project, tmp_path):
+    path = semantic_test_double(tmp_path / "m.onnx")
+    result = subprocess.run([sys.executable, "-m", "app.cli", "prelabel", str(colour_project.folder), "--run", "r",
+                             "--model-file", str(path), "--frames", "1"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "3 masks" in result.stdout
+    assert {a.frame_index for a in colour_project.annotations("r")} == {1}
+
+
+def test_cli_prelabel_missing_json_is_one_line_error(colour_project, tmp_path):
+    path = semantic_test_double(tmp_path / "m.onnx")
+    path.with_suffix(".json").unlink()
+    result = subprocess.run([sys.executable, "-m", "app.cli", "prelabel", str(colour_project.folder), "--run", "r",
+                             "--model-file", str(path)], capture_output=True, text=True)
+    assert result.returncode == 1
+    assert result.stderr.strip().count("\n") == 0 and "m.json" in result.stderr
