@@ -1,0 +1,88 @@
+"""Embedding cache: a small in-memory LRU in front of one .npz file per (model, run, frame) on disk."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import threading
+from collections import OrderedDict
+from pathlib import Path
+
+import numpy as np
+
+from labeling.run import Frame
+from labeling.segmenters.base import Embedding, Segmenter
+
+
+class EmbeddingCache:
+    """``get`` returns a frame's embedding from memory, else from disk, else computes and stores it.
+
+    Files live at ``cache_dir/embeddings/<model>/<run>/<frame>.npz`` and are written
+    atomically (temporary file, then rename), so a cancelled or crashed process
+    never leaves a half-written embedding. One lock guards memory and disk, so a
+    background worker may fill the cache while another thread reads it.
+    """
+
+    def __init__(self, cache_dir: Path, segmenter: Segmenter, memory_items: int = 8):
+        self.folder = Path(cache_dir) / "embeddings" / _safe(segmenter.name)
+        self.segmenter = segmenter
+        self.memory_items = memory_items
+        self._memory: OrderedDict[tuple[str, int], Embedding] = OrderedDict()
+        self._lock = threading.RLock()
+
+    def path(self, run_name: str, frame_index: int) -> Path:
+        return self.folder / _safe(run_name) / f"{frame_index:06d}.npz"
+
+    def has(self, run_name: str, frame_index: int) -> bool:
+        with self._lock:
+            return (run_name, frame_index) in self._memory or self.path(run_name, frame_index).is_file()
+
+    def get(self, run_name: str, frame: Frame) -> Embedding:
+        key = (run_name, frame.index)
+        with self._lock:
+            if key in self._memory:
+                self._memory.move_to_end(key)
+                return self._memory[key]
+            embedding = self._read(self.path(*key))
+        if embedding is None:
+            embedding = self.segmenter.embed(frame)
+            with self._lock:
+                self._write(self.path(*key), embedding)
+        with self._lock:
+            self._remember(key, embedding)
+        return embedding
+
+    def _remember(self, key: tuple[str, int], embedding: Embedding) -> None:
+        self._memory[key] = embedding
+        self._memory.move_to_end(key)
+        while len(self._memory) > self.memory_items:
+            self._memory.popitem(last=False)
+
+    def _read(self, path: Path) -> Embedding | None:
+        if not path.is_file():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except (OSError, ValueError, EOFError):  # unreadable file: recompute and overwrite it
+            return None
+        size = arrays.pop("_image_size", None)
+        if size is None:
+            return None
+        return Embedding(self.segmenter.name, (int(size[0]), int(size[1])), arrays)
+
+    def _write(self, path: Path, embedding: Embedding) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                np.savez(handle, _image_size=np.array(embedding.image_size), **embedding.arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+
+def _safe(name: str) -> str:
+    """A name usable as one folder name."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "_"

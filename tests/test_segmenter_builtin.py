@@ -1,0 +1,84 @@
+"""The built-in segmenter on real Kinect data (TUM fr3 walking) against its Mask R-CNN person mask."""
+
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from labeling.run import Frame, read_color, read_depth
+from labeling.segmenters.base import Prompts
+from labeling.segmenters.builtin import BuiltinSegmenter
+
+
+def iou(a, b):
+    return np.count_nonzero(a & b) / max(1, np.count_nonzero(a | b))
+
+
+@pytest.fixture
+def fr3_frame(fr3_walking):
+    color = read_color(next((fr3_walking / "rgb").glob("*.png")))
+    depth = read_depth(next((fr3_walking / "depth").glob("*.png")))
+    people = cv2.imread(str(next((fr3_walking / "mask").glob("*.png"))), cv2.IMREAD_UNCHANGED) == 0
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(people.astype(np.uint8))
+    objects = [(labels == i, tuple(int(v) for v in (x, y, x + w, y + h)))
+               for i, (x, y, w, h, _) in enumerate(stats) if i > 0]
+    return Frame(0, 0.0, color, depth), objects
+
+
+def test_one_box_per_person_beats_the_box_itself(fr3_frame):
+    frame, objects = fr3_frame
+    segmenter = BuiltinSegmenter()
+    embedding = segmenter.embed(frame)
+    scores, box_scores, times = [], [], []
+    for truth, box in objects:
+        start = time.perf_counter()
+        proposal = segmenter.propose(embedding, Prompts(box=box))
+        times.append(time.perf_counter() - start)
+        assert proposal.mask.shape == truth.shape and proposal.mask.dtype == bool
+        box_mask = np.zeros_like(truth)
+        box_mask[box[1]:box[3], box[0]:box[2]] = True
+        scores.append(iou(proposal.mask, truth))
+        box_scores.append(iou(box_mask, truth))
+    assert np.mean(scores) >= 0.74
+    assert np.mean(scores) > np.mean(box_scores) + 0.05
+    assert np.median(times) < 0.5
+
+
+def test_a_click_refines_and_previous_is_used(fr3_frame):
+    frame, objects = fr3_frame
+    truth, box = objects[0]
+    segmenter = BuiltinSegmenter()
+    embedding = segmenter.embed(frame)
+    first = segmenter.propose(embedding, Prompts(box=box))
+    assert first.low_res_logits is not None
+    errors = first.mask & ~truth
+    ys, xs = np.nonzero(cv2.distanceTransform(errors.astype(np.uint8), cv2.DIST_L2, 5) ==
+                        cv2.distanceTransform(errors.astype(np.uint8), cv2.DIST_L2, 5).max())
+    click = (float(xs[0]), float(ys[0]))
+    second = segmenter.propose(embedding, Prompts(negative=(click,), box=box), previous=first)
+    assert not second.mask[int(click[1]), int(click[0])]
+    assert iou(second.mask, truth) >= iou(first.mask, truth) - 0.01
+
+
+def test_a_single_click_without_box_segments_the_clicked_object(fr3_frame):
+    frame, objects = fr3_frame
+    truth, _ = objects[0]
+    ys, xs = np.nonzero(cv2.distanceTransform(truth.astype(np.uint8), cv2.DIST_L2, 5) > 30)
+    click = (float(np.median(xs)), float(np.median(ys)))
+    proposal = BuiltinSegmenter().propose(BuiltinSegmenter().embed(frame), Prompts(positive=(click,)))
+    assert proposal.mask[int(click[1]), int(click[0])]
+    assert iou(proposal.mask, truth) > 0.5
+
+
+def test_works_without_depth_and_with_empty_prompts():
+    rng = np.random.default_rng(0)
+    color = rng.integers(0, 40, (120, 200, 3), dtype=np.uint8)
+    color[30:90, 50:120] += 180
+    segmenter = BuiltinSegmenter()
+    embedding = segmenter.embed(Frame(0, 0.0, color, None))
+    proposal = segmenter.propose(embedding, Prompts(box=(40, 20, 130, 100)))
+    truth = np.zeros((120, 200), bool)
+    truth[30:90, 50:120] = True
+    assert iou(proposal.mask, truth) > 0.9
+    assert not segmenter.propose(embedding, Prompts()).mask.any()
