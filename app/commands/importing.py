@@ -1,0 +1,58 @@
+"""`barnlab import`: add a recording (TUM folder, image folders, RealSense .bag, video) to a project as a run."""
+
+from __future__ import annotations
+
+import argparse
+
+FORMATS = ("tum", "folders", "bag", "video")
+CAMERAS = ("tum-fr1", "tum-fr2", "tum-fr3")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("import", help="import a recording as a run (frames in folders are referenced, "
+                                      ".bag and video frames are extracted into the project)")
+    p.add_argument("dir", help="project folder")
+    p.add_argument("source", help="TUM folder, folder of color/ (+ depth/) images, .bag file or video file")
+    p.add_argument("--name", help="run name (default: the source's folder or file name)")
+    p.add_argument("--format", choices=FORMATS, help="source format (default: detected)")
+    p.add_argument("--stride", type=_positive_int, default=1, help="label every Nth frame (all frames are kept "
+                                                                     "for reconstruction; default 1)")
+    p.add_argument("--camera", choices=CAMERAS, help="TUM camera preset (default: from the folder name, "
+                                                     "else the ROS default 525/525/319.5/239.5)")
+    p.add_argument("--intrinsics", type=_intrinsics, metavar="FX,FY,CX,CY", help="pinhole intrinsics in pixels")
+    p.add_argument("--depth-scale", type=float, metavar="S",
+                   help="depth units per metre (default: TUM 5000, folders camera.json or 1000, bag metadata)")
+    p.add_argument("--fps", type=float, metavar="F", help="frame rate for timestamps when the source has none "
+                                                          "(default 15)")
+    p.set_defaults(run=_import)
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _intrinsics(text: str) -> tuple[float, float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        raise argparse.ArgumentTypeError(f"expected four numbers fx,fy,cx,cy, got {text!r}")
+    return values
+
+
+def _import(args) -> int:
+    from app.progress_bar import ProgressBar
+    from labeling.project import Project
+    from labeling.sources import import_run
+
+    with Project.open(args.dir) as project:
+        info = import_run(project, args.source, name=args.name, format=args.format, stride=args.stride,
+                          camera=args.camera, intrinsics=args.intrinsics, depth_scale=args.depth_scale,
+                          fps=args.fps, progress=ProgressBar(f"import {args.source}"))
+    print(f"imported run {info.name!r}: {info.frame_count} frames, {info.labeling_count} for labeling "
+          f"({info.source_format})")
+    return 0

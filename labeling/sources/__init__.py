@@ -1,0 +1,103 @@
+"""Run sources: turn a recording into a stored run.
+
+One module per format (``tum``, ``folders``, ``bag``, ``video``), each with
+``detect(path)`` and either ``read(path, options, progress) -> Run`` (frames are
+referenced where they lie) or ``extract(path, options, folder, progress) -> Run``
+(frames are decoded once into ``folder``). :func:`import_run` picks the format,
+extracts into ``<project>/runs/<name>/`` through a temporary folder, validates and
+stores the run; a failed or cancelled import leaves the project as it was.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+from pathlib import Path
+
+from labeling.errors import BarnlabError, InputError
+from labeling.progress import Progress, silent
+from labeling.run import Run
+from labeling.sources import bag, folders, tum, video
+from labeling.sources.common import ImportOptions, validate_run
+
+FORMATS = {"tum": tum, "folders": folders, "bag": bag, "video": video}
+RUNS_FOLDER = "runs"
+
+
+def detect_format(source: Path) -> str:
+    """The format name of ``source``, or InputError when no format fits."""
+    if not source.exists():
+        raise InputError(source, "does not exist")
+    if source.is_dir() and not any(source.iterdir()):
+        raise InputError(source, "folder is empty")
+    for name, module in FORMATS.items():
+        if module.detect(source):
+            return name
+    if source.is_dir():
+        raise InputError(source, "unknown layout: expected a TUM folder (rgb.txt, depth.txt), colour images in "
+                         "color/, rgb/ or images/ (with depth/ for RGB-D), or images directly in the folder")
+    raise InputError(source, f"unknown layout: {source.suffix or 'this file'} is neither a RealSense .bag nor a "
+                     f"video ({', '.join(video.SUFFIXES)})")
+
+
+def import_run(project, source: str | Path, *, name: str | None = None, format: str | None = None,
+               stride: int = 1, camera: str | None = None,
+               intrinsics: tuple[float, float, float, float] | None = None, depth_scale: float | None = None,
+               fps: float | None = None, progress: Progress = silent):
+    """Import ``source`` into ``project`` as run ``name`` (default: the source's name) and return its RunInfo."""
+    source = Path(source).expanduser().resolve()
+    fmt = format or detect_format(source)
+    if fmt not in FORMATS:
+        raise BarnlabError(f"unknown format {fmt!r}; use one of {', '.join(FORMATS)}")
+    if not source.exists():
+        raise InputError(source, "does not exist")
+    if stride < 1:
+        raise BarnlabError(f"--stride must be at least 1, got {stride}")
+    name = name or (source.name if source.is_dir() else source.stem)
+    _check_name(project, name)
+    options = ImportOptions(stride, camera, intrinsics, depth_scale, fps)
+    module = FORMATS[fmt]
+    if not hasattr(module, "extract"):
+        run = dataclasses.replace(module.read(source, options, progress), name=name)
+        validate_run(run, progress)
+        return project.add_run(run)
+    return _extract_and_add(project, module, source, name, options, progress)
+
+
+def _extract_and_add(project, module, source: Path, name: str, options: ImportOptions, progress: Progress):
+    """Decode into a temporary folder, validate, rename it to ``runs/<name>`` and store the run."""
+    final = project.folder / RUNS_FOLDER / name
+    if final.exists():
+        raise BarnlabError(f"{final} already exists; pass another --name")
+    staging = final.with_name(f".{name}.importing-{os.getpid()}")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    try:
+        run = dataclasses.replace(module.extract(source, options, staging, progress), name=name)
+        validate_run(run, progress)
+        staging.rename(final)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    try:
+        return project.add_run(_moved(run, staging, final))
+    except BaseException:
+        shutil.rmtree(final, ignore_errors=True)
+        raise
+
+
+def _moved(run: Run, old: Path, new: Path) -> Run:
+    def move(path: Path | None) -> Path | None:
+        return None if path is None else new / path.relative_to(old)
+
+    frames = [dataclasses.replace(f, color_path=move(f.color_path), depth_path=move(f.depth_path))
+              for f in run.frames]
+    return dataclasses.replace(run, frames=frames)
+
+
+def _check_name(project, name: str) -> None:
+    if not name or name.startswith(".") or "/" in name or "\\" in name:
+        raise BarnlabError(f"run name {name!r} must be non-empty, hold no path separator and not start with '.'")
+    if any(info.name == name for info in project.runs()):
+        raise BarnlabError(f"a run named {name!r} already exists in {project.folder}; pass another --name")

@@ -1,0 +1,134 @@
+"""What every run source shares: import options, frame numbering, cheap validation."""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from labeling.errors import InputError
+from labeling.progress import Progress, silent
+from labeling.run import FrameRef, Intrinsics, Run, read_color, read_depth
+
+COLOR_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+DEPTH_SUFFIXES = (".png", ".tif", ".tiff")
+_PNG_END = b"IEND\xaeB`\x82"
+_JPEG_END = b"\xff\xd9"
+
+
+@dataclass(frozen=True)
+class ImportOptions:
+    """The user's choices for one import; ``None`` means "take it from the source or the format's default"."""
+
+    stride: int = 1
+    camera: str | None = None
+    intrinsics: tuple[float, float, float, float] | None = None
+    depth_scale: float | None = None
+    fps: float | None = None
+
+
+@dataclass(frozen=True)
+class RawFrame:
+    """One frame as a source lists it, before numbering."""
+
+    timestamp: float
+    color_path: Path
+    depth_path: Path | None = None
+    depth_timestamp: float | None = None
+
+
+def number_frames(raw: list[RawFrame], stride: int) -> list[FrameRef]:
+    """Index frames 0..n-1 and mark every ``stride``-th one (from the first) for labeling."""
+    if stride < 1:
+        raise ValueError(f"stride must be >= 1, got {stride}")
+    return [FrameRef(i, f.timestamp, f.color_path, f.depth_path, f.depth_timestamp, i % stride == 0)
+            for i, f in enumerate(raw)]
+
+
+def check_increasing(timestamps: list[float], where: Path, names: list[str] | None = None) -> None:
+    """Raise InputError at the first timestamp that does not come after the previous one."""
+    for i in range(1, len(timestamps)):
+        if timestamps[i] <= timestamps[i - 1]:
+            item = f" ({names[i]})" if names else ""
+            raise InputError(where, f"timestamps are not increasing: entry {i + 1}{item} has {timestamps[i]:.6f} "
+                             f"after {timestamps[i - 1]:.6f}")
+
+
+def pinhole(values: tuple[float, float, float, float], width: int, height: int,
+            distortion: tuple[float, ...] = ()) -> Intrinsics:
+    fx, fy, cx, cy = values
+    return Intrinsics(width, height, float(fx), float(fy), float(cx), float(cy), tuple(distortion))
+
+
+def guessed_intrinsics(width: int, height: int) -> Intrinsics:
+    """A pinhole guess (about 62 degrees horizontal field of view) for colour-only sources without a calibration."""
+    return Intrinsics(width, height, 0.83 * width, 0.83 * width, (width - 1) / 2, (height - 1) / 2)
+
+
+def image_size(path: Path, depth: bool = False) -> tuple[int, int]:
+    """``(width, height)`` of a decoded colour or depth image; InputError names the file if it fails."""
+    image = read_depth(path) if depth else read_color(path)
+    return image.shape[1], image.shape[0]
+
+
+def validate_run(run: Run, progress: Progress = silent) -> None:
+    """Check a run cheaply before it is stored.
+
+    Every file must exist and PNG/JPEG files must end with their end marker (this
+    catches truncated copies without decoding); the first and last frames are
+    decoded fully and their colour, depth and intrinsics sizes must agree. A frame
+    in between that is corrupt in another way fails with a clear InputError when
+    it is decoded (``Run.load``).
+    """
+    total = len(run.frames)
+    for done, frame in enumerate(run.frames):
+        for path, kind in ((frame.color_path, "colour"), (frame.depth_path, "depth")):
+            if path is not None:
+                check_file(path, kind)
+        if done % 500 == 0:
+            progress(done, total, "checking files")
+    progress(total, total, "checking files")
+    k = run.intrinsics
+    for frame in {run.frames[0].index: run.frames[0], run.frames[-1].index: run.frames[-1]}.values():
+        width, height = image_size(frame.color_path)
+        if (width, height) != (k.width, k.height):
+            raise InputError(frame.color_path, f"colour image is {width}x{height} but the camera is "
+                             f"{k.width}x{k.height}")
+        if frame.depth_path is not None:
+            d_width, d_height = image_size(frame.depth_path, depth=True)
+            if (d_width, d_height) != (width, height):
+                raise InputError(frame.depth_path, f"depth image is {d_width}x{d_height} but colour "
+                                 f"{frame.color_path.name} is {width}x{height}")
+
+
+def check_file(path: Path, kind: str) -> None:
+    """Raise InputError when ``path`` is missing, empty or a PNG/JPEG without its end marker."""
+    try:
+        size = os.path.getsize(path)
+    except OSError:
+        raise InputError(path, f"{kind} image is missing") from None
+    suffix = path.suffix.lower()
+    marker = _PNG_END if suffix == ".png" else _JPEG_END if suffix in (".jpg", ".jpeg") else None
+    if size == 0:
+        raise InputError(path, f"{kind} image is empty")
+    if marker is None:
+        return
+    with open(path, "rb") as f:
+        f.seek(max(0, size - 64))
+        tail = f.read()
+    if marker not in tail:
+        raise InputError(path, f"{kind} image is truncated (no {suffix[1:].upper()} end marker)")
+
+
+def natural_key(path: Path) -> tuple:
+    """Sort key that orders ``frame2`` before ``frame10``."""
+    return tuple(int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.stem))
+
+
+def write_image(path: Path, image, params: tuple[int, ...] = ()) -> None:
+    """Write ``image`` (BGR colour or uint16 depth) with OpenCV; an OSError names the file when it fails."""
+    import cv2
+
+    if not cv2.imwrite(str(path), image, list(params)):
+        raise OSError(f"{path}: could not be written (disk full or not writable?)")
