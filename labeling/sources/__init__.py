@@ -78,13 +78,22 @@ def _extract_and_add(project, module, source: Path, name: str, options: ImportOp
         validate_run(run, progress)
         staging.rename(final)
     except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
+        _remove(staging)
         raise
     try:
         return project.add_run(_moved(run, staging, final))
     except BaseException:
-        shutil.rmtree(final, ignore_errors=True)
+        _remove(final)
         raise
+
+
+def _remove(folder: Path) -> None:
+    """Delete a run folder, and ``runs/`` too when that leaves it empty."""
+    shutil.rmtree(folder, ignore_errors=True)
+    try:
+        folder.parent.rmdir()
+    except OSError:
+        pass
 
 
 def _moved(run: Run, old: Path, new: Path) -> Run:
