@@ -1,0 +1,150 @@
+"""Project store robustness: SIGKILL mid-write, two writing processes, schema migration."""
+
+from __future__ import annotations
+
+import signal
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from labeling import project as store
+from labeling.errors import InputError
+from labeling.project import Project
+from labeling.run import FrameRef, Intrinsics, Run
+
+FRAMES = 20
+# Writes annotations one by one (one transaction each) and prints each id once add_annotation returned.
+WRITER = """
+import sys, time
+from pathlib import Path
+import numpy as np
+from labeling.project import Project
+
+folder, first, count, go = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), Path(sys.argv[4])
+project = Project.open(folder)
+print("ready", flush=True)
+while not go.exists():
+    time.sleep(0.005)
+y, x = np.mgrid[0:480, 0:640]
+for i in range(first, first + count):
+    mask = (x - 320 - i % 200) ** 2 / 150 ** 2 + (y - 240) ** 2 / 90 ** 2 < 1
+    a = project.add_annotation("run", i % 20, "cow", mask, "manual", {"points": [[i, 240]]})
+    print(a.id, flush=True)
+    project.annotations("run", i % 20)
+print("done", flush=True)
+"""
+
+
+def make_project(folder: Path) -> Path:
+    frames = [FrameRef(i, 100.0 + i / 30, folder / f"c{i}.png", folder / f"d{i}.png", 100.0 + i / 30)
+              for i in range(FRAMES)]
+    with Project.create(folder) as project:
+        project.add_run(Run("run", Intrinsics(640, 480, 525, 525, 319.5, 239.5), 1000.0, frames))
+    return folder
+
+
+def writer(folder: Path, first: int, count: int, go: Path) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(folder), str(first), str(count), str(go)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready", proc.stderr.read()
+    return proc
+
+
+def expected_mask(i: int) -> np.ndarray:
+    y, x = np.mgrid[0:480, 0:640]
+    return (x - 320 - i % 200) ** 2 / 150 ** 2 + (y - 240) ** 2 / 90 ** 2 < 1
+
+
+@pytest.mark.parametrize("kill_after", [7, 23])
+def test_sigkill_mid_stream_loses_no_reported_annotation(tmp_path: Path, kill_after: int) -> None:
+    folder = make_project(tmp_path / "project")
+    go = tmp_path / "go"
+    go.touch()
+    proc = writer(folder, 0, 100_000, go)
+    reported = [int(proc.stdout.readline()) for _ in range(kill_after)]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    reported += [int(line) for line in proc.stdout.read().split() if line.isdigit()]
+    assert proc.returncode == -signal.SIGKILL
+    assert (folder / "barnlab.sqlite-wal").exists(), "killed before checkpointing: the WAL must be replayed"
+
+    with Project.open(folder) as project:
+        assert project.integrity_check() == "ok"
+        stored = {a.id: a for a in project.annotations("run")}
+    assert set(reported) <= set(stored)
+    assert len(stored) - len(reported) <= 1  # at most the one committed while its id was being printed
+    for i, aid in enumerate(reported):
+        np.testing.assert_array_equal(stored[aid].mask(), expected_mask(i))
+        assert stored[aid].prompts == {"points": [[i, 240]]}
+
+
+def test_two_processes_write_one_project(tmp_path: Path) -> None:
+    folder = make_project(tmp_path / "project")
+    go = tmp_path / "go"
+    procs = [writer(folder, 0, 60, go), writer(folder, 1000, 60, go)]
+    go.touch()
+    outputs = [p.communicate(timeout=120) for p in procs]
+    for proc, (out, err) in zip(procs, outputs):
+        assert proc.returncode == 0, err
+        assert out.split()[-1] == "done"
+    ids = [[int(v) for v in out.split()[:-1]] for out, _ in outputs]
+    with Project.open(folder) as project:
+        assert project.integrity_check() == "ok"
+        stored = {a.id: a for a in project.annotations("run")}
+    assert len(stored) == 120 and set(ids[0]) | set(ids[1]) == set(stored)
+    assert set(ids[0]).isdisjoint(ids[1])
+    # the two streams interleaved rather than running one after the other
+    assert min(ids[1]) < max(ids[0]) and min(ids[0]) < max(ids[1])
+    for first, stream in ((0, ids[0]), (1000, ids[1])):
+        for i, aid in zip(range(first, first + 60), stream):
+            assert stored[aid].prompts == {"points": [[i, 240]]}
+
+
+def test_migration_from_older_schema(tmp_path: Path, monkeypatch) -> None:
+    folder = make_project(tmp_path / "project")
+    with Project.open(folder) as project:
+        project.add_annotation("run", 3, "silage", np.eye(480, 640, dtype=bool), "manual")
+    migration = "ALTER TABLE runs ADD COLUMN notes TEXT NOT NULL DEFAULT ''; CREATE INDEX frames_time ON frames(timestamp)"
+    monkeypatch.setattr(store, "MIGRATIONS", (*store.MIGRATIONS, migration))
+    monkeypatch.setattr(store, "SCHEMA_VERSION", len(store.MIGRATIONS))
+
+    with Project.open(folder) as project:
+        assert project._db.execute("PRAGMA user_version").fetchone()[0] == store.SCHEMA_VERSION
+        assert project._db.execute("SELECT notes FROM runs").fetchall() == [("",)]
+        [annotation] = project.annotations("run", 3)
+        assert annotation.area == 480 and annotation.class_name == "silage"
+        assert project.integrity_check() == "ok"
+    db = sqlite3.connect(folder / "barnlab.sqlite")
+    assert db.execute("SELECT name FROM sqlite_master WHERE name = 'frames_time'").fetchone() == ("frames_time",)
+    db.close()
+
+
+def test_failed_migration_keeps_old_version(tmp_path: Path, monkeypatch) -> None:
+    folder = make_project(tmp_path / "project")
+    monkeypatch.setattr(store, "MIGRATIONS", (*store.MIGRATIONS, "ALTER TABLE runs ADD COLUMN x INT; SELECT nope"))
+    monkeypatch.setattr(store, "SCHEMA_VERSION", len(store.MIGRATIONS))
+    with pytest.raises(sqlite3.OperationalError):
+        Project.open(folder)
+    db = sqlite3.connect(folder / "barnlab.sqlite")
+    assert db.execute("PRAGMA user_version").fetchone()[0] == len(store.MIGRATIONS) - 1
+    assert "x" not in [row[1] for row in db.execute("PRAGMA table_info(runs)")]
+    db.close()
+
+
+def test_newer_schema_is_refused(tmp_path: Path) -> None:
+    folder = make_project(tmp_path / "project")
+    db = sqlite3.connect(folder / "barnlab.sqlite")
+    db.execute(f"PRAGMA user_version = {store.SCHEMA_VERSION + 1}")
+    db.close()
+    with pytest.raises(InputError, match="written by a newer barnlab"):
+        Project.open(folder)
+
+
+def test_not_a_project(tmp_path: Path) -> None:
+    (tmp_path / "barnlab.sqlite").write_bytes(b"this is not sqlite" * 100)
+    with pytest.raises(InputError, match="is not a readable project database"):
+        Project.open(tmp_path)
