@@ -32,3 +32,10 @@ def _compressed(rle: dict) -> dict:
     if isinstance(counts, list):
         return coco_mask.frPyObjects({"size": [h, w], "counts": counts}, h, w)
     return {"size": [h, w], "counts": counts.encode("ascii") if isinstance(counts, str) else counts}
+
+
+def normalized(rle: dict) -> dict:
+    """Any COCO RLE (compressed or uncompressed counts) as ``{"size": [h, w], "counts": str}``."""
+    compressed = _compressed(rle)
+    return {"size": [int(compressed["size"][0]), int(compressed["size"][1])],
+            "counts": compressed["counts"].decode("ascii")}
