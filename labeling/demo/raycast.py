@@ -1,0 +1,251 @@
+"""A small vectorised ray caster for analytic primitives (boxes, cylinders, ellipsoids, a height field).
+
+Rays are given per pixel as world directions scaled so that their component
+along the camera's optical axis is 1; the ray parameter ``t`` of a hit is
+therefore the pinhole depth (camera z) of that hit. Every primitive knows its
+world bounding box, so it is only intersected with the pixels its box projects to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+NEAR = 0.05
+# material(points, normals) -> RGB albedo in [0, 1], both (M, 3)
+Material = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass
+class Primitive:
+    """Base: ``label`` is the value written to the label image (0 background, 1 silage, 2+ cow instances)."""
+
+    material: Material
+    label: int = 0
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def intersect(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Nearest hit ``t > NEAR`` per ray (``dirs`` is (N, 3)); ``inf`` where the ray misses."""
+        raise NotImplementedError
+
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+@dataclass
+class Box(Primitive):
+    """Axis-aligned box from corner ``lo`` to corner ``hi``."""
+
+    lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    hi: np.ndarray = field(default_factory=lambda: np.ones(3))
+
+    def bounds(self):
+        return np.asarray(self.lo, float), np.asarray(self.hi, float)
+
+    def intersect(self, origin, dirs):
+        tmin, tmax = _slabs(self.lo, self.hi, origin, dirs)
+        hit = (tmax >= tmin) & (tmin > NEAR)
+        return np.where(hit, tmin, np.inf)
+
+    def normals(self, points):
+        lo, hi = self.bounds()
+        distances = np.concatenate([np.abs(points - lo), np.abs(points - hi)], axis=1)
+        face = np.argmin(distances, axis=1)
+        n = np.zeros_like(points)
+        n[np.arange(len(points)), face % 3] = np.where(face < 3, -1.0, 1.0)
+        return n
+
+
+@dataclass
+class Cylinder(Primitive):
+    """Open cylinder of ``radius`` along world axis ``axis`` (0=x, 2=z) through ``center``, spanning ``extent``."""
+
+    center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    radius: float = 0.05
+    axis: int = 2
+    extent: tuple[float, float] = (0.0, 1.0)
+
+    def _others(self) -> list[int]:
+        return [i for i in range(3) if i != self.axis]
+
+    def bounds(self):
+        lo = np.asarray(self.center, float) - self.radius
+        hi = np.asarray(self.center, float) + self.radius
+        lo[self.axis], hi[self.axis] = self.extent
+        return lo, hi
+
+    def intersect(self, origin, dirs):
+        a_i, b_i = self._others()
+        c = np.asarray(self.center, float)
+        ox, oy = origin[a_i] - c[a_i], origin[b_i] - c[b_i]
+        dx, dy = dirs[:, a_i], dirs[:, b_i]
+        a = dx * dx + dy * dy
+        b = 2 * (ox * dx + oy * dy)
+        cc = ox * ox + oy * oy - self.radius ** 2
+        disc = b * b - 4 * a * cc
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = (-b - np.sqrt(disc)) / (2 * a)
+        along = origin[self.axis] + t * dirs[:, self.axis]
+        hit = (disc >= 0) & (t > NEAR) & (along >= self.extent[0]) & (along <= self.extent[1])
+        return np.where(hit, t, np.inf)
+
+    def normals(self, points):
+        n = points - np.asarray(self.center, float)
+        n[:, self.axis] = 0.0
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+@dataclass
+class Ellipsoid(Primitive):
+    """Ellipsoid with semi-axes ``semi`` along the columns of rotation ``rotation``, centred at ``center``."""
+
+    center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    semi: np.ndarray = field(default_factory=lambda: np.ones(3))
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+    def bounds(self):
+        half = np.sqrt(((self.rotation * self.semi) ** 2).sum(axis=1))
+        return self.center - half, self.center + half
+
+    def intersect(self, origin, dirs):
+        to_unit = (self.rotation / self.semi).T  # S^-1 R^T
+        o = to_unit @ (origin - self.center)
+        d = dirs @ to_unit.T
+        a = np.einsum("ij,ij->i", d, d)
+        b = 2 * d @ o
+        c = o @ o - 1.0
+        disc = b * b - 4 * a * c
+        with np.errstate(invalid="ignore"):
+            t = (-b - np.sqrt(disc)) / (2 * a)
+        return np.where((disc >= 0) & (t > NEAR), t, np.inf)
+
+    def normals(self, points):
+        local = (points - self.center) @ self.rotation
+        n = (local / self.semi ** 2) @ self.rotation.T
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+@dataclass
+class HeightField(Primitive):
+    """Surface ``z = height(x, y)`` inside the box ``lo``..``hi`` (height 0 outside), found by ray marching."""
+
+    height: Callable[[np.ndarray, np.ndarray], np.ndarray] = lambda x, y: np.zeros_like(x)
+    lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    hi: np.ndarray = field(default_factory=lambda: np.ones(3))
+    steps: int = 20
+    refine: int = 8
+
+    def bounds(self):
+        return np.asarray(self.lo, float), np.asarray(self.hi, float)
+
+    def intersect(self, origin, dirs):
+        t_in, t_out = _slabs(self.lo, self.hi, origin, dirs)
+        t_in = np.maximum(t_in, NEAR)
+        result = np.full(len(dirs), np.inf)
+        rays = np.flatnonzero(t_out > t_in)
+        if rays.size == 0:
+            return result
+        d = dirs[rays]
+        ts = t_in[rays, None] + (t_out[rays] - t_in[rays])[:, None] * np.linspace(0.0, 1.0, self.steps + 1)
+        points = origin + ts[..., None] * d[:, None, :]
+        below = points[..., 2] <= self.height(points[..., 0], points[..., 1])
+        first = np.argmax(below, axis=1)
+        found = below[np.arange(len(rays)), first] & (first > 0)
+        rays, d, first, ts = rays[found], d[found], first[found], ts[found]
+        rows = np.arange(len(rays))
+        lo_t, hi_t = ts[rows, first - 1], ts[rows, first]
+        for _ in range(self.refine):
+            mid = 0.5 * (lo_t + hi_t)
+            p = origin + mid[:, None] * d
+            under = p[:, 2] <= self.height(p[:, 0], p[:, 1])
+            hi_t = np.where(under, mid, hi_t)
+            lo_t = np.where(under, lo_t, mid)
+        result[rays] = hi_t
+        return result
+
+    def normals(self, points):
+        eps = 1e-3
+        x, y = points[:, 0], points[:, 1]
+        gx = (self.height(x + eps, y) - self.height(x - eps, y)) / (2 * eps)
+        gy = (self.height(x, y + eps) - self.height(x, y - eps)) / (2 * eps)
+        n = np.stack([-gx, -gy, np.ones_like(gx)], axis=1)
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def _slabs(lo, hi, origin, dirs) -> tuple[np.ndarray, np.ndarray]:
+    """Entry and exit ``t`` of each ray through the axis-aligned box ``lo``..``hi`` (entry > exit: a miss)."""
+    inv = 1.0 / np.where(dirs == 0.0, 1e-12, dirs)
+    t1 = (np.asarray(lo) - origin) * inv
+    t2 = (np.asarray(hi) - origin) * inv
+    near, far = np.minimum(t1, t2), np.maximum(t1, t2)
+    return near.max(axis=1), far.min(axis=1)
+
+
+@dataclass
+class Hits:
+    """Per-pixel result of a cast: depth (camera z, inf = no hit), world point, normal, albedo, label."""
+
+    depth: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    albedo: np.ndarray
+    labels: np.ndarray
+
+
+def cast(primitives: list[Primitive], world_from_camera: np.ndarray, rays_camera: np.ndarray) -> Hits:
+    """Cast the H×W×3 camera rays (z = 1) from the camera pose into ``primitives``; nearest hit wins."""
+    h, w, _ = rays_camera.shape
+    rotation, origin = world_from_camera[:3, :3], world_from_camera[:3, 3]
+    dirs = rays_camera @ rotation.T
+    depth = np.full((h, w), np.inf)
+    owner = np.full((h, w), -1, dtype=np.int32)
+    camera_from_world = np.linalg.inv(world_from_camera)
+    for index, primitive in enumerate(primitives):
+        window = _screen_window(primitive.bounds(), camera_from_world, rays_camera)
+        if window is None:
+            continue
+        rows, cols = window
+        sub_dirs = dirs[rows, cols]
+        t = primitive.intersect(origin, sub_dirs.reshape(-1, 3)).reshape(sub_dirs.shape[:2])
+        closer = t < depth[rows, cols]
+        depth[rows, cols][closer] = t[closer]
+        owner[rows, cols][closer] = index
+    points = origin + depth[..., None] * dirs
+    normals = np.zeros((h, w, 3))
+    albedo = np.zeros((h, w, 3))
+    labels = np.zeros((h, w), dtype=np.uint16)
+    for index in np.unique(owner[owner >= 0]):
+        where = owner == index
+        primitive = primitives[index]
+        n = primitive.normals(points[where])
+        normals[where] = n
+        albedo[where] = primitive.material(points[where], n)
+        labels[where] = primitive.label
+    return Hits(depth, points, normals, albedo, labels)
+
+
+def _screen_window(bounds, camera_from_world, rays_camera) -> tuple[slice, slice] | None:
+    """Pixel rows/cols the box ``bounds`` can cover, or None when it is entirely behind the camera or off-image."""
+    lo, hi = bounds
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    cam = corners @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+    h, w, _ = rays_camera.shape
+    if np.all(cam[:, 2] <= NEAR):
+        return None
+    if np.any(cam[:, 2] <= NEAR):
+        return slice(0, h), slice(0, w)
+    # rays_camera[v, u] = ((u - cx) / fx, (v - cy) / fy, 1): invert that affine map
+    x0, y0 = rays_camera[0, 0, 0], rays_camera[0, 0, 1]
+    sx = rays_camera[0, 1, 0] - x0
+    sy = rays_camera[1, 0, 1] - y0
+    u = (cam[:, 0] / cam[:, 2] - x0) / sx
+    v = (cam[:, 1] / cam[:, 2] - y0) / sy
+    u0, u1 = max(int(np.floor(u.min())), 0), min(int(np.ceil(u.max())) + 1, w)
+    v0, v1 = max(int(np.floor(v.min())), 0), min(int(np.ceil(v.max())) + 1, h)
+    if u0 >= u1 or v0 >= v1:
+        return None
+    return slice(v0, v1), slice(u0, u1)

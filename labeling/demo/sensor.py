@@ -1,0 +1,54 @@
+"""A Kinect-like RGB-D sensor model: shading and noise for colour, noise, quantisation and holes for depth."""
+
+from __future__ import annotations
+
+import numpy as np
+
+DEPTH_SCALE = 1000.0  # depth PNGs hold millimetres
+MIN_RANGE, MAX_RANGE = 0.4, 5.0  # metres; nothing is measured outside
+DISPARITY_FOCAL_BASELINE = 525.0 * 0.075  # Kinect v1: 525 px focal length (at 640 px) times 7.5 cm baseline
+DISPARITY_SUBPIXEL = 8.0
+EDGE_DROPOUT, RANDOM_DROPOUT, GRAZING_COS = 0.6, 0.003, 0.12
+
+
+def axial_sigma(depth: np.ndarray) -> np.ndarray:
+    """Standard deviation of Kinect depth noise in metres (Nguyen et al., 2012)."""
+    return 0.0012 + 0.0019 * (depth - 0.4) ** 2
+
+
+def measure_depth(true_depth: np.ndarray, incidence_cos: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Noisy H×W uint16 depth in millimetres from exact depth in metres (inf = no surface).
+
+    Gaussian axial noise growing with depth squared, disparity quantisation in
+    1/8 pixel steps, holes beyond the range, at grazing angles, along depth
+    edges (with probability 0.6) and a few random ones.
+    """
+    import cv2
+
+    finite = np.isfinite(true_depth)
+    z = np.where(finite, true_depth, 0.0)
+    noisy = z + rng.standard_normal(z.shape) * axial_sigma(z)
+    with np.errstate(divide="ignore"):
+        steps = np.round(DISPARITY_FOCAL_BASELINE * DISPARITY_SUBPIXEL / noisy)
+        quantised = DISPARITY_FOCAL_BASELINE * DISPARITY_SUBPIXEL / steps
+    valid = finite & (z > MIN_RANGE) & (z < MAX_RANGE) & (incidence_cos > GRAZING_COS)
+    far = np.where(finite, z, MAX_RANGE * 2).astype(np.float32)
+    kernel = np.ones((3, 3), np.uint8)
+    edges = (cv2.dilate(far, kernel) - cv2.erode(far, kernel)) > 0.04 * far
+    valid &= ~(edges & (rng.random(z.shape) < EDGE_DROPOUT))
+    valid &= rng.random(z.shape) >= RANDOM_DROPOUT
+    return np.where(valid, np.round(quantised * DEPTH_SCALE), 0).astype(np.uint16)
+
+
+def expose(albedo: np.ndarray, normals: np.ndarray, hit: np.ndarray, light: np.ndarray,
+           rng: np.random.Generator) -> np.ndarray:
+    """H×W×3 uint8 RGB: ambient plus Lambert shading, slight vignetting and sensor noise."""
+    h, w = hit.shape
+    lambert = np.clip(normals @ light, 0.0, None)
+    radiance = albedo * (0.5 + 0.55 * lambert)[..., None]
+    radiance[~hit] = 0.2
+    yy, xx = np.mgrid[0:h, 0:w]
+    r2 = ((xx - w / 2) / (w / 2)) ** 2 + ((yy - h / 2) / (h / 2)) ** 2
+    radiance *= (1 - 0.12 * r2)[..., None]
+    radiance += rng.standard_normal(radiance.shape) * 0.01
+    return np.clip(radiance * 255, 0, 255).astype(np.uint8)

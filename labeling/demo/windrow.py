@@ -1,0 +1,79 @@
+"""The silage windrow: a height field with an exactly integrable shape.
+
+World frame of the demo: x along the alley, y across it towards the cows, z up,
+alley floor at z = 0, front face of the curb at y = 0. The windrow lies on the
+floor against the curb: its height is ``H(x) * P(y)`` with a parabolic cross
+section ``P(y) = 1 - ((y - center) / half_width)^2`` (cut off by the curb at
+y = 0) and a sine series along the alley ``H(x) = h0 * sum_k c_k sin(k pi s)``,
+``s = (x - x0) / length``, which is zero at both ends of the windrow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Windrow:
+    x0: float
+    length: float
+    center: float  # y of the cross-section's apex (< 0, in front of the curb)
+    half_width: float
+    h0: float
+    coefficients: tuple[float, ...]  # c_1, c_2, ... of the sine series
+
+    @classmethod
+    def random(cls, rng: np.random.Generator, x0: float, length: float) -> "Windrow":
+        """A windrow with a flat-ish, slightly uneven top (square-wave harmonics plus seeded bumps)."""
+        while True:
+            coefficients = [1.0, 0.0, 1 / 3, 0.0, 1 / 5, 0.0, 0.0, 0.0, 0.0]
+            coefficients = [c + rng.uniform(-0.06, 0.06) for c in coefficients]
+            windrow = cls(x0, length, center=-0.28 + rng.uniform(-0.03, 0.03), half_width=0.46 + rng.uniform(-0.03, 0.03),
+                          h0=0.27 + rng.uniform(-0.02, 0.02), coefficients=tuple(coefficients))
+            s = np.linspace(0.0, 1.0, 2001)[1:-1]
+            if np.all(windrow.along(s) > 0):
+                return windrow
+
+    def __post_init__(self):
+        # the ridge sampled every ~0.2 mm; linear interpolation of it is exact to ~1e-8 m
+        grid = np.linspace(0.0, 1.0, 32769)
+        object.__setattr__(self, "_grid", grid)
+        object.__setattr__(self, "_ridge", self.along(grid))
+
+    @property
+    def x1(self) -> float:
+        return self.x0 + self.length
+
+    @property
+    def y_front(self) -> float:
+        return self.center - self.half_width
+
+    def along(self, s: np.ndarray) -> np.ndarray:
+        """Height of the ridge at normalised position ``s`` in [0, 1] (metres)."""
+        k = np.arange(1, len(self.coefficients) + 1)
+        return self.h0 * (np.sin(np.pi * np.multiply.outer(s, k)) @ np.asarray(self.coefficients))
+
+    def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Feed height above the floor at world (x, y); 0 off the windrow and behind the curb face."""
+        s = (np.asarray(x) - self.x0) / self.length
+        inside = (s > 0) & (s < 1) & (y <= 0.0)
+        profile = np.clip(1.0 - ((y - self.center) / self.half_width) ** 2, 0.0, None)
+        ridge = np.interp(s, self._grid, self._ridge)
+        return np.where(inside, ridge * profile, 0.0)
+
+    def max_height(self) -> float:
+        return float(self.along(np.linspace(0.0, 1.0, 2001)).max())
+
+    def cross_section_area(self) -> float:
+        """Integral of the unit-height profile P(y) over y up to the curb face (square metres)."""
+        u = min(-self.center / self.half_width, 1.0)
+        return self.half_width * (u - u ** 3 / 3 + 2 / 3)
+
+    def volume(self) -> float:
+        """Exact volume in m^3: cross-section area times the integral of H(x) over the windrow's length."""
+        k = np.arange(1, len(self.coefficients) + 1)
+        ridge_integral = self.length * self.h0 * float(np.sum(np.asarray(self.coefficients) * (1 - np.cos(k * np.pi))
+                                                              / (k * np.pi)))
+        return self.cross_section_area() * ridge_integral
