@@ -15,6 +15,7 @@ from labeling.errors import BarnlabError
 # Modules in app/commands, each with ``register(subparsers)``; listed in help order.
 COMMAND_MODULES = (
     "project",
+    "demo",
     "importing",
     "evaluate",
     "propagation",
