@@ -1,0 +1,156 @@
+"""SAM ONNX pre/post-processing, checked through real onnxruntime sessions on ONNX test doubles."""
+
+import numpy as np
+import pytest
+
+import sam_onnx_doubles as doubles
+from labeling.errors import BarnlabError, InputError
+from labeling.run import Frame
+from labeling.segmenters import catalog
+from labeling.segmenters.base import Prompts
+from labeling.segmenters.onnx_sam import IMAGENET_MEAN, IMAGENET_STD, SAM1_MEAN, SAM1_STD, OnnxSamSegmenter
+
+CONTRACTS = ("sam1-preprocess", "sam1", "sam2")
+SIZES = ((480, 640), (300, 200), (97, 333))
+
+
+class FeedSpy:
+    """Wraps an onnxruntime session and records each feed it runs."""
+
+    def __init__(self, session):
+        self.session, self.feeds = session, []
+
+    def __getattr__(self, name):
+        return getattr(self.session, name)
+
+    def run(self, names, feed):
+        self.feeds.append(feed)
+        return self.session.run(names, feed)
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("models")
+    for contract in CONTRACTS:
+        doubles.write_pair(folder, f"double-{contract}", contract)
+    return folder
+
+
+def _segmenter(models, contract):
+    return catalog.load_segmenter(f"double-{contract}", models)
+
+
+def _frame(h, w, value=(200, 100, 50)):
+    return Frame(0, 0.0, np.broadcast_to(np.array(value, np.uint8), (h, w, 3)).copy(), None)
+
+
+def test_contracts_are_detected_and_listed(models, tmp_path):
+    specs = {s.name: s for s in catalog.find_models(models)}
+    assert {n: s.contract for n, s in specs.items()} == {f"double-{c}": c for c in CONTRACTS}
+    (models / "lonely.encoder.onnx").write_bytes((models / "double-sam1.encoder.onnx").read_bytes())
+    try:
+        lonely = {s.name: s for s in catalog.find_models(models)}["lonely"]
+        assert lonely.contract is None and "lonely.decoder.onnx is missing" in lonely.problem
+    finally:
+        (models / "lonely.encoder.onnx").unlink()
+    segmenter = _segmenter(models, "sam2")
+    assert segmenter.provider in ("CPU", "CUDA") and catalog.execution_provider(segmenter) == segmenter.provider
+    assert catalog.execution_provider(catalog.load_segmenter("builtin")) == "builtin CPU"
+
+
+def test_unknown_contract_lists_the_inputs_found(tmp_path):
+    doubles.sam1_encoder(tmp_path / "odd.encoder.onnx", preprocess=False)
+    doubles.sam2_encoder(tmp_path / "odd.decoder.onnx")  # an encoder where the decoder should be
+    with pytest.raises(InputError) as error:
+        catalog.load_segmenter("odd", tmp_path)
+    assert "unknown SAM export contract" in str(error.value) and "image [1, 3, 1024, 1024]" in str(error.value)
+    assert "odd" in catalog.find_models(tmp_path)[0].name and catalog.find_models(tmp_path)[0].problem
+    with pytest.raises(BarnlabError, match="available: builtin"):
+        catalog.load_segmenter("absent", tmp_path)
+
+
+@pytest.mark.parametrize("contract", CONTRACTS)
+@pytest.mark.parametrize("size", SIZES)
+def test_a_click_gives_a_mask_at_the_click_in_original_pixels(models, contract, size):
+    h, w = size
+    segmenter = _segmenter(models, contract)
+    embedding = segmenter.embed(_frame(h, w))
+    for x, y in ((0.3 * w, 0.6 * h), (0.8 * w, 0.2 * h)):
+        proposal = segmenter.propose(embedding, Prompts(positive=((x, y),)))
+        assert proposal.mask.shape == (h, w)
+        ys, xs = np.nonzero(proposal.mask)
+        assert proposal.mask[int(y), int(x)]
+        # the disk has radius RADIUS in SAM's 1024 frame: its extent in original pixels follows the scaling
+        if contract == "sam2":
+            rx, ry = doubles.RADIUS * w / 1024, doubles.RADIUS * h / 1024
+        else:
+            rx = ry = doubles.RADIUS * max(h, w) / 1024
+        assert abs(xs.mean() - x) < 1.5 and abs(ys.mean() - y) < 1.5
+        assert abs((xs.max() - xs.min()) / 2 - rx) < 1.5 + 0.2 * rx
+        assert abs((ys.max() - ys.min()) / 2 - ry) < 1.5 + 0.2 * ry
+        if contract == "sam2":
+            assert proposal.score == pytest.approx(max(doubles.SAM2_IOU))
+
+
+@pytest.mark.parametrize("contract", CONTRACTS)
+def test_box_corners_labels_padding_and_mask_input_are_fed_as_specified(models, contract):
+    h, w = 300, 200
+    segmenter = _segmenter(models, contract)
+    spy = segmenter._decoder = FeedSpy(segmenter._decoder)
+    embedding = segmenter.embed(_frame(h, w))
+    box = (20.0, 100.0, 120.0, 180.0)
+    proposal = segmenter.propose(embedding, Prompts(negative=((10.0, 10.0),), box=box))
+    feed = spy.feeds[-1]
+    sx, sy = (1024 / w, 1024 / h) if contract == "sam2" else (1024 / max(h, w),) * 2
+    assert feed["point_labels"].tolist() == [[0.0, 2.0, 3.0]]
+    assert np.allclose(feed["point_coords"][0], [[10 * sx, 10 * sy], [20 * sx, 100 * sy], [120 * sx, 180 * sy]])
+    assert feed["has_mask_input"].tolist() == [0.0] and not feed["mask_input"].any()
+    assert feed["mask_input"].shape == (1, 1, 256, 256)
+    assert proposal.mask[140, 70] and not proposal.mask[10, 10]  # the double's disk sits at the box centre
+    if contract != "sam2":
+        assert feed["orig_im_size"].tolist() == [h, w]
+
+    refined = segmenter.propose(embedding, Prompts(positive=((50.0, 60.0),)), previous=proposal)
+    feed = spy.feeds[-1]
+    assert feed["point_labels"].tolist() == [[1.0, -1.0]] and feed["point_coords"][0, 1].tolist() == [0.0, 0.0]
+    assert feed["has_mask_input"].tolist() == [1.0]
+    assert np.array_equal(feed["mask_input"][0, 0], proposal.low_res_logits)
+    if contract != "sam2":  # the SAM 1 double returns mask_input + has_mask_input as its low-res output
+        assert np.allclose(refined.low_res_logits, proposal.low_res_logits + 1.0)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_encoder_preprocessing_through_the_doubles(models, size):
+    h, w = size
+    rgb = np.array([200.0, 100.0, 50.0], np.float32)
+    by_contract = {c: _segmenter(models, c).embed(_frame(h, w)).arrays for c in CONTRACTS}
+    # inside-encoder preprocessing: raw 0-255 RGB, resized (the mean of a flat image is unchanged)
+    assert np.allclose(by_contract["sam1-preprocess"]["image_embeddings"], rgb.mean(), rtol=1e-4)
+    # plain SAM 1: normalised, then zero-padded bottom/right: the pad adds zeros to the mean
+    scale = 1024 / max(h, w)
+    valid = int(h * scale + 0.5) * int(w * scale + 0.5) / 1024 ** 2
+    expected = ((rgb - SAM1_MEAN) / SAM1_STD).mean() * valid
+    assert np.allclose(by_contract["sam1"]["image_embeddings"], expected, rtol=1e-4)
+    # SAM 2: stretched to 1024x1024, /255, ImageNet mean/std, no padding
+    expected = ((rgb / 255 - IMAGENET_MEAN) / IMAGENET_STD).mean()
+    for name in ("high_res_feats_0", "high_res_feats_1", "image_embed"):
+        assert np.allclose(by_contract["sam2"][name], expected, rtol=1e-4)
+    assert by_contract["sam2"]["high_res_feats_0"].shape == (1, 32, 256, 256)
+
+
+def test_plain_encoder_input_pads_with_zeros_after_normalising():
+    from labeling.segmenters.onnx_sam import encoder_input
+
+    tensor = encoder_input(np.full((300, 200, 3), 255, np.uint8), "sam1")
+    assert tensor.shape == (1, 3, 1024, 1024)
+    assert np.allclose(tensor[0, :, :, :683], ((255 - SAM1_MEAN) / SAM1_STD)[:, None, None])
+    assert not tensor[0, :, :, 683:].any()
+    assert encoder_input(np.zeros((300, 200, 3), np.uint8), "sam1-preprocess").shape == (1024, 683, 3)
+
+
+def test_models_dir_precedence(monkeypatch, tmp_path):
+    monkeypatch.setenv("BARNLAB_MODELS", str(tmp_path / "env"))
+    assert catalog.models_dir("given", tmp_path / "default").name == "given"
+    assert catalog.models_dir(None, tmp_path / "default") == tmp_path / "env"
+    monkeypatch.delenv("BARNLAB_MODELS")
+    assert catalog.models_dir(None, tmp_path / "default") == tmp_path / "default"
