@@ -1,0 +1,393 @@
+"""Masked TSDF tracking (thesis algorithm 4) with tracking-loss recovery (thesis 3.3.4).
+
+Per frame, frame-to-model: raycast the model (``open3d.t.pipelines.slam.Model``)
+at the pose predicted by a constant-velocity motion prior, track the masked input
+against that raycast, check the result, integrate the masked frame. When the
+check fails (low fitness on the valid pixels, high inlier RMSE, a jump away from
+the prior, or too little raycast coverage) the frame is tracked frame-to-frame
+against the last good frame instead ("recovered"), or extrapolated by the prior
+("lost"); integration pauses until ``confirm_frames`` frames in a row track
+against the model again. The same code runs on CPU:0 and CUDA:0.
+
+Raycast offset: Open3D stores each voxel's TSDF at the voxel's corner
+(``(block * resolution + voxel) * voxel_size``), but its raycast looks a sample at
+point ``p`` up in the voxel ``floor(p / voxel_size)`` without interpolating, i.e.
+it reads the SDF from up to one voxel below ``p`` on each axis. The rendered
+surface therefore sits on average half a voxel along +x, +y and +z from the
+integrated one. Rendering from a camera moved by the same half voxel cancels it
+(``raycast_correction``); ``tests/test_reconstruction_raycast.py`` measures it.
+
+Poses are world_from_camera, world = first tracked camera, stamped with the
+depth image's timestamp (the pose comes from the depth).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from labeling.errors import BarnlabError
+from labeling.progress import Progress, silent
+from labeling.run import Frame, Run
+from reconstruction.mask_sources import MaskContext, MaskSource, union
+from reconstruction.odometry import OdometryConfig, OdometryEstimate, register
+from reconstruction.rgbd import PreparedFrame, dilate, intrinsic_tensor, prepare, resolve_device, undistorter_for
+
+MODES = ("frame-to-model", "frame-to-frame")
+STATUSES = ("tracked", "recovered", "lost")
+STAGES = ("load", "mask", "raycast", "track", "integrate")
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracking settings. Lengths in metres, ``trunc`` in voxels, rotations in degrees.
+
+    ``iterations`` per pyramid level coarse to fine; ``mask_dilation`` in pixels;
+    ``device`` "cpu", "cuda" or None for CUDA:0 when available else CPU:0.
+    ``block_count`` (voxel blocks to reserve) defaults to 40000 on CUDA, whose hash
+    map cannot grow, and 2000 on the CPU, whose hash map grows on demand.
+    The ``min_*``/``max_*`` fields and ``confirm_frames`` drive loss detection.
+    """
+
+    method: str = "p2p"
+    mode: str = "frame-to-model"
+    voxel_size: float = 0.01
+    block_resolution: int = 16
+    block_count: int | None = None
+    depth_min: float = 0.1
+    depth_max: float = 3.0
+    trunc: float = 8.0
+    depth_diff: float = 0.07
+    iterations: tuple[int, ...] = (10, 10, 10)
+    mask_dilation: int = 4
+    undistort: bool = True
+    device: str | None = None
+    integrate: bool = True
+    motion_prior: bool = True
+    raycast_correction: bool = True
+    min_fitness: float = 0.3
+    max_rmse: float = 0.05
+    max_jump_translation: float = 0.1
+    max_jump_rotation: float = 10.0
+    min_coverage: float = 0.3
+    confirm_frames: int = 3
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise BarnlabError(f"unknown tracking mode {self.mode!r}; use one of {', '.join(MODES)}")
+        self.odometry()  # validates the method
+
+    def odometry(self) -> OdometryConfig:
+        return OdometryConfig(self.method, tuple(self.iterations), self.depth_max, self.depth_diff,
+                              self.mask_dilation, self.undistort, self.device)
+
+    def as_dict(self) -> dict:
+        data = asdict(self)
+        data["iterations"] = list(self.iterations)
+        return data
+
+
+@dataclass
+class FrameReport:
+    """One frame's outcome: ``status`` in STATUSES, metrics of the accepted estimate, seconds per stage."""
+
+    index: int
+    timestamp: float
+    status: str
+    fitness: float = 0.0
+    inlier_rmse: float = 0.0
+    coverage: float = 1.0
+    jump_translation: float = 0.0
+    jump_rotation: float = 0.0
+    masked_pixels: int = 0
+    integrated: bool = False
+    note: str = ""
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class TrackingResult:
+    """Poses (N×4×4 world_from_camera) stamped with depth timestamps, per-frame reports, and the model."""
+
+    timestamps: np.ndarray
+    poses: np.ndarray
+    frames: list[FrameReport]
+    device: str
+    config: TrackerConfig
+    model: object | None = None  # open3d.t.pipelines.slam.Model
+
+    @property
+    def status(self) -> list[str]:
+        return [f.status for f in self.frames]
+
+    def trajectory(self):
+        from reconstruction.trajectory import Trajectory
+
+        return Trajectory(self.timestamps, self.poses)
+
+    def stage_ms(self) -> dict[str, float]:
+        """Mean milliseconds per frame for each stage and in total."""
+        means = {s: 1000.0 * float(np.mean([f.timings.get(s, 0.0) for f in self.frames])) for s in STAGES}
+        means["total"] = sum(means.values())
+        return means
+
+    def status_counts(self) -> dict[str, int]:
+        return {s: self.status.count(s) for s in STATUSES}
+
+
+def pose_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Translation (m) and rotation (degrees) of ``inv(a) @ b``."""
+    delta = np.linalg.inv(a) @ b
+    cos = np.clip((np.trace(delta[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+    return float(np.linalg.norm(delta[:3, 3])), float(np.degrees(np.arccos(cos)))
+
+
+@dataclass
+class _Keyframe:
+    """The last frame whose pose we trust, kept on the device for frame-to-frame fallback."""
+
+    rgbd: object
+    pose: np.ndarray
+
+
+class Tracker:
+    """``Tracker(config).run(run, masks)`` tracks a run; see the module doc for the algorithm."""
+
+    def __init__(self, config: TrackerConfig = TrackerConfig()):
+        self.config = config
+        self.device = resolve_device(config.device)
+        self.odometry = config.odometry()
+
+    def run(self, run: Run, masks: MaskSource | Sequence[MaskSource] = (), frames: Sequence[int] | None = None,
+            progress: Progress = silent) -> TrackingResult:
+        """Track ``frames`` (indices into ``run.frames``, default all) of ``run`` with ``masks`` removed."""
+        if not run.has_depth:
+            raise BarnlabError(f"run {run.name!r} has no depth images; reconstruction needs RGB-D frames")
+        sources = [masks] if hasattr(masks, "mask") else list(masks)
+        indices = list(range(len(run.frames))) if frames is None else list(frames)
+        if not indices:
+            raise BarnlabError(f"run {run.name!r}: no frames to reconstruct")
+        loop = _Loop(self, run, sources)
+        for done, index in enumerate(indices):
+            progress(done, len(indices), f"frame {index}")
+            loop.step(index)
+        progress(len(indices), len(indices), "done")
+        return TrackingResult(np.array([r.timestamp for r in loop.reports]), np.array(loop.poses), loop.reports,
+                              str(self.device), self.config, loop.model)
+
+
+class _Loop:
+    """The state of one tracking run; :meth:`step` handles one frame."""
+
+    def __init__(self, tracker: Tracker, run: Run, sources: list[MaskSource]):
+        import open3d.core as o3c
+        from open3d.t.pipelines import slam
+
+        self.cfg, self.odo, self.device, self.run = tracker.config, tracker.odometry, tracker.device, run
+        self.image_sources = [s for s in sources if not s.needs_raycast]
+        self.model_sources = [s for s in sources if s.needs_raycast]
+        self.intrinsics = run.intrinsics
+        self.scale = run.depth_scale
+        self.undistorter = undistorter_for(run.intrinsics) if self.cfg.undistort else None
+        self.K = intrinsic_tensor(run.intrinsics)
+        blocks = self.cfg.block_count or (40000 if self.device.get_type() == o3c.Device.DeviceType.CUDA else 2000)
+        self.model = slam.Model(self.cfg.voxel_size, self.cfg.block_resolution, blocks,
+                                o3c.Tensor(np.eye(4)), self.device)
+        self.poses: list[np.ndarray] = []
+        self.reports: list[FrameReport] = []
+        self.velocity = np.eye(4)
+        self.keyframe: _Keyframe | None = None
+        self.model_empty = True
+        self.integrated_last = False
+        self.streak = 0
+        self.was_lost = False
+
+    # ----- one frame -----------------------------------------------------
+
+    def step(self, index: int) -> None:
+        cfg, timings = self.cfg, {}
+        clock = time.perf_counter()
+        frame = self.run.load(index)
+        if frame.depth is None:
+            raise BarnlabError(f"run {self.run.name!r}: frame {index} has no depth image")
+        timings["load"] = time.perf_counter() - clock
+        stamp = frame.depth_timestamp if frame.depth_timestamp is not None else frame.timestamp
+        report = FrameReport(index, stamp, "tracked", timings=timings)
+        last = self.poses[-1] if self.poses else np.eye(4)
+        predicted = last @ self.velocity if cfg.motion_prior else last
+
+        clock = time.perf_counter()
+        prepared = self._prepare(frame)
+        timings["mask"] = time.perf_counter() - clock
+
+        use_model = cfg.mode == "frame-to-model" and not self.model_empty
+        raycast = None
+        if use_model or self.model_sources:
+            clock = time.perf_counter()
+            raycast = self._raycast(predicted, frame, prepared) if not self.model_empty else None
+            timings["raycast"] = time.perf_counter() - clock
+        if self.model_sources:
+            clock = time.perf_counter()
+            prepared = self._model_masks(frame, prepared, raycast)
+            timings["mask"] += time.perf_counter() - clock
+        report.masked_pixels = int(prepared.mask.sum()) if prepared.mask is not None else 0
+
+        clock = time.perf_counter()
+        source = prepared.rgbd(self.device, float_color=self.odo.uses_color and use_model)
+        if self.keyframe is None:
+            pose = predicted
+        else:
+            pose = self._track(report, source, prepared, predicted, raycast if use_model else None)
+        timings["track"] = time.perf_counter() - clock
+
+        clock = time.perf_counter()
+        self._integrate(report, frame, prepared, pose)
+        timings["integrate"] = time.perf_counter() - clock
+
+        if report.status != "lost":
+            # Frame-to-frame odometry compares integer colours; keep this frame for the next one.
+            plain = source if not (self.odo.uses_color and use_model) else prepared.rgbd(self.device)
+            self.keyframe = _Keyframe(plain, pose)
+            if self.poses:
+                self.velocity = np.linalg.inv(self.poses[-1]) @ pose
+        self.poses.append(pose)
+        self.reports.append(report)
+
+    def _prepare(self, frame: Frame) -> PreparedFrame:
+        mask = union([s.mask(MaskContext(frame)) for s in self.image_sources])
+        return prepare(frame.color, frame.depth, mask, self.cfg.mask_dilation, self.cfg.depth_max, self.scale,
+                       self.undistorter)
+
+    def _model_masks(self, frame: Frame, prepared: PreparedFrame, raycast) -> PreparedFrame:
+        if raycast is None:
+            return prepared
+        context = MaskContext(frame, prepared.depth / self.scale, raycast["depth_m"])
+        extra = union([s.mask(context) for s in self.model_sources])
+        if extra is None:
+            return prepared
+        extra = dilate(extra, self.cfg.mask_dilation)
+        depth = prepared.depth.copy()
+        depth[extra] = 0
+        mask = extra if prepared.mask is None else (extra | prepared.mask)
+        valid = int(np.count_nonzero((depth > 0) & (depth < self.cfg.depth_max * self.scale)))
+        return PreparedFrame(prepared.color, depth, mask, valid)
+
+    # ----- raycast, track, integrate --------------------------------------
+
+    def _raycast_pose(self, pose: np.ndarray) -> np.ndarray:
+        """The pose to render from so the raycast matches the integrated surface (see module doc)."""
+        if not self.cfg.raycast_correction:
+            return pose
+        shifted = pose.copy()
+        shifted[:3, 3] += 0.5 * self.cfg.voxel_size
+        return shifted
+
+    def _raycast(self, pose: np.ndarray, frame: Frame, prepared: PreparedFrame) -> dict:
+        """Model rendered at ``pose``: a target RGBDImage on the device and its depth in metres (NumPy)."""
+        import open3d as o3d
+        import open3d.core as o3c
+
+        cfg = self.cfg
+        extrinsic = o3c.Tensor(np.linalg.inv(self._raycast_pose(pose)), o3c.float64)
+        grid = self.model.voxel_grid
+        if self.integrated_last:
+            blocks = self.model.frustum_block_coords
+        else:  # the last integrated frustum may be far away: take the blocks this view should see
+            blocks = grid.compute_unique_block_coordinates(
+                o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)), self.K, extrinsic,
+                self.scale, cfg.depth_max, cfg.trunc)
+        attributes = ["depth", "color"] if self.odo.uses_color else ["depth"]
+        result = grid.ray_cast(blocks, self.K, extrinsic, frame.color.shape[1], frame.color.shape[0], attributes,
+                               self.scale, cfg.depth_min, cfg.depth_max, -1.0, cfg.trunc)
+        depth = result["depth"]
+        if self.odo.uses_color:
+            color = result["color"]
+        else:  # point-to-plane ignores colour; any image of the right size will do
+            color = o3c.Tensor(prepared.color, device=self.device)
+        target = o3d.t.geometry.RGBDImage(o3d.t.geometry.Image(color), o3d.t.geometry.Image(depth))
+        return {"target": target, "depth_m": depth.cpu().numpy()[..., 0] / self.scale}
+
+    def _track(self, report: FrameReport, source, prepared: PreparedFrame, predicted: np.ndarray,
+               raycast: dict | None) -> np.ndarray:
+        cfg = self.cfg
+        if raycast is not None:
+            model_valid = raycast["depth_m"] > 0
+            input_valid = prepared.depth > 0
+            report.coverage = float(np.count_nonzero(model_valid & input_valid) / max(1, np.count_nonzero(input_valid)))
+            estimate = register(source, raycast["target"], self.intrinsics, self.scale, prepared.valid_pixels,
+                                self.odo, np.eye(4))
+            pose = predicted @ estimate.transform
+            if self._accept(report, estimate, pose, predicted, coverage_ok=report.coverage >= cfg.min_coverage):
+                self._confirm()
+                return pose
+        # Frame-to-frame: against the previous frame in that mode, else the last good frame as fallback.
+        key = self.keyframe
+        estimate = register(source, key.rgbd, self.intrinsics, self.scale, prepared.valid_pixels, self.odo,
+                            np.linalg.inv(key.pose) @ predicted)
+        pose = key.pose @ estimate.transform
+        if self._accept(report, estimate, pose, predicted, coverage_ok=True):
+            if raycast is None and cfg.mode == "frame-to-frame":
+                self._confirm()
+            else:
+                self._lose()
+                report.status = "recovered"
+            return pose
+        self._lose()
+        report.status = "lost"
+        report.note = report.note or "odometry rejected"
+        return predicted
+
+    def _accept(self, report: FrameReport, estimate: OdometryEstimate, pose: np.ndarray, predicted: np.ndarray,
+                coverage_ok: bool) -> bool:
+        cfg = self.cfg
+        jump_t, jump_r = pose_difference(predicted, pose)
+        checks = {
+            "singular system": estimate.ok,
+            "low fitness": estimate.fitness_valid >= cfg.min_fitness,
+            "high rmse": estimate.inlier_rmse <= cfg.max_rmse,
+            "pose jump": jump_t <= cfg.max_jump_translation and jump_r <= cfg.max_jump_rotation,
+            "low raycast coverage": coverage_ok,
+        }
+        failed = [name for name, ok in checks.items() if not ok]
+        report.note = ", ".join(failed)
+        if not failed:
+            report.fitness, report.inlier_rmse = estimate.fitness_valid, estimate.inlier_rmse
+            report.jump_translation, report.jump_rotation = jump_t, jump_r
+        return not failed
+
+    def _confirm(self) -> None:
+        self.streak += 1
+
+    def _lose(self) -> None:
+        self.streak = 0
+        self.was_lost = True
+
+    def _integrate(self, report: FrameReport, frame: Frame, prepared: PreparedFrame, pose: np.ndarray) -> None:
+        from open3d.t.pipelines import slam
+        import open3d as o3d
+        import open3d.core as o3c
+
+        cfg = self.cfg
+        confirmed = report.status == "tracked" and (not self.was_lost or self.streak >= cfg.confirm_frames)
+        if confirmed:
+            self.was_lost = False
+        self.integrated_last = False
+        if not cfg.integrate or not confirmed or prepared.valid_pixels == 0:
+            return
+        height, width = prepared.depth.shape
+        input_frame = slam.Frame(height, width, self.K, self.device)
+        input_frame.set_data_from_image("depth", o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)))
+        input_frame.set_data_from_image("color", o3d.t.geometry.Image(o3c.Tensor(prepared.color, device=self.device)))
+        self.model.update_frame_pose(len(self.poses), o3c.Tensor(pose, o3c.float64))
+        try:
+            self.model.integrate(input_frame, self.scale, cfg.depth_max, cfg.trunc)
+        except RuntimeError as exc:
+            if "No block is touched" not in str(exc):
+                raise
+            report.note = "nothing to integrate"
+            return
+        report.integrated = self.integrated_last = True
+        self.model_empty = False
