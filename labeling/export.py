@@ -1,0 +1,51 @@
+"""``export(project, out, format)``: a COCO or semantic training set, written atomically with a manifest.
+
+``manifest.json`` holds the format, the split's name, parameters and seed, the
+class table, counts, and ``content_hash``: sha256 over every other file of the
+export (see :func:`labeling.export_folder.content_hash`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from pathlib import Path
+
+from labeling import export_coco, export_semantic
+from labeling.errors import BarnlabError
+from labeling.export_folder import atomic_folder, write_manifest
+from labeling.export_set import collect
+from labeling.progress import Progress, silent
+
+FORMATS = {"coco": export_coco.write, "semantic": export_semantic.write}
+
+
+def export(project, out_dir: str | Path, format: str = "coco", split: str | None = None, force: bool = False,
+           progress: Progress = silent) -> dict:
+    """Export the annotated frames (of ``split``, if given) to ``out_dir``; returns the manifest.
+
+    Nothing is left behind on error or cancellation (``progress`` raising
+    :class:`labeling.errors.Cancelled`); an existing non-empty ``out_dir`` is
+    replaced only with ``force``.
+    """
+    if format not in FORMATS:
+        raise BarnlabError(f"unknown export format {format!r}; use one of {', '.join(FORMATS)}")
+    progress(0, 1, "reading project")
+    export_set = collect(project, split)
+    if not export_set.frames:
+        raise BarnlabError(f"{project.folder}: nothing to export, no frame has an annotation")
+    with atomic_folder(Path(out_dir), force, protect=project.folder) as folder:
+        files = FORMATS[format](export_set, folder, progress)
+        per_class = Counter(a.class_name for f in export_set.frames for a in f.annotations)
+        params = export_set.split_params
+        manifest = write_manifest(folder, {
+            "format": format, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "project": str(project.folder),
+            "split": export_set.split_name, "split_params": params, "seed": params["seed"] if params else None,
+            "classes": [{"index": i + 1, "name": c.name, "color": c.color, "priority": c.priority}
+                        for i, c in enumerate(export_set.classes)],
+            "counts": {"frames": len(export_set.frames), "annotations": dict(per_class), "files": files,
+                       "annotated_frames_not_in_split": export_set.not_in_split},
+        }, progress)
+    return manifest
+

@@ -1,0 +1,79 @@
+"""Semantic segmentation export, the layout the DeepLabV3+ training code reads.
+
+``runs/<run>/images/<frame>.png`` (colour; ``<frame>`` is the frame index,
+six digits), ``runs/<run>/masks/<frame>.png`` (uint8 class indices composited
+by class priority, 0 = background, as a palette PNG), ``folds/<i>/train.txt``
+and ``folds/<i>/eval.txt`` listing image paths relative to the export folder,
+``test.txt`` (without a split: ``all.txt``) and ``classes.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from labeling.compositing import label_map, palette
+from labeling.export_folder import place_file
+from labeling.export_set import ExportFrame, ExportPart, ExportSet
+from labeling.progress import Progress, silent
+from labeling.run import read_color
+
+
+def list_file(part: ExportPart) -> str:
+    if part.role in ("all", "test"):
+        return f"{part.role}.txt"
+    return f"folds/{part.fold}/{'train' if part.role == 'train' else 'eval'}.txt"
+
+
+def image_name(frame: ExportFrame) -> str:
+    return f"runs/{frame.run}/images/{frame.index:06d}.png"
+
+
+def mask_name(frame: ExportFrame) -> str:
+    return f"runs/{frame.run}/masks/{frame.index:06d}.png"
+
+
+def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
+    """Write the semantic export into ``folder``; returns counts for the manifest."""
+    colours = palette(export.classes).tobytes()
+    for done, frame in enumerate(export.frames):
+        progress(done, len(export.frames), "images and masks")
+        _write_image(frame.color_path, folder / image_name(frame))
+        labels = label_map(frame.annotations, export.classes, (frame.height, frame.width))
+        write_palette_png(folder / mask_name(frame), labels, colours)
+    progress(len(export.frames), len(export.frames), "images and masks")
+    counts = {}
+    for part in export.parts:
+        lines = [image_name(f) + "\n" for f in part.frames]
+        path = folder / list_file(part)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("".join(lines), encoding="utf-8")
+        counts[list_file(part)] = len(lines)
+    table = [{"index": 0, "name": "background", "color": "#000000"}] + [
+        {"index": i + 1, "name": c.name, "color": c.color, "priority": c.priority}
+        for i, c in enumerate(export.classes)]
+    (folder / "classes.json").write_text(json.dumps(table, indent=2), encoding="utf-8")
+    return counts
+
+
+def _write_image(source: Path, target: Path) -> None:
+    """Link a PNG colour image; re-encode any other format as PNG."""
+    if source.suffix.lower() == ".png":
+        place_file(source, target)
+        return
+    import cv2
+
+    target.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(target), cv2.cvtColor(read_color(source), cv2.COLOR_RGB2BGR))
+
+
+def write_palette_png(path: Path, labels: np.ndarray, colours: bytes) -> None:
+    """An indexed (palette) PNG whose pixel values are ``labels``; OpenCV cannot write these, Pillow can."""
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    image = Image.fromarray(labels)
+    image.putpalette(colours)
+    image.save(path)
