@@ -19,6 +19,8 @@ COMMAND_MODULES = (
     "importing",
     "evaluate",
     "propagation",
+    "dataset",
+    "reconstruct",
 )
 
 
