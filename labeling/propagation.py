@@ -1,0 +1,333 @@
+"""Carry the masks of one labeled frame over to another frame of the same run.
+
+Each class's ``motion`` (see :data:`labeling.project.MOTIONS`) picks the method:
+
+- ``moving`` (cows), one annotation per instance: the source mask is moved onto
+  the target frame by dense optical flow (the prior), then the segmenter is
+  prompted with the prior's slightly enlarged box, interior points (maxima of the
+  distance transform) and the prior as previous proposal (GrabCut seed for the
+  builtin segmenter, ``mask_input`` for SAM); the proposal is kept near the prior.
+- ``static`` (silage): the mask is warped through depth and the relative camera
+  pose: masked source pixels are back-projected with their depth, moved into the
+  target camera, projected and splatted with a z-buffer; holes are closed, and a
+  z-test against the target depth drops pixels where something else (a cow's
+  head) now stands in front. Target pixels without depth keep the warped label.
+  Where the target sees what the source could not (new view at the image edge,
+  places a cow hid), the segmenter grows the warped mask into that region.
+
+The relative pose comes from masked RGB-D odometry between the two frames
+(:func:`reconstruction.odometry.frame_to_frame`) with the moving objects of both
+frames masked out, unless the caller passes one.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from labeling.errors import BarnlabError
+from labeling.run import Frame, Intrinsics
+from labeling.segmenters.base import Prompts, Proposal, Segmenter
+
+BOX_MARGIN = 0.1  # share of the box side added on each side (the object moved a little)
+INTERIOR_POINTS = 3
+MASK_LOGIT = 4.0  # magnitude of the logits a mask becomes when fed back as the previous proposal
+FUSE_RADIUS = 0.01  # share of the image side: how far a moving object's proposal may leave its prior
+
+
+@dataclass(frozen=True)
+class WarpConfig:
+    """Parameters of the static-class depth warp; depths in metres, sizes in pixels."""
+
+    closing: int = 7  # closing kernel side: fills the gaps splatting leaves where the view magnifies
+    depth_tolerance: float = 0.06  # z-test: |target depth - warped depth| allowed ...
+    relative_tolerance: float = 0.03  # ... plus this share of the depth
+    min_component: int = 40  # connected parts of the result smaller than this are dropped
+
+
+# ----- moving classes ----------------------------------------------------
+
+
+def prompts_from_mask(mask: np.ndarray, margin: float = BOX_MARGIN, points: int = INTERIOR_POINTS) -> Prompts:
+    """The mask's box grown by ``margin`` of its size on each side, and up to ``points`` interior points.
+
+    Points are the maxima of the distance transform, each at least its own
+    distance away from the ones before, so they spread over the object's thick parts.
+    """
+    import cv2
+
+    h, w = mask.shape
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0:
+        return Prompts()
+    x0, x1, y0, y1 = cols.min(), cols.max() + 1, rows.min(), rows.max() + 1
+    dx, dy = margin * (x1 - x0) + 2, margin * (y1 - y0) + 2
+    box = (float(max(0, x0 - dx)), float(max(0, y0 - dy)), float(min(w, x1 + dx)), float(min(h, y1 + dy)))
+    distance = cv2.distanceTransform(np.pad(mask, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    chosen: list[tuple[float, float]] = []
+    first = float(distance.max())
+    for _ in range(points):
+        y, x = np.unravel_index(int(np.argmax(distance)), distance.shape)
+        radius = float(distance[y, x])
+        if radius < max(1.0, 0.3 * first):
+            break
+        chosen.append((float(x), float(y)))
+        cv2.circle(distance, (int(x), int(y)), int(np.ceil(2 * radius)), 0.0, -1)
+    return Prompts(positive=tuple(chosen), box=box)
+
+
+def previous_from_mask(segmenter: Segmenter, mask: np.ndarray) -> Proposal:
+    """A mask as the segmenter's previous proposal, its logits ±MASK_LOGIT in the backend's low-res frame.
+
+    The builtin segmenter resizes any logits to its working size; SAM decoders take
+    256×256 ``mask_input``: the longest side scaled to 256 and zero-padded
+    bottom/right (SAM 1), or the whole image stretched (SAM 2).
+    """
+    import cv2
+
+    contract = getattr(segmenter, "contract", None)
+    if contract is None:
+        return Proposal(mask, 1.0, np.where(mask, MASK_LOGIT, -MASK_LOGIT).astype(np.float32))
+    from labeling.segmenters.onnx_sam import LOW_RES
+
+    h, w = mask.shape
+    size = (LOW_RES, LOW_RES) if contract == "sam2" else (round(w * LOW_RES / max(h, w)), round(h * LOW_RES / max(h, w)))
+    canvas = np.zeros((LOW_RES, LOW_RES), np.float32)
+    canvas[:size[1], :size[0]] = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA)
+    return Proposal(mask, 1.0, np.where(canvas > 0.5, MASK_LOGIT, -MASK_LOGIT).astype(np.float32))
+
+
+class FlowWarp:
+    """Dense optical flow (OpenCV DIS) from the target frame back to the source frame, for warping masks."""
+
+    def __init__(self, source_color: np.ndarray, target_color: np.ndarray):
+        import cv2
+
+        source = cv2.cvtColor(source_color, cv2.COLOR_RGB2GRAY)
+        target = cv2.cvtColor(target_color, cv2.COLOR_RGB2GRAY)
+        flow = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM).calc(target, source, None)
+        h, w = source.shape
+        xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        self._map_x, self._map_y = xs + flow[..., 0], ys + flow[..., 1]
+
+    def __call__(self, mask: np.ndarray) -> np.ndarray:
+        """A source-frame mask moved to where the flow says its pixels went."""
+        import cv2
+
+        moved = cv2.remap(mask.astype(np.float32), self._map_x, self._map_y, cv2.INTER_LINEAR, borderValue=0.0)
+        return moved > 0.5
+
+
+def track_instance(segmenter: Segmenter, target_embedding, prior: np.ndarray) -> tuple[np.ndarray, Prompts]:
+    """The object of ``prior`` (its mask moved onto the target frame) segmented on the target frame.
+
+    The segmenter is prompted with the prior's box, interior points and the prior as
+    previous proposal. Its answer is trusted near the prior's outline only: the
+    result is the proposal within a few pixels of the prior, plus the prior's core,
+    so a segmenter that bleeds into the background cannot run away over steps.
+    """
+    import cv2
+
+    prompts = prompts_from_mask(prior)
+    if not prior.any():
+        return prior, prompts
+    proposal = segmenter.propose(target_embedding, prompts, previous_from_mask(segmenter, prior))
+    radius = max(2, round(FUSE_RADIUS * max(prior.shape)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    near = cv2.dilate(prior.astype(np.uint8), kernel).astype(bool)
+    core = cv2.erode(prior.astype(np.uint8), kernel).astype(bool)
+    return (proposal.mask & near) | core, prompts
+
+
+# ----- static classes ----------------------------------------------------
+
+
+def warp_static_mask(mask: np.ndarray, source_depth: np.ndarray, target_depth: np.ndarray | None,
+                     intrinsics: Intrinsics, depth_scale: float, target_from_source: np.ndarray,
+                     config: WarpConfig = WarpConfig()) -> np.ndarray:
+    """The source ``mask`` as seen from the target camera (H×W bool); depths are uint16 images.
+
+    Masked source pixels without depth take the depth of the nearest masked pixel
+    that has one. ``target_from_source`` maps source-camera points into the target camera.
+    """
+    import cv2
+
+    h, w = mask.shape
+    z = source_depth.astype(np.float32) / depth_scale
+    measured = mask & (z > 0)
+    if not measured.any():
+        return np.zeros((h, w), bool)
+    z = _nearest_fill(z, measured)
+    v, u = np.nonzero(mask)
+    zs = z[v, u]
+    points = np.stack([(u - intrinsics.cx) / intrinsics.fx * zs, (v - intrinsics.cy) / intrinsics.fy * zs, zs])
+    moved = target_from_source[:3, :3] @ points + target_from_source[:3, 3:4]
+    ahead = moved[2] > 1e-3
+    moved = moved[:, ahead]
+    tu = np.rint(intrinsics.fx * moved[0] / moved[2] + intrinsics.cx).astype(np.int64)
+    tv = np.rint(intrinsics.fy * moved[1] / moved[2] + intrinsics.cy).astype(np.int64)
+    inside = (tu >= 0) & (tu < w) & (tv >= 0) & (tv < h)
+    warped_z = np.full((h, w), np.inf, np.float32)
+    np.minimum.at(warped_z, (tv[inside], tu[inside]), moved[2, inside].astype(np.float32))
+    hit = np.isfinite(warped_z)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.closing, config.closing))
+    warped = cv2.morphologyEx(hit.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
+    if target_depth is not None and hit.any():
+        expected = _nearest_fill(np.where(hit, warped_z, 0), hit)
+        seen = target_depth.astype(np.float32) / depth_scale
+        tolerance = config.depth_tolerance + config.relative_tolerance * expected
+        warped &= (seen == 0) | (np.abs(seen - expected) <= tolerance)
+        warped = cv2.morphologyEx(warped.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
+        warped &= (seen == 0) | (seen >= expected - tolerance)  # closing must not re-cover occluders
+    return _drop_small(warped, config.min_component)
+
+
+def unseen_in_source(target_depth: np.ndarray, source_depth: np.ndarray, intrinsics: Intrinsics,
+                     depth_scale: float, target_from_source: np.ndarray,
+                     config: WarpConfig = WarpConfig()) -> np.ndarray:
+    """Target pixels the source frame did not see: outside its view, or hidden there behind something nearer.
+
+    Their label cannot be warped; pixels without target depth count as seen.
+    """
+    h, w = target_depth.shape
+    v, u = np.nonzero(target_depth)
+    z = target_depth[v, u].astype(np.float64) / depth_scale
+    points = np.stack([(u - intrinsics.cx) / intrinsics.fx * z, (v - intrinsics.cy) / intrinsics.fy * z, z])
+    source_from_target = np.linalg.inv(target_from_source)
+    back = source_from_target[:3, :3] @ points + source_from_target[:3, 3:4]
+    sz = np.maximum(back[2], 1e-6)
+    su = np.rint(intrinsics.fx * back[0] / sz + intrinsics.cx).astype(np.int64)
+    sv = np.rint(intrinsics.fy * back[1] / sz + intrinsics.cy).astype(np.int64)
+    outside = (back[2] <= 1e-3) | (su < 0) | (su >= w) | (sv < 0) | (sv >= h)
+    seen_z = np.zeros_like(sz)
+    seen_z[~outside] = source_depth[sv[~outside], su[~outside]] / depth_scale
+    hidden = (seen_z > 0) & (seen_z < back[2] - config.depth_tolerance - config.relative_tolerance * back[2])
+    unseen = np.zeros((h, w), bool)
+    unseen[v, u] = outside | hidden
+    return unseen
+
+
+def extend_into_unseen(segmenter: Segmenter, target_embedding, warped: np.ndarray,
+                       unseen: np.ndarray) -> np.ndarray:
+    """``warped`` grown by the segmenter into the unseen parts that touch it (the part of a windrow that
+    came into view); the segmenter is prompted with the box of both and the warped mask as previous proposal.
+    """
+    import cv2
+
+    count, labels = cv2.connectedComponents(unseen.astype(np.uint8), connectivity=8)
+    touching = np.unique(labels[cv2.dilate(warped.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)])
+    reach = np.isin(labels, touching[touching > 0])
+    if not reach.any() or not warped.any():
+        return warped
+    rows, cols = np.nonzero(warped | reach)
+    box = (float(cols.min()), float(rows.min()), float(cols.max() + 1), float(rows.max() + 1))
+    proposal = segmenter.propose(target_embedding, Prompts(box=box), previous_from_mask(segmenter, warped))
+    return warped | (proposal.mask & reach)
+
+
+def _nearest_fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """``values`` with every pixel outside ``valid`` set to the value of the nearest valid pixel."""
+    import cv2
+
+    if valid.all():
+        return values
+    _, labels = cv2.distanceTransformWithLabels((~valid).astype(np.uint8), cv2.DIST_L2, 3,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    return values[valid][labels - 1]
+
+
+def _drop_small(mask: np.ndarray, min_area: int) -> np.ndarray:
+    import cv2
+
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    keep = [i for i in range(1, count) if stats[i, cv2.CC_STAT_AREA] >= min_area]
+    return np.isin(labels, keep)
+
+
+def relative_pose(source: Frame, target: Frame, intrinsics: Intrinsics, depth_scale: float,
+                  source_dynamic: np.ndarray | None, target_dynamic: np.ndarray | None) -> np.ndarray:
+    """target_from_source by masked RGB-D odometry; the dynamic masks (cows) are left out of the fit."""
+    from reconstruction.odometry import OdometryConfig, frame_to_frame
+
+    depth_max = float(np.percentile(source.depth[source.depth > 0], 99)) / depth_scale + 0.5
+    estimate = frame_to_frame(source, target, intrinsics, depth_scale, source_dynamic, target_dynamic,
+                              OdometryConfig(method="hybrid", depth_max=depth_max))
+    if not estimate.ok:
+        raise BarnlabError(f"odometry from frame {source.index} to frame {target.index} failed "
+                           "(too little depth structure); static masks cannot be warped")
+    return estimate.transform
+
+
+# ----- the project-level operation ---------------------------------------
+
+
+def propagate(project, run: str, from_index: int, to_index: int, classes: list[str] | None = None,
+              segmenter_name: str = "builtin", models_dir=None,
+              target_from_source: np.ndarray | None = None, warp: WarpConfig = WarpConfig()) -> list:
+    """Propagate the annotations of frame ``from_index`` to ``to_index``; returns the stored annotations.
+
+    ``classes`` limits the classes (default: all on the source frame). Results are
+    stored in one transaction with source ``propagated``; their prompts record the
+    source frame and annotation, the method, and the segmenter prompts or the pose used.
+    ``target_from_source`` overrides the odometry pose for static classes.
+    """
+    from labeling import masks
+    from labeling.segmenters.cache import EmbeddingCache
+    from labeling.segmenters.catalog import load_segmenter, models_dir as resolve_models_dir
+
+    if from_index == to_index:
+        raise BarnlabError(f"--from and --to are both frame {from_index}; propagate needs two frames")
+    the_run = project.run(run)
+    for index in (from_index, to_index):
+        if not 0 <= index < len(the_run.frames):
+            raise BarnlabError(f"run {run!r} has no frame {index} (frames 0-{len(the_run.frames) - 1})")
+    motion = {c.name: c.motion for c in project.classes()}
+    for name in classes or ():
+        if name not in motion:
+            project.class_info(name)  # raises, naming the known classes
+    on_source = project.annotations(run, from_index)
+    selected = [a for a in on_source if classes is None or a.class_name in classes]
+    if not selected:
+        raise BarnlabError(f"frame {from_index} of run {run!r} has no annotations"
+                           + (f" of class {', '.join(classes)}" if classes else "") + " to propagate")
+    source, target = the_run.load(from_index), the_run.load(to_index)
+    segmenter = load_segmenter(segmenter_name, resolve_models_dir(models_dir))
+    embedding = EmbeddingCache(project.cache_dir, segmenter).get(run, target)
+    origin = lambda a: {"from": {"frame": from_index, "annotation": a.id}}  # noqa: E731
+
+    rows = []
+    target_dynamic = np.zeros(target.color.shape[:2], bool)
+    moving = [a for a in selected if motion[a.class_name] == "moving"]
+    flow = FlowWarp(source.color, target.color) if moving else None
+    for annotation in moving:
+        mask, prompts = track_instance(segmenter, embedding, flow(annotation.mask()))
+        if mask.any():
+            target_dynamic |= mask
+            rows.append((annotation.class_name, mask,
+                         {**origin(annotation), "method": "segmenter", "segmenter": segmenter.name,
+                          "prompts": prompts.to_json()}))
+    static = [a for a in selected if motion[a.class_name] == "static"]
+    if static:
+        if source.depth is None or target.depth is None:
+            raise BarnlabError(f"run {run!r} has no depth on frame {from_index if source.depth is None else to_index}"
+                               "; static classes are propagated through depth")
+        pose = target_from_source
+        if pose is None:
+            source_dynamic = np.zeros(source.color.shape[:2], bool)
+            for annotation in on_source:
+                if motion[annotation.class_name] == "moving":
+                    source_dynamic |= annotation.mask()
+            pose = relative_pose(source, target, the_run.intrinsics, the_run.depth_scale,
+                                 source_dynamic, target_dynamic)
+        k, scale = the_run.intrinsics, the_run.depth_scale
+        unseen = unseen_in_source(target.depth, source.depth, k, scale, pose, warp)
+        for annotation in static:
+            warped = warp_static_mask(annotation.mask(), source.depth, target.depth, k, scale, pose, warp)
+            mask = extend_into_unseen(segmenter, embedding, warped, unseen)
+            if mask.any():
+                rows.append((annotation.class_name, mask,
+                             {**origin(annotation), "method": "depth_warp", "segmenter": segmenter.name,
+                              "target_from_source": np.asarray(pose).round(6).tolist()}))
+    stored = project.add_annotations((run, to_index, name, masks.encode(mask), "propagated", prompts)
+                                     for name, mask, prompts in rows)
+    return project.annotations(run, to_index)[-stored:] if stored else []
