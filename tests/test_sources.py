@@ -108,7 +108,7 @@ def test_tum_nearest_timestamp_association_matches_associations_file(fr1_rpy: Pa
     run = project.run(import_run(project, folder).name)
     rows = association_rows(fr1_rpy)
     assert [(f.timestamp, f.depth_timestamp) for f in run.frames] == [(float(r[0]), float(r[2])) for r in rows]
-    assert run.meta["paired_from"].startswith("nearest timestamp")
+    assert run.meta["paired_from"] == "nearest timestamp within 0.02 s; 0 colour frames without depth left out"
 
 
 def test_associate_is_greedy_unique_and_bounded() -> None:
@@ -244,6 +244,24 @@ def test_cli_reports_bad_input_in_one_line(tmp_path: Path, capsys) -> None:
     assert main(["import", str(tmp_path / "project"), str(tmp_path / "empty")]) == 1
     err = capsys.readouterr().err.strip()
     assert err == f"barnlab: error: {tmp_path / 'empty'}: folder is empty"
+
+
+def test_cli_format_and_option_errors(fr1_rpy: Path, tmp_path: Path, capsys) -> None:
+    folder = tmp_path / "project"
+    main(["new", str(folder)])
+    assert main(["import", str(folder), str(fr1_rpy), "--format", "folders"]) == 1
+    assert "depth image is missing for colour 1305031229.528748.png" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["import", str(folder), str(fr1_rpy), "--intrinsics", "517,516,318"])
+    assert exit_.value.code == 2 and "expected four numbers fx,fy,cx,cy" in capsys.readouterr().err
+    assert main(["import", str(folder), str(fr1_rpy), "--name", "fr1", "--camera", "tum-fr3", "--stride", "10",
+                 "--depth-scale", "5208"]) == 0
+    assert "imported run 'fr1': 120 frames, 12 for labeling (tum)" in capsys.readouterr().out
+    assert main(["import", str(folder), str(fr1_rpy), "--name", "fr1"]) == 1
+    assert "a run named 'fr1' already exists" in capsys.readouterr().err
+    with Project.open(folder) as project:
+        run = project.run("fr1")
+    assert run.intrinsics.fx == 535.4 and run.depth_scale == 5208 and run.meta["camera"] == "tum-fr3"
 
 
 # ----- image folders ------------------------------------------------------
@@ -389,6 +407,17 @@ def test_bag_extracted_once_into_project(tmp_path: Path, project: Project, monke
         np.testing.assert_array_equal(frame.depth, frames[i][2])
     assert [p.name for p in (project.folder / "runs").iterdir()] == ["barn_run_07"]
     assert (9, 9, "extracting .bag frames") in calls
+
+
+def test_bag_in_bgr_order(tmp_path: Path, project: Project, monkeypatch) -> None:
+    frames = bag_frames(2)
+    reader = TestDoubleBagReader([(t, c[..., ::-1].copy(), d) for t, c, d in frames])
+    reader.metadata.color_format = "BGR8"
+    monkeypatch.setattr(bag, "make_reader", lambda: reader)
+    source = tmp_path / "bgr.bag"
+    source.write_bytes(b"#ROSBAG V2.0\n")
+    run = project.run(import_run(project, source).name)
+    np.testing.assert_array_equal(run.load(1).color, frames[1][1])
 
 
 def test_bag_cancel_and_bad_frame_leave_project_unchanged(tmp_path: Path, project: Project, monkeypatch) -> None:

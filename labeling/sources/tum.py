@@ -41,8 +41,10 @@ def read(folder: Path, options: ImportOptions, progress: Progress = silent) -> R
         check_increasing([f.timestamp for f in raw], associations, [f.color_path.name for f in raw])
         paired_from = "associations.txt"
     else:
-        raw = associate(_list(folder / "rgb.txt"), _list(folder / "depth.txt"))
-        paired_from = f"nearest timestamp within {MAX_DIFFERENCE} s"
+        colors = _list(folder / "rgb.txt")
+        raw = associate(colors, _list(folder / "depth.txt"))
+        paired_from = (f"nearest timestamp within {MAX_DIFFERENCE} s; {len(colors) - len(raw)} colour frames "
+                       "without depth left out")
     if not raw:
         raise InputError(folder, "no colour frame has a depth frame within "
                          f"{MAX_DIFFERENCE} s (check rgb.txt and depth.txt)")
