@@ -20,7 +20,6 @@ COMMAND_MODULES = (
     "evaluate",
     "propagation",
     "dataset",
-    "reconstruct",
 )
 
 
