@@ -181,7 +181,7 @@ def test_truncated_image_is_caught_on_decode(tmp_path: Path) -> None:
 
 def test_colour_depth_size_mismatch(fr1_rpy: Path, tmp_path: Path, project: Project) -> None:
     folder = tum_copy(fr1_rpy, tmp_path / "fr1")
-    victim = sorted((folder / "depth").iterdir())[0]
+    victim = sorted((folder / "depth").iterdir())[3]  # mid-run: found from the PNG header, without decoding
     cv2.imwrite(str(victim), cv2.resize(cv2.imread(str(victim), cv2.IMREAD_UNCHANGED), (320, 240),
                                         interpolation=cv2.INTER_NEAREST))
     with pytest.raises(InputError, match="depth image is 320x240 but colour .* is 640x480") as err:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,6 +14,7 @@ from labeling.run import FrameRef, Intrinsics, Run, read_color, read_depth
 
 COLOR_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 DEPTH_SUFFIXES = (".png", ".tif", ".tiff")
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_END = b"IEND\xaeB`\x82"
 _JPEG_END = b"\xff\xd9"
 
@@ -40,8 +42,6 @@ class RawFrame:
 
 def number_frames(raw: list[RawFrame], stride: int) -> list[FrameRef]:
     """Index frames 0..n-1 and mark every ``stride``-th one (from the first) for labeling."""
-    if stride < 1:
-        raise ValueError(f"stride must be >= 1, got {stride}")
     return [FrameRef(i, f.timestamp, f.color_path, f.depth_path, f.depth_timestamp, i % stride == 0)
             for i, f in enumerate(raw)]
 
@@ -75,50 +75,62 @@ def image_size(path: Path, depth: bool = False) -> tuple[int, int]:
 def validate_run(run: Run, progress: Progress = silent) -> None:
     """Check a run cheaply before it is stored.
 
-    Every file must exist and PNG/JPEG files must end with their end marker (this
-    catches truncated copies without decoding); the first and last frames are
-    decoded fully and their colour, depth and intrinsics sizes must agree. A frame
-    in between that is corrupt in another way fails with a clear InputError when
-    it is decoded (``Run.load``).
+    Every file must exist and be non-empty; PNG and JPEG files must end with
+    their end marker (this catches truncated copies without decoding), and PNG
+    headers give each image's size, so colour, depth and camera sizes are
+    compared on every PNG frame. The first and last frames are decoded fully.
+    A frame in between that is corrupt in another way fails with a clear
+    InputError when it is decoded (``Run.load``).
     """
     total = len(run.frames)
     for done, frame in enumerate(run.frames):
-        for path, kind in ((frame.color_path, "colour"), (frame.depth_path, "depth")):
-            if path is not None:
-                check_file(path, kind)
+        color = frame.color_path, inspect_file(frame.color_path, "colour")
+        depth = (frame.depth_path, inspect_file(frame.depth_path, "depth")) if frame.depth_path else None
+        _check_sizes(run.intrinsics, color, depth)
         if done % 500 == 0:
             progress(done, total, "checking files")
+    for frame in (run.frames[0], run.frames[-1]):
+        _check_sizes(run.intrinsics, (frame.color_path, image_size(frame.color_path)),
+                     (frame.depth_path, image_size(frame.depth_path, depth=True)) if frame.depth_path else None)
     progress(total, total, "checking files")
-    k = run.intrinsics
-    for frame in {run.frames[0].index: run.frames[0], run.frames[-1].index: run.frames[-1]}.values():
-        width, height = image_size(frame.color_path)
-        if (width, height) != (k.width, k.height):
-            raise InputError(frame.color_path, f"colour image is {width}x{height} but the camera is "
-                             f"{k.width}x{k.height}")
-        if frame.depth_path is not None:
-            d_width, d_height = image_size(frame.depth_path, depth=True)
-            if (d_width, d_height) != (width, height):
-                raise InputError(frame.depth_path, f"depth image is {d_width}x{d_height} but colour "
-                                 f"{frame.color_path.name} is {width}x{height}")
 
 
-def check_file(path: Path, kind: str) -> None:
-    """Raise InputError when ``path`` is missing, empty or a PNG/JPEG without its end marker."""
+def _check_sizes(k: Intrinsics, color: tuple[Path, tuple[int, int] | None],
+                 depth: tuple[Path, tuple[int, int] | None] | None) -> None:
+    """Compare ``(path, (width, height) or None if unknown)`` of colour and depth with the camera."""
+    color_path, color_size = color
+    if color_size is not None and color_size != (k.width, k.height):
+        raise InputError(color_path, f"colour image is {color_size[0]}x{color_size[1]} but the camera is "
+                         f"{k.width}x{k.height}")
+    if depth is not None and depth[1] is not None and depth[1] != (k.width, k.height):
+        raise InputError(depth[0], f"depth image is {depth[1][0]}x{depth[1][1]} but colour {color_path.name} "
+                         f"is {k.width}x{k.height}")
+
+
+def inspect_file(path: Path, kind: str) -> tuple[int, int] | None:
+    """``(width, height)`` from a PNG header (None for other formats), without decoding.
+
+    Raises InputError when ``path`` is missing, empty, or a PNG/JPEG without its end marker.
+    """
     try:
         size = os.path.getsize(path)
     except OSError:
         raise InputError(path, f"{kind} image is missing") from None
-    suffix = path.suffix.lower()
-    marker = _PNG_END if suffix == ".png" else _JPEG_END if suffix in (".jpg", ".jpeg") else None
     if size == 0:
         raise InputError(path, f"{kind} image is empty")
+    suffix = path.suffix.lower()
+    marker = _PNG_END if suffix == ".png" else _JPEG_END if suffix in (".jpg", ".jpeg") else None
     if marker is None:
-        return
+        return None
     with open(path, "rb") as f:
+        head = f.read(24)
         f.seek(max(0, size - 64))
         tail = f.read()
     if marker not in tail:
         raise InputError(path, f"{kind} image is truncated (no {suffix[1:].upper()} end marker)")
+    if head[:8] == _PNG_SIGNATURE and head[12:16] == b"IHDR":
+        return struct.unpack(">II", head[16:24])
+    return None
 
 
 def natural_key(path: Path) -> tuple:
