@@ -1,0 +1,79 @@
+"""The frame strip: one cell per labeling frame, coloured by its state; click or drag to seek."""
+
+from __future__ import annotations
+
+from PySide6.QtCore import QRectF, QSize, Qt, Signal
+from PySide6.QtGui import QColor, QPainter, QPen
+from PySide6.QtWidgets import QSizePolicy, QWidget
+
+STATE_COLORS = {
+    "todo": "#3a3d42",
+    "labeled": "#4a90d9",
+    "in_progress": "#e0a030",
+    "done": "#43a047",
+    "skipped": "#8e8e8e",
+}
+STATE_TEXT = {"todo": "unlabeled", "labeled": "labeled", "in_progress": "in progress", "done": "done",
+              "skipped": "skipped"}
+
+
+class FrameStrip(QWidget):
+    frameChosen = Signal(int)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.order: list[int] = []
+        self.states: dict[int, str] = {}
+        self.current: int | None = None
+        self.setMinimumHeight(30)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
+        self.setMouseTracking(True)
+        self.setCursor(Qt.CursorShape.PointingHandCursor)
+
+    def sizeHint(self) -> QSize:
+        return QSize(600, 30)
+
+    def set_frames(self, order: list[int], states: dict[int, str]) -> None:
+        self.order, self.states = order, states
+        self.update()
+
+    def set_current(self, index: int | None) -> None:
+        self.current = index
+        self.update()
+
+    def _position_at(self, x: float) -> int | None:
+        if not self.order:
+            return None
+        return max(0, min(len(self.order) - 1, int(x / max(self.width(), 1) * len(self.order))))
+
+    def paintEvent(self, _event) -> None:
+        painter = QPainter(self)
+        painter.fillRect(self.rect(), QColor("#1e1f22"))
+        n = len(self.order)
+        if not n:
+            return
+        cell = self.width() / n
+        gap = 1.0 if cell >= 4 else 0.0
+        for position, index in enumerate(self.order):
+            color = QColor(STATE_COLORS[self.states.get(index, "todo")])
+            painter.fillRect(QRectF(position * cell, 4, max(cell - gap, 1.0), self.height() - 8), color)
+        if self.current in self.order:
+            position = self.order.index(self.current)
+            painter.setPen(QPen(QColor("#ffffff"), 2))
+            painter.drawRect(QRectF(position * cell, 1, max(cell, 3.0), self.height() - 2))
+
+    def mousePressEvent(self, event) -> None:
+        self._choose(event.position().x())
+
+    def mouseMoveEvent(self, event) -> None:
+        position = self._position_at(event.position().x())
+        if position is not None:
+            index = self.order[position]
+            self.setToolTip(f"frame {index}: {STATE_TEXT[self.states.get(index, 'todo')]}")
+        if event.buttons() & Qt.MouseButton.LeftButton:
+            self._choose(event.position().x())
+
+    def _choose(self, x: float) -> None:
+        position = self._position_at(x)
+        if position is not None and self.order[position] != self.current:
+            self.frameChosen.emit(self.order[position])

@@ -1,0 +1,102 @@
+"""The import dialog: every option of labeling.sources.import_run, for every format."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QDoubleSpinBox, QFileDialog, QFormLayout,
+                               QHBoxLayout, QLineEdit, QPushButton, QSpinBox, QWidget)
+
+from labeling.errors import BarnlabError
+
+FORMAT_HELP = {
+    "": "detect from the source",
+    "tum": "TUM RGB-D folder (rgb.txt, depth.txt)",
+    "folders": "image folders (color/ or rgb/ or images/, optional depth/)",
+    "bag": "RealSense .bag recording",
+    "video": "video file (.mp4 …), colour only",
+}
+
+
+class ImportDialog(QDialog):
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setWindowTitle("Import run")
+        self.setMinimumWidth(520)
+        self.source = QLineEdit()
+        self.source.setPlaceholderText("recording folder or file")
+        folder = QPushButton("Folder…")
+        folder.clicked.connect(self._browse_folder)
+        file = QPushButton("File…")
+        file.clicked.connect(self._browse_file)
+        row = QHBoxLayout()
+        row.setContentsMargins(0, 0, 0, 0)
+        row.addWidget(self.source, 1)
+        row.addWidget(folder)
+        row.addWidget(file)
+        source_row = QWidget()
+        source_row.setLayout(row)
+        self.name = QLineEdit()
+        self.name.setPlaceholderText("default: the source's name")
+        self.format = QComboBox()
+        for key, text in FORMAT_HELP.items():
+            self.format.addItem(f"{key or 'auto'} — {text}", key)
+        self.stride = QSpinBox()
+        self.stride.setRange(1, 1000)
+        self.stride.setToolTip("label every n-th frame (all frames are kept for reconstruction)")
+        self.camera = QLineEdit()
+        self.camera.setPlaceholderText("default: the recording's colour camera (bag files)")
+        self.intrinsics = QLineEdit()
+        self.intrinsics.setPlaceholderText("fx fy cx cy — default: from the source")
+        self.depth_scale = QDoubleSpinBox()
+        self.depth_scale.setRange(0.0, 100000.0)
+        self.depth_scale.setDecimals(1)
+        self.depth_scale.setSpecialValueText("from the source")
+        self.depth_scale.setToolTip("depth units per metre (TUM: 5000, RealSense: 1000)")
+        self.fps = QDoubleSpinBox()
+        self.fps.setRange(0.0, 1000.0)
+        self.fps.setSpecialValueText("from the source")
+        form = QFormLayout(self)
+        form.addRow("&Source", source_row)
+        form.addRow("&Name", self.name)
+        form.addRow("&Format", self.format)
+        form.addRow("S&tride", self.stride)
+        form.addRow("&Camera", self.camera)
+        form.addRow("&Intrinsics", self.intrinsics)
+        form.addRow("&Depth scale", self.depth_scale)
+        form.addRow("Frame &rate", self.fps)
+        buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
+        buttons.button(QDialogButtonBox.StandardButton.Ok).setText("Import")
+        buttons.accepted.connect(self.accept)
+        buttons.rejected.connect(self.reject)
+        form.addRow(buttons)
+
+    def _browse_folder(self) -> None:
+        path = QFileDialog.getExistingDirectory(self, "Recording folder")
+        if path:
+            self.source.setText(path)
+
+    def _browse_file(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Recording file", "",
+                                              "Recordings (*.bag *.mp4 *.avi *.mov *.mkv);;All files (*)")
+        if path:
+            self.source.setText(path)
+
+    def options(self) -> dict:
+        """Keyword arguments for ``import_run`` (after ``project``); raises BarnlabError on bad input."""
+        source = self.source.text().strip()
+        if not source:
+            raise BarnlabError("choose a recording to import")
+        intrinsics = None
+        if self.intrinsics.text().strip():
+            try:
+                values = tuple(float(v) for v in self.intrinsics.text().replace(",", " ").split())
+            except ValueError:
+                values = ()
+            if len(values) != 4:
+                raise BarnlabError(f"intrinsics must be four numbers fx fy cx cy, got {self.intrinsics.text()!r}")
+            intrinsics = values
+        return {"source": Path(source).expanduser(), "name": self.name.text().strip() or None,
+                "format": self.format.currentData() or None, "stride": self.stride.value(),
+                "camera": self.camera.text().strip() or None, "intrinsics": intrinsics,
+                "depth_scale": self.depth_scale.value() or None, "fps": self.fps.value() or None}

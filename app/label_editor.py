@@ -1,0 +1,419 @@
+"""The labeling state of the window: project, run, frame, prompts, proposal, undo stack, background work.
+
+Widgets call its methods and redraw on its signals; the pixel work is done by labeling/.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from PySide6.QtCore import QObject, Signal
+from PySide6.QtGui import QUndoStack
+
+from app.undo_commands import (AddAnnotationCommand, DeleteAnnotationCommand, FrameStatusCommand,
+                               PromptCommand, PropagationCommand, UpdateAnnotationCommand)
+from app.workers import Task, TaskRunner
+from labeling import mask_edit, overlay
+from labeling.errors import BarnlabError
+from labeling.frame_state import frame_states, next_unlabeled
+from labeling.project import Annotation, ClassInfo, Project
+from labeling.run import Frame, Run
+from labeling.segmenters.base import Prompts, Proposal, Segmenter
+from labeling.segmenters.cache import EmbeddingCache
+
+PREFETCH_AHEAD = 3  # frames after the current one whose embeddings are computed in the background
+UNDO_LIMIT = 200
+
+
+class LabelEditor(QObject):
+    projectChanged = Signal()
+    runChanged = Signal()
+    frameChanged = Signal()
+    annotationsChanged = Signal()
+    proposalChanged = Signal()
+    statesChanged = Signal()
+    classChanged = Signal()
+    segmenterChanged = Signal()
+    embeddingProgress = Signal(int, int)  # frames of the run with a cached embedding, labeling frames
+    busy = Signal(str, int, int)  # background job text, done, total (total 0: finished)
+    error = Signal(object)
+    message = Signal(str)
+
+    def __init__(self, parent: QObject | None = None):
+        super().__init__(parent)
+        self.undo_stack = QUndoStack(self)
+        self.undo_stack.setUndoLimit(UNDO_LIMIT)
+        self.embedder = TaskRunner(1, self)
+        self.proposer = TaskRunner(1, self)
+        self.jobs = TaskRunner(1, self)
+        self.project: Project | None = None
+        self.run: Run | None = None
+        self.order: list[int] = []  # labeling frame indices of the run
+        self.states: dict[int, str] = {}
+        self.index: int | None = None
+        self.frame: Frame | None = None
+        self.annotations: list[Annotation] = []  # of the current frame, drawn in this order
+        self.masks: list[np.ndarray] = []
+        self.selected_id: int | None = None
+        self.prompts = Prompts()
+        self.proposal: Proposal | None = None
+        self.class_name: str | None = None
+        self.radius = 8
+        self.segmenter: Segmenter | None = None
+        self.segmenter_name = "builtin"
+        self.models_dir: Path | None = None
+        self.cache: EmbeddingCache | None = None
+        self._embedded: set[int] = set()
+        self._embedding_jobs: dict[int, Task] = {}
+        self._embed_locks: dict[tuple[str, int], threading.Lock] = {}
+        self._embed_locks_guard = threading.Lock()
+        self._generation = 0
+        self._reported: set[str] = set()
+
+    # ----- project, segmenter, run --------------------------------------------
+
+    def set_project(self, project: Project | None) -> None:
+        self.cancel_background()
+        if self.project is not None:
+            self.project.close()
+        self.project, self.run, self.index, self.frame = project, None, None, None
+        self.order, self.states, self.annotations, self.masks = [], {}, [], []
+        self.prompts, self.proposal, self.selected_id = Prompts(), None, None
+        self.undo_stack.clear()
+        classes = self.classes()
+        self.class_name = classes[0].name if classes else None
+        self._make_cache()
+        self.projectChanged.emit()
+        self.classChanged.emit()
+        runs = project.runs() if project else []
+        if runs:
+            self.open_run(runs[0].name)
+        else:
+            self.runChanged.emit()
+            self.frameChanged.emit()
+
+    def set_segmenter(self, segmenter: Segmenter, name: str, models_dir: Path | None) -> None:
+        self.embedder.shutdown()
+        self.segmenter, self.segmenter_name, self.models_dir = segmenter, name, models_dir
+        self._make_cache()
+        self.segmenterChanged.emit()
+        if self.run is not None:
+            self._count_embeddings()
+            self._prefetch()
+        if not self.prompts.is_empty():
+            self._request_proposal(self.proposal)
+
+    def _make_cache(self) -> None:
+        self.cache = None
+        if self.project is not None and self.segmenter is not None:
+            self.cache = EmbeddingCache(self.project.cache_dir, self.segmenter)
+
+    def classes(self) -> list[ClassInfo]:
+        return self.project.classes() if self.project else []
+
+    def select_class(self, name: str) -> None:
+        self.class_name = name
+        self.classChanged.emit()
+        self.proposalChanged.emit()
+
+    def open_run(self, name: str) -> None:
+        self.run = self.project.run(name)
+        self.order = [f.index for f in self.run.labeling_frames()]
+        self.states = frame_states(self.project, name)
+        self.index = None
+        self._embedded = set()
+        self._count_embeddings()
+        self.runChanged.emit()
+        self.statesChanged.emit()
+        if self.order:
+            start = next((i for i in self.order if self.states[i] == "todo"), self.order[0])
+            self.go_to(start)
+
+    def _count_embeddings(self) -> None:
+        if self.cache is not None and self.run is not None:
+            self._embedded = {i for i in self.order if self.cache.has(self.run.name, i)}
+        self.embeddingProgress.emit(len(self._embedded), len(self.order))
+
+    # ----- frames --------------------------------------------------------
+
+    def go_to(self, index: int) -> None:
+        """Show frame ``index`` (prompts are cleared); an unreadable frame is reported and shown empty."""
+        self.index = index
+        self.prompts, self.proposal, self.selected_id = Prompts(), None, None
+        self._generation += 1
+        try:
+            self.frame = self.run.load(index)
+        except BarnlabError as exc:
+            self.frame = None
+            self.error.emit(exc)
+        self._load_annotations()
+        self.frameChanged.emit()
+        self.annotationsChanged.emit()
+        self.proposalChanged.emit()
+        self._prefetch()
+
+    def show_frame(self, run_name: str, index: int) -> None:
+        """Make ``index`` of ``run_name`` the current frame unless it already is (used by undo)."""
+        if self.run is None or self.run.name != run_name:
+            self.open_run(run_name)
+        if self.index != index:
+            self.go_to(index)
+
+    def step(self, delta: int) -> None:
+        if not self.order:
+            return
+        position = self.order.index(self.index) if self.index in self.order else 0
+        self.go_to(self.order[max(0, min(len(self.order) - 1, position + delta))])
+
+    def go_next_unlabeled(self) -> None:
+        target = next_unlabeled(self.states, self.index)
+        if target is None:
+            self.message.emit("Every frame of this run is labeled, done or skipped")
+        else:
+            self.go_to(target)
+
+    def set_status(self, status: str) -> None:
+        if self.index is not None:
+            self.undo_stack.push(FrameStatusCommand(self, status))
+
+    def states_changed(self) -> None:
+        self.states = frame_states(self.project, self.run.name)
+        self.statesChanged.emit()
+
+    # ----- annotations ---------------------------------------------------
+
+    def _load_annotations(self) -> None:
+        priority = {c.name: c.priority for c in self.classes()}
+        found = self.project.annotations(self.run.name, self.index) if self.index is not None else []
+        self.annotations = sorted(found, key=lambda a: (priority.get(a.class_name, 0), a.id))
+        self.masks = [a.mask() for a in self.annotations]
+
+    def annotations_changed(self, select: int | None = None) -> None:
+        self.selected_id = select
+        self._load_annotations()
+        self.annotationsChanged.emit()
+        self.states_changed()
+
+    def overlay(self, opacity: float, hidden: set[str]) -> np.ndarray | None:
+        """RGBA image of the current frame's visible annotations, or None when there is no frame."""
+        if self.frame is None:
+            return None
+        colors = {c.name: overlay.hex_rgb(c.color) for c in self.classes()}
+        layers, highlight = [], None
+        for annotation, mask in zip(self.annotations, self.masks):
+            if annotation.class_name in hidden:
+                continue
+            if annotation.id == self.selected_id:
+                highlight = len(layers)
+            layers.append((mask, colors[annotation.class_name]))
+        return overlay.compose_overlay(self.frame.color.shape[:2], layers, opacity, highlight)
+
+    def annotation_at(self, x: float, y: float, hidden: set[str]) -> Annotation | None:
+        visible = [(a, m) for a, m in zip(self.annotations, self.masks) if a.class_name not in hidden]
+        hit = overlay.annotation_at([m for _, m in visible], x, y)
+        return None if hit is None else visible[hit][0]
+
+    def select_annotation(self, annotation_id: int | None) -> None:
+        self.selected_id = annotation_id
+        self.annotationsChanged.emit()
+
+    def delete(self, annotation: Annotation | None) -> None:
+        if annotation is None:
+            self.message.emit("No annotation selected or under the cursor")
+            return
+        self.undo_stack.push(DeleteAnnotationCommand(self, annotation))
+
+    def accept(self) -> None:
+        if self.proposal is None or not self.proposal.mask.any():
+            self.message.emit("No proposal to accept: click on the object first")
+            return
+        if self.class_name is None:
+            self.message.emit("No class to accept into")
+            return
+        source = "manual" if self.prompts.is_empty() else "prompt"
+        self.undo_stack.push(AddAnnotationCommand(self, self.class_name, self.proposal.mask, source))
+
+    # ----- prompts and proposal -----------------------------------------------
+
+    def add_point(self, x: float, y: float, positive: bool) -> None:
+        if not self._inside(x, y):
+            return
+        point = (round(x, 1), round(y, 1))
+        p = self.prompts
+        prompts = (dataclasses.replace(p, positive=p.positive + (point,)) if positive
+                   else dataclasses.replace(p, negative=p.negative + (point,)))
+        self.undo_stack.push(PromptCommand(self, "Add positive point" if positive else "Add negative point",
+                                           prompts, None, recompute=True))
+
+    def set_box(self, x0: float, y0: float, x1: float, y1: float) -> None:
+        if self.frame is None:
+            return
+        h, w = self.frame.color.shape[:2]
+        box = (max(0.0, x0), max(0.0, y0), min(float(w), x1), min(float(h), y1))
+        if box[2] - box[0] < 2 or box[3] - box[1] < 2:
+            return
+        prompts = dataclasses.replace(self.prompts, box=tuple(round(v, 1) for v in box))
+        self.undo_stack.push(PromptCommand(self, "Draw box", prompts, None, recompute=True))
+
+    def clear_prompts(self) -> None:
+        if not self.prompts.is_empty() or self.proposal is not None:
+            self.undo_stack.push(PromptCommand(self, "Clear prompts", Prompts(), None, recompute=False))
+
+    def stroke(self, points: list[tuple[float, float]], erase: bool) -> None:
+        """A brush (or eraser) stroke: edits the selected annotation, else the pending proposal."""
+        if self.frame is None:
+            return
+        name = "Erase" if erase else "Brush"
+        selected = next((a for a in self.annotations if a.id == self.selected_id), None)
+        if selected is not None:
+            mask = mask_edit.stroke(selected.mask(), points, self.radius, not erase)
+            self.undo_stack.push(UpdateAnnotationCommand(self, selected, mask, f"{name} {selected.class_name}"))
+            return
+        base = self.proposal.mask if self.proposal is not None else np.zeros(self.frame.color.shape[:2], bool)
+        mask = mask_edit.stroke(base, points, self.radius, not erase)
+        proposal = (Proposal(mask, 1.0) if self.proposal is None
+                    else dataclasses.replace(self.proposal, mask=mask))
+        self.undo_stack.push(PromptCommand(self, f"{name} proposal", self.prompts, proposal, recompute=False))
+
+    def set_prompt_state(self, prompts: Prompts, proposal: Proposal | None, recompute: bool,
+                         previous: Proposal | None = None) -> None:
+        self.prompts = prompts
+        self._generation += 1
+        if recompute and not prompts.is_empty():
+            self.proposal = previous
+            self._request_proposal(previous)
+        else:
+            self.proposal = proposal
+        self.proposalChanged.emit()
+
+    def proposal_outline(self) -> list[np.ndarray]:
+        return [] if self.proposal is None else overlay.mask_outline(self.proposal.mask)
+
+    def _inside(self, x: float, y: float) -> bool:
+        if self.frame is None:
+            return False
+        h, w = self.frame.color.shape[:2]
+        return 0 <= x < w and 0 <= y < h
+
+    def _request_proposal(self, previous: Proposal | None) -> None:
+        if self.cache is None or self.frame is None:
+            if self.segmenter is None:
+                self.message.emit("The segmenter is still loading; the proposal follows")
+            return
+        generation, frame, prompts, cache, segmenter = (self._generation, self.frame, self.prompts, self.cache,
+                                                        self.segmenter)
+        run_name, embed = self.run.name, self._embed
+
+        def job(_progress):
+            return segmenter.propose(embed(cache, run_name, frame), prompts, previous)
+
+        task = Task(job, "proposal")
+        task.signals.finished.connect(lambda result: self._embedding_done(run_name, frame.index))
+        task.signals.finished.connect(lambda result: self._proposal_done(generation, result))
+        task.signals.failed.connect(self._background_failed)
+        self.proposer.clear_queued()
+        self.proposer.start(task)
+
+    def _proposal_done(self, generation: int, proposal: Proposal) -> None:
+        if generation == self._generation:
+            self.proposal = proposal
+            self.proposalChanged.emit()
+
+    # ----- background embeddings ---------------------------------------------
+
+    def _prefetch(self) -> None:
+        if self.cache is None or self.index not in self.order:
+            return
+        self.embedder.clear_queued()
+        self._embedding_jobs = {i: t for i, t in self._embedding_jobs.items() if t.started.is_set()}
+        position = self.order.index(self.index)
+        run, cache = self.run, self.cache
+        for priority, index in enumerate(self.order[position:position + 1 + PREFETCH_AHEAD]):
+            if index in self._embedded or index in self._embedding_jobs:
+                continue
+            task = Task(lambda _progress, i=index: self._embed(cache, run.name, run.load(i)),
+                        f"embedding frame {index}")
+            task.signals.finished.connect(lambda _e, r=run.name, i=index: self._embedding_done(r, i))
+            task.signals.failed.connect(lambda exc, i=index: self._embedding_failed(i, exc))
+            self._embedding_jobs[index] = task
+            self.embedder.start(task, PREFETCH_AHEAD - priority)
+
+    def _embed(self, cache: EmbeddingCache, run_name: str, frame: Frame):
+        """The frame's embedding; one lock per frame so the prefetcher and a proposal never both compute it."""
+        with self._embed_locks_guard:
+            lock = self._embed_locks.setdefault((run_name, frame.index), threading.Lock())
+        with lock:
+            return cache.get(run_name, frame)
+
+    def _embedding_done(self, run_name: str, index: int) -> None:
+        if index in self._embedding_jobs and self._embedding_jobs[index].done.is_set():
+            del self._embedding_jobs[index]
+        if self.run is not None and self.run.name == run_name and index not in self._embedded:
+            self._embedded.add(index)
+            self.embeddingProgress.emit(len(self._embedded), len(self.order))
+
+    def _embedding_failed(self, index: int, exc: BaseException) -> None:
+        self._embedding_jobs.pop(index, None)
+        self._background_failed(exc)
+
+    def _background_failed(self, exc: BaseException) -> None:
+        """Report each distinct background error once (prefetching would repeat it for every frame)."""
+        text = f"{type(exc).__name__}: {exc}"
+        if text not in self._reported:
+            self._reported.add(text)
+            self.error.emit(exc)
+
+    # ----- propagation ---------------------------------------------------
+
+    def propagate(self) -> None:
+        """Propagate this frame's masks to the next labeling frame of the run, then show that frame."""
+        if self.index is None or not self.annotations:
+            self.message.emit("This frame has no annotations to propagate")
+            return
+        if self.jobs.busy():
+            self.message.emit("A background job is still running")
+            return
+        position = self.order.index(self.index)
+        if position + 1 >= len(self.order):
+            self.message.emit("This is the last frame of the run")
+            return
+        folder, run_name, start, target = self.project.folder, self.run.name, self.index, self.order[position + 1]
+        segmenter_name, models_dir = self.segmenter_name, self.models_dir
+
+        def job(_progress):
+            from labeling.propagation import propagate
+
+            with Project.open(folder) as project:
+                return propagate(project, run_name, start, target, segmenter_name=segmenter_name,
+                                 models_dir=models_dir)
+
+        text = f"Propagate frame {start} → {target}"
+        self.run_job(job, text, lambda created: self._propagated(run_name, target, created, text))
+
+    def _propagated(self, run_name: str, target: int, created: list[Annotation], text: str) -> None:
+        self.show_frame(run_name, target)
+        self.undo_stack.push(PropagationCommand(self, list(created), text))
+        self.message.emit(f"{text}: {len(created)} masks")
+
+    def run_job(self, function: Callable, text: str, on_done: Callable) -> Task:
+        """Run long work (import, demo, propagation) in the background with progress in the status bar."""
+        task = Task(function, text)
+        task.signals.progress.connect(lambda done, total, _t: self.busy.emit(text, done, max(total, 1)))
+        task.signals.finished.connect(lambda result: (self.busy.emit(text, 0, 0), on_done(result)))
+        task.signals.failed.connect(lambda exc: (self.busy.emit(text, 0, 0), self.error.emit(exc)))
+        self.busy.emit(text, 0, 1)
+        return self.jobs.start(task)
+
+    def cancel_jobs(self) -> None:
+        for runner in (self.jobs, self.proposer, self.embedder):
+            runner.cancel_all()
+
+    def cancel_background(self) -> None:
+        """Cancel all background work and wait for it (used before switching project and on quit)."""
+        for runner in (self.jobs, self.proposer, self.embedder):
+            runner.shutdown()
+        self._embedding_jobs = {}

@@ -1,0 +1,1 @@
+"""Test doubles, named as such."""
