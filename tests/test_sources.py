@@ -327,6 +327,9 @@ def test_folder_errors(tmp_path: Path, project: Project) -> None:
     shutil.rmtree(folder / "depth")
     with pytest.raises(InputError, match="says 640x480 but frame0.png is 64x48"):
         import_run(project, folder)
+    (folder / "camera.json").write_text('{"width": 64, "height": 48, "fx": "sixty"}')
+    with pytest.raises(InputError, match="camera.json: lacks a number for fx, fy, cx, cy"):
+        import_run(project, folder)
     (folder / "timestamps.txt").write_text("0.1\n0.2\n")
     with pytest.raises(InputError, match="lists 2 timestamps for 3 colour images"):
         import_run(project, folder, intrinsics=(60, 60, 32, 24))

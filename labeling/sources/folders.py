@@ -29,6 +29,7 @@ COLOR_FOLDERS = ("color", "rgb", "images")
 DEPTH_FOLDER = "depth"
 DEPTH_SCALE = 1000.0
 FPS = 15.0
+CAMERA_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
 _DECIMAL = re.compile(r"^\d+\.\d+$")
 
 
@@ -51,7 +52,7 @@ def read(folder: Path, options: ImportOptions, progress: Progress = silent) -> R
            for t, c, d in zip(timestamps, colors, depths or [None] * len(colors))]
     camera = _camera_json(folder)
     width, height = image_size(colors[0])
-    values = options.intrinsics or (tuple(camera[k] for k in ("fx", "fy", "cx", "cy")) if camera else None)
+    values = options.intrinsics or (tuple(camera[k] for k in CAMERA_KEYS[2:]) if camera else None)
     if values is not None:
         intrinsics, source = pinhole(values, width, height), "explicit" if options.intrinsics else "camera.json"
     elif depths is None:
@@ -103,9 +104,9 @@ def _listed_timestamps(listing: Path, colors: list[Path]) -> list[float]:
     if len(rows) != len(colors):
         raise InputError(listing, f"lists {len(rows)} timestamps for {len(colors)} colour images")
     try:
-        times = {Path(r[1]).stem: float(r[0]) for r in rows} if all(len(r) > 1 for r in rows) else None
-        if times is None:
+        if not all(len(r) > 1 for r in rows):
             return [float(r[0]) for r in rows]
+        times = {Path(r[1]).stem: float(r[0]) for r in rows}
     except ValueError as exc:
         raise InputError(listing, f"holds a line that is not 'timestamp [filename]' ({exc})") from None
     missing = [c.name for c in colors if c.stem not in times]
@@ -120,9 +121,13 @@ def _camera_json(folder: Path) -> dict | None:
         return None
     try:
         camera = json.loads(path.read_text())
-        missing = [k for k in ("width", "height", "fx", "fy", "cx", "cy") if k not in camera]
-    except (json.JSONDecodeError, TypeError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"is not a JSON object ({exc})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"is not valid JSON ({exc})") from None
+    if not isinstance(camera, dict):
+        raise InputError(path, "must hold a JSON object with width, height, fx, fy, cx, cy, depth_scale")
+    missing = [k for k in CAMERA_KEYS if not isinstance(camera.get(k), (int, float))]
+    if not isinstance(camera.get("depth_scale", DEPTH_SCALE), (int, float)):
+        missing.append("depth_scale")
     if missing:
-        raise InputError(path, f"lacks {', '.join(missing)}")
+        raise InputError(path, f"lacks a number for {', '.join(missing)}")
     return camera
