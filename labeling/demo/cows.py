@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from labeling.demo.raycast import Ellipsoid
+from labeling.demo.raycast import Ellipsoid, rotate
 from labeling.demo.textures import NoiseTile
 
 PLATFORM_Z = 0.2
@@ -20,7 +20,7 @@ COATS = {
     "fleckvieh": ((0.50, 0.30, 0.17), (0.92, 0.89, 0.83)),
 }
 _HEAD_UP = (np.array([1.0, 0.0, 1.3]), np.array([0.6, 0.0, -0.8]))
-_HEAD_DOWN = (np.array([1.32, 0.0, 0.26]), np.array([0.35, 0.0, -0.94]))
+_HEAD_DOWN = (np.array([1.5, 0.0, 0.18]), np.array([0.45, 0.0, -0.89]))
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class Cow:
         """0 (head up) .. 1 (muzzle in the feed)."""
         if self.reach_period == 0.0:
             return 0.15
-        return float(np.clip(0.55 + 0.8 * np.sin(2 * np.pi * t / self.reach_period + self.phase), 0.0, 1.0))
+        return float(np.clip(0.9 + 0.5 * np.sin(2 * np.pi * t / self.reach_period + self.phase), 0.0, 1.0))
 
     def parts(self, t: float) -> list[Ellipsoid]:
         """The cow's ellipsoids at time ``t`` in world coordinates."""
@@ -84,9 +84,9 @@ class Cow:
         ou, ow = self.patch_offset
 
         def material(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
-            local = (points - origin) @ rotation
+            local = rotate(points - origin, rotation.T)
             u, v, w = local[:, 0], local[:, 1], local[:, 2]
-            field = self.patches.sample(u + ou + 0.35 * v, w + ow + 0.45 * np.abs(v))
+            field = self.patches.sample(u + v + ou, w + 0.8 * v - 0.5 * u + ow)
             dark_share = np.clip((field - 0.1) * 3.0, 0.0, 1.0)
             dark_share = np.where(w < 0.25, dark_share * 0.3, dark_share)  # pale lower legs
             return light * (1 - dark_share[:, None]) + dark * dark_share[:, None]

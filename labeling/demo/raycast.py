@@ -14,8 +14,15 @@ from typing import Callable
 import numpy as np
 
 NEAR = 0.05
+FAR = 1e3  # stands in for infinite box bounds when projecting them
 # material(points, normals) -> RGB albedo in [0, 1], both (M, 3)
 Material = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def rotate(vectors: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``vectors @ matrix.T`` for (..., 3) arrays, written out so that no multi-threaded BLAS call is made
+    (which is slow for tall thin products on a busy machine)."""
+    return vectors[..., 0:1] * matrix[:, 0] + vectors[..., 1:2] * matrix[:, 1] + vectors[..., 2:3] * matrix[:, 2]
 
 
 @dataclass
@@ -114,9 +121,9 @@ class Ellipsoid(Primitive):
     def intersect(self, origin, dirs):
         to_unit = (self.rotation / self.semi).T  # S^-1 R^T
         o = to_unit @ (origin - self.center)
-        d = dirs @ to_unit.T
+        d = rotate(dirs, to_unit)
         a = np.einsum("ij,ij->i", d, d)
-        b = 2 * d @ o
+        b = 2 * (d * o).sum(axis=1)
         c = o @ o - 1.0
         disc = b * b - 4 * a * c
         with np.errstate(invalid="ignore"):
@@ -124,20 +131,20 @@ class Ellipsoid(Primitive):
         return np.where((disc >= 0) & (t > NEAR), t, np.inf)
 
     def normals(self, points):
-        local = (points - self.center) @ self.rotation
-        n = (local / self.semi ** 2) @ self.rotation.T
+        local = rotate(points - self.center, self.rotation.T)
+        n = rotate(local / self.semi ** 2, self.rotation)
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
 @dataclass
 class HeightField(Primitive):
-    """Surface ``z = height(x, y)`` inside the box ``lo``..``hi`` (height 0 outside), found by ray marching."""
+    """Surface ``z = height(x, y)`` inside the box ``lo``..``hi`` (height 0 outside): ray marching, then regula falsi."""
 
     height: Callable[[np.ndarray, np.ndarray], np.ndarray] = lambda x, y: np.zeros_like(x)
     lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
     hi: np.ndarray = field(default_factory=lambda: np.ones(3))
-    steps: int = 20
-    refine: int = 8
+    steps: int = 12
+    refine: int = 4
 
     def bounds(self):
         return np.asarray(self.lo, float), np.asarray(self.hi, float)
@@ -152,19 +159,21 @@ class HeightField(Primitive):
         d = dirs[rays]
         ts = t_in[rays, None] + (t_out[rays] - t_in[rays])[:, None] * np.linspace(0.0, 1.0, self.steps + 1)
         points = origin + ts[..., None] * d[:, None, :]
-        below = points[..., 2] <= self.height(points[..., 0], points[..., 1])
-        first = np.argmax(below, axis=1)
-        found = below[np.arange(len(rays)), first] & (first > 0)
-        rays, d, first, ts = rays[found], d[found], first[found], ts[found]
+        gap = points[..., 2] - self.height(points[..., 0], points[..., 1])  # > 0 above the surface
+        first = np.argmax(gap <= 0, axis=1)
         rows = np.arange(len(rays))
-        lo_t, hi_t = ts[rows, first - 1], ts[rows, first]
-        for _ in range(self.refine):
-            mid = 0.5 * (lo_t + hi_t)
-            p = origin + mid[:, None] * d
-            under = p[:, 2] <= self.height(p[:, 0], p[:, 1])
-            hi_t = np.where(under, mid, hi_t)
-            lo_t = np.where(under, lo_t, mid)
-        result[rays] = hi_t
+        found = (gap[rows, first] <= 0) & (first > 0)
+        rays, d, rows, first = rays[found], d[found], rows[found], first[found]
+        a, b = ts[rows, first - 1], ts[rows, first]
+        fa, fb = gap[rows, first - 1], gap[rows, first]
+        for _ in range(self.refine):  # regula falsi on the bracketing samples
+            c = a - fa * (b - a) / (fb - fa)
+            p = origin + c[:, None] * d
+            fc = p[:, 2] - self.height(p[:, 0], p[:, 1])
+            above = fc > 0
+            a, fa = np.where(above, c, a), np.where(above, fc, fa)
+            b, fb = np.where(above, b, c), np.where(above, fb, fc)
+        result[rays] = np.where(fa < -fb, a, b)
         return result
 
     def normals(self, points):
@@ -178,9 +187,12 @@ class HeightField(Primitive):
 
 def _slabs(lo, hi, origin, dirs) -> tuple[np.ndarray, np.ndarray]:
     """Entry and exit ``t`` of each ray through the axis-aligned box ``lo``..``hi`` (entry > exit: a miss)."""
-    inv = 1.0 / np.where(dirs == 0.0, 1e-12, dirs)
-    t1 = (np.asarray(lo) - origin) * inv
-    t2 = (np.asarray(hi) - origin) * inv
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    axes = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))  # unbounded axes never limit a ray
+    d = dirs[:, axes]
+    inv = 1.0 / np.where(d == 0.0, 1e-12, d)
+    t1 = (lo[axes] - origin[axes]) * inv
+    t2 = (hi[axes] - origin[axes]) * inv
     near, far = np.minimum(t1, t2), np.maximum(t1, t2)
     return near.max(axis=1), far.min(axis=1)
 
@@ -200,15 +212,16 @@ def cast(primitives: list[Primitive], world_from_camera: np.ndarray, rays_camera
     """Cast the H×W×3 camera rays (z = 1) from the camera pose into ``primitives``; nearest hit wins."""
     h, w, _ = rays_camera.shape
     rotation, origin = world_from_camera[:3, :3], world_from_camera[:3, 3]
-    dirs = rays_camera @ rotation.T
+    dirs = rotate(rays_camera, rotation)
     depth = np.full((h, w), np.inf)
     owner = np.full((h, w), -1, dtype=np.int32)
     camera_from_world = np.linalg.inv(world_from_camera)
+    windows = {}
     for index, primitive in enumerate(primitives):
         window = _screen_window(primitive.bounds(), camera_from_world, rays_camera)
         if window is None:
             continue
-        rows, cols = window
+        windows[index] = rows, cols = window
         sub_dirs = dirs[rows, cols]
         t = primitive.intersect(origin, sub_dirs.reshape(-1, 3)).reshape(sub_dirs.shape[:2])
         closer = t < depth[rows, cols]
@@ -218,19 +231,22 @@ def cast(primitives: list[Primitive], world_from_camera: np.ndarray, rays_camera
     normals = np.zeros((h, w, 3))
     albedo = np.zeros((h, w, 3))
     labels = np.zeros((h, w), dtype=np.uint16)
-    for index in np.unique(owner[owner >= 0]):
-        where = owner == index
+    for index, (rows, cols) in windows.items():
+        where = owner[rows, cols] == index
+        if not where.any():
+            continue
         primitive = primitives[index]
-        n = primitive.normals(points[where])
-        normals[where] = n
-        albedo[where] = primitive.material(points[where], n)
-        labels[where] = primitive.label
+        p = points[rows, cols][where]
+        n = primitive.normals(p)
+        normals[rows, cols][where] = n
+        albedo[rows, cols][where] = primitive.material(p, n)
+        labels[rows, cols][where] = primitive.label
     return Hits(depth, points, normals, albedo, labels)
 
 
 def _screen_window(bounds, camera_from_world, rays_camera) -> tuple[slice, slice] | None:
     """Pixel rows/cols the box ``bounds`` can cover, or None when it is entirely behind the camera or off-image."""
-    lo, hi = bounds
+    lo, hi = np.maximum(bounds[0], -FAR), np.minimum(bounds[1], FAR)
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     cam = corners @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
     h, w, _ = rays_camera.shape

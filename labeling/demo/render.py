@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labeling.demo import sensor
-from labeling.demo.raycast import cast
+from labeling.demo.raycast import cast, rotate
 from labeling.demo.scene import LIGHT, DemoScene
 from labeling.errors import BarnlabError
 from labeling.run import Intrinsics
@@ -50,7 +50,7 @@ def render_frame(scene: DemoScene, index: int, size: str = "small") -> RenderedF
     rays = camera_rays(k)
     hits = cast(scene.primitives(t), pose, rays)
     rng = np.random.default_rng([scene.seed, index, k.width])
-    view = rays @ pose[:3, :3].T
+    view = rotate(rays, pose[:3, :3])
     incidence = np.abs(np.einsum("hwc,hwc->hw", hits.normals, view)) / np.linalg.norm(view, axis=-1)
     hit = np.isfinite(hits.depth)
     color = sensor.expose(hits.albedo, hits.normals, hit, LIGHT, rng)

@@ -25,7 +25,7 @@ RAIL_Y, RAIL_Z, RAIL_RADIUS = 0.12, 1.2, 0.03
 POST_SPACING, POST_RADIUS = 2.4, 0.045
 BACK_WALL_Y = 7.0
 SILAGE, FIRST_COW = 1, 2  # label values; 0 is background
-CAMERA_Y, CAMERA_Z, CAMERA_PITCH_DEG = -2.6, 1.1, 14.0
+CAMERA_Y, CAMERA_Z, CAMERA_PITCH_DEG = -2.6, 1.1, 12.0
 LIGHT = np.array([0.25, -0.55, 1.0]) / np.linalg.norm([0.25, -0.55, 1.0])
 
 
@@ -47,14 +47,14 @@ class DemoScene:
         fibres = NoiseTile(rng, cells_per_m=140.0, falloff=0.7)
         patches = NoiseTile(rng, cells_per_m=40.0, falloff=2.5, cutoff=1.2)
         static = [
-            Box(_concrete(concrete, stains, (0.56, 0.55, 0.52), 0.10), lo=np.array([-30.0, -8.0, -0.2]),
-                hi=np.array([30.0, 0.0, 0.0])),
-            Box(_concrete(concrete, stains, (0.70, 0.69, 0.66), 0.06), lo=np.array([-30.0, 0.0, -0.2]),
-                hi=np.array([30.0, CURB_DEPTH, CURB_HEIGHT])),
-            Box(_concrete(concrete, stains, (0.33, 0.31, 0.28), 0.12), lo=np.array([-30.0, CURB_DEPTH, -0.2]),
-                hi=np.array([30.0, BACK_WALL_Y, PLATFORM_Z])),
-            Box(_concrete(concrete, stains, (0.52, 0.50, 0.47), 0.08), lo=np.array([-30.0, BACK_WALL_Y, -0.2]),
-                hi=np.array([30.0, BACK_WALL_Y + 0.3, 4.0])),
+            Box(_concrete(concrete, stains, (0.56, 0.55, 0.52), 0.10), lo=np.array([-np.inf, -8.0, -0.2]),
+                hi=np.array([np.inf, 0.0, 0.0])),
+            Box(_concrete(concrete, stains, (0.70, 0.69, 0.66), 0.06), lo=np.array([-np.inf, 0.0, -0.2]),
+                hi=np.array([np.inf, CURB_DEPTH, CURB_HEIGHT])),
+            Box(_concrete(concrete, stains, (0.33, 0.31, 0.28), 0.12), lo=np.array([-np.inf, CURB_DEPTH, -0.2]),
+                hi=np.array([np.inf, BACK_WALL_Y, PLATFORM_Z])),
+            Box(_concrete(concrete, stains, (0.52, 0.50, 0.47), 0.08), lo=np.array([-np.inf, BACK_WALL_Y, -0.2]),
+                hi=np.array([np.inf, BACK_WALL_Y + 0.3, 4.0])),
             HeightField(_silage(fibres, stains), SILAGE, windrow.height,
                         lo=np.array([windrow.x0, windrow.y_front, 0.0]),
                         hi=np.array([windrow.x1, 0.0, windrow.max_height() + 1e-3])),

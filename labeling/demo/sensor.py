@@ -44,7 +44,7 @@ def expose(albedo: np.ndarray, normals: np.ndarray, hit: np.ndarray, light: np.n
            rng: np.random.Generator) -> np.ndarray:
     """H×W×3 uint8 RGB: ambient plus Lambert shading, slight vignetting and sensor noise."""
     h, w = hit.shape
-    lambert = np.clip(normals @ light, 0.0, None)
+    lambert = np.clip((normals * light).sum(axis=-1), 0.0, None)
     radiance = albedo * (0.5 + 0.55 * lambert)[..., None]
     radiance[~hit] = 0.2
     yy, xx = np.mgrid[0:h, 0:w]

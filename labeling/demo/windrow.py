@@ -37,10 +37,8 @@ class Windrow:
                 return windrow
 
     def __post_init__(self):
-        # the ridge sampled every ~0.2 mm; linear interpolation of it is exact to ~1e-8 m
-        grid = np.linspace(0.0, 1.0, 32769)
-        object.__setattr__(self, "_grid", grid)
-        object.__setattr__(self, "_ridge", self.along(grid))
+        # the ridge sampled every ~0.2 mm for fast rendering; a sample is within 0.1 mm of the exact height
+        object.__setattr__(self, "_ridge", self.along(np.linspace(0.0, 1.0, 32769)))
 
     @property
     def x1(self) -> float:
@@ -60,7 +58,7 @@ class Windrow:
         s = (np.asarray(x) - self.x0) / self.length
         inside = (s > 0) & (s < 1) & (y <= 0.0)
         profile = np.clip(1.0 - ((y - self.center) / self.half_width) ** 2, 0.0, None)
-        ridge = np.interp(s, self._grid, self._ridge)
+        ridge = self._ridge[np.rint(np.clip(s, 0.0, 1.0) * (len(self._ridge) - 1)).astype(np.intp)]
         return np.where(inside, ridge * profile, 0.0)
 
     def max_height(self) -> float:
