@@ -108,7 +108,8 @@ def test_migration_from_older_schema(tmp_path: Path, monkeypatch) -> None:
     folder = make_project(tmp_path / "project")
     with Project.open(folder) as project:
         project.add_annotation("run", 3, "silage", np.eye(480, 640, dtype=bool), "manual")
-    migration = "ALTER TABLE runs ADD COLUMN notes TEXT NOT NULL DEFAULT ''; CREATE INDEX frames_time ON frames(timestamp)"
+    migration = ("ALTER TABLE runs ADD COLUMN notes TEXT NOT NULL DEFAULT '';"
+                 " CREATE INDEX frames_time ON frames(timestamp)")
     monkeypatch.setattr(store, "MIGRATIONS", (*store.MIGRATIONS, migration))
     monkeypatch.setattr(store, "SCHEMA_VERSION", len(store.MIGRATIONS))
 

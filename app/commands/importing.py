@@ -15,8 +15,8 @@ def register(sub) -> None:
     p.add_argument("source", help="TUM folder, folder of color/ (+ depth/) images, .bag file or video file")
     p.add_argument("--name", help="run name (default: the source's folder or file name)")
     p.add_argument("--format", choices=FORMATS, help="source format (default: detected)")
-    p.add_argument("--stride", type=_positive_int, default=1, metavar="N", help="label every Nth frame (all frames are kept "
-                                                                     "for reconstruction; default 1)")
+    p.add_argument("--stride", type=_positive_int, default=1, metavar="N",
+                   help="label every Nth frame (all frames are kept for reconstruction; default 1)")
     p.add_argument("--camera", choices=CAMERAS, help="TUM camera preset (default: from the folder name, "
                                                      "else the ROS default 525/525/319.5/239.5)")
     p.add_argument("--intrinsics", type=_intrinsics, metavar="FX,FY,CX,CY", help="pinhole intrinsics in pixels")

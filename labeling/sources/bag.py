@@ -87,7 +87,8 @@ def _write_frames(path: Path, reader, intrinsics: Intrinsics, bgr: bool, folder:
         color, depth = np.asarray(frame.color), np.asarray(frame.depth)
         depth = depth[..., 0] if depth.ndim == 3 else depth
         if color.shape != (*size, 3) or color.dtype != np.uint8:
-            raise InputError(path, f"frame {len(raw)}: colour is {color.dtype} {color.shape}, expected uint8 {(*size, 3)}")
+            raise InputError(path, f"frame {len(raw)}: colour is {color.dtype} {color.shape}, "
+                             f"expected uint8 {(*size, 3)}")
         if depth.shape != size or depth.dtype != np.uint16:
             raise InputError(path, f"frame {len(raw)}: depth is {depth.dtype} {depth.shape}, expected uint16 {size} "
                              "(aligned to colour)")
