@@ -116,7 +116,7 @@ class ClassesPanel(QWidget):
         self.masks.clear()
         for annotation in reversed(annotations):  # topmost first
             item = QListWidgetItem(swatch(colors.get(annotation.class_name, "#888888")),
-                                   f"{annotation.class_name}  #{annotation.id}  ·  {annotation.area} px  ·  "
+                                   f"{annotation.class_name} #{annotation.id}  ·  {annotation.area} px  ·  "
                                    f"{annotation.source}")
             item.setData(Qt.ItemDataRole.UserRole, annotation.id)
             self.masks.addItem(item)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from PySide6.QtCore import QRectF, QSize, Qt, Signal
 from PySide6.QtGui import QColor, QPainter, QPen
-from PySide6.QtWidgets import QSizePolicy, QWidget
+from PySide6.QtWidgets import QHBoxLayout, QLabel, QSizePolicy, QWidget
 
 STATE_COLORS = {
     "todo": "#3a3d42",
@@ -77,3 +77,21 @@ class FrameStrip(QWidget):
         position = self._position_at(x)
         if position is not None and self.order[position] != self.current:
             self.frameChosen.emit(self.order[position])
+
+
+class StateLegend(QWidget):
+    """A key to the strip's colours."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        layout = QHBoxLayout(self)
+        layout.setContentsMargins(0, 0, 6, 0)
+        for state, color in STATE_COLORS.items():
+            swatch = QLabel()
+            swatch.setFixedSize(10, 10)
+            swatch.setStyleSheet(f"background: {color}; border: 1px solid #5a5d62;")
+            layout.addWidget(swatch)
+            text = QLabel(STATE_TEXT[state])
+            text.setStyleSheet("color: #9a9ea6;")
+            layout.addWidget(text)
+            layout.addSpacing(6)

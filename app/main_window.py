@@ -13,18 +13,19 @@ from typing import Callable
 
 from PySide6.QtCore import QSettings, Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
-from PySide6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QLabel, QMainWindow, QMenu, QProgressBar,
+from PySide6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QHBoxLayout, QLabel, QMainWindow, QMenu, QProgressBar,
                                QPushButton, QSlider, QSpinBox, QStackedWidget, QTabWidget, QToolBar, QVBoxLayout,
                                QWidget)
 
 from app.canvas import TOOLS, Canvas
 from app.classes_panel import ClassDialog, ClassesPanel
 from app.error_dialog import install_excepthook, show_error
-from app.frame_strip import STATE_TEXT, FrameStrip
+from app.frame_strip import STATE_TEXT, FrameStrip, StateLegend
 from app.label_editor import LabelEditor
 from app.run_browser import RunBrowser
 from app.shortcuts import BY_NAME, SHORTCUTS
 from app.shortcuts_dialog import ShortcutsDialog
+from app.theme import apply_theme
 from app.welcome import WelcomePage
 from labeling import overlay
 from labeling.errors import BarnlabError
@@ -80,7 +81,10 @@ class MainWindow(QMainWindow):
         layout.setSpacing(2)
         layout.addWidget(self.canvas, 1)
         layout.addWidget(self.strip)
-        layout.addWidget(self.frame_label)
+        below = QHBoxLayout()
+        below.addWidget(self.frame_label, 1)
+        below.addWidget(StateLegend())
+        layout.addLayout(below)
         self.welcome = WelcomePage()
         self.stack = QStackedWidget()
         self.stack.addWidget(self.welcome)
@@ -182,8 +186,8 @@ class MainWindow(QMainWindow):
         bar.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
         for name, text in (("tool.points", "Points"), ("tool.box", "Box"), ("tool.brush", "Brush"),
                            ("tool.eraser", "Eraser")):
-            button = bar.addAction(a[name])
-            bar.widgetForAction(a[name]).setText(text)
+            a[name].setIconText(text)
+            bar.addAction(a[name])
         bar.addWidget(QLabel("  Radius "))
         self.radius = QSpinBox()
         self.radius.setRange(1, 200)
@@ -195,11 +199,11 @@ class MainWindow(QMainWindow):
         bar.addSeparator()
         for name, text in (("edit.accept", "Accept"), ("edit.clear", "Clear"), ("edit.propagate", "Propagate"),
                            ("edit.undo", "Undo"), ("edit.redo", "Redo")):
+            a[name].setIconText(text)
             bar.addAction(a[name])
-            bar.widgetForAction(a[name]).setText(text)
         bar.addSeparator()
+        a["view.depth"].setIconText("Depth")
         bar.addAction(a["view.depth"])
-        bar.widgetForAction(a["view.depth"]).setText("Depth")
         bar.addWidget(QLabel("  Opacity "))
         self.opacity_slider = QSlider(Qt.Orientation.Horizontal)
         self.opacity_slider.setRange(0, 100)
@@ -226,6 +230,8 @@ class MainWindow(QMainWindow):
         self.classes_panel.addRequested.connect(self.add_class)
         self.classes_panel.annotationChosen.connect(self.editor.select_annotation)
         self.add_panel("Classes", self.classes_panel, Qt.DockWidgetArea.RightDockWidgetArea)
+        self.runs.setMinimumWidth(220)
+        self.classes_panel.setMinimumWidth(270)
 
     def _build_status_bar(self) -> None:
         bar = self.statusBar()
@@ -659,6 +665,7 @@ def run_app(project: str | None = None) -> int:
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setOrganizationName("barnlab")
     app.setApplicationName("barnlab")
+    apply_theme(app)
     install_excepthook()
     window = MainWindow()
     window.show()

@@ -16,6 +16,7 @@ class RunBrowser(QTreeWidget):
         super().__init__(parent)
         self.setRootIsDecorated(False)
         self.setAlternatingRowColors(True)
+        self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
         self.itemActivated.connect(lambda item, _col: self.runChosen.emit(item.text(0)))
         self.itemClicked.connect(lambda item, _col: self.runChosen.emit(item.text(0)))
