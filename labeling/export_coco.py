@@ -10,15 +10,14 @@ the class indices of the semantic export (position in the class table + 1).
 
 from __future__ import annotations
 
+import json
 from collections import Counter
 from pathlib import Path
-
-from pycocotools import mask as coco_mask
 
 from labeling import masks
 from labeling.compositing import class_indices
 from labeling.errors import BarnlabError
-from labeling.export_folder import place_file, write_json
+from labeling.export_folder import place_file
 from labeling.export_set import ExportFrame, ExportPart, ExportSet
 from labeling.progress import Progress, silent
 
@@ -51,39 +50,42 @@ def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
     for done, part in enumerate(export.parts, start=len(export.frames)):
         progress(done, total, "json")
         keys = [(f.run, f.index) for f in part.frames]
-        part_images = [images[key] for key in keys]
         part_annotations = [a for key in keys for a in annotations[key]]
-        write_json(folder / part_file(part), {
-            "info": {"description": "barnlab export", "split": export.split_name,
-                     "fold": part.fold, "role": part.role},
-            "licenses": [], "categories": categories, "images": part_images, "annotations": part_annotations})
-        counts[part_file(part)] = {"images": len(part_images), "annotations": len(part_annotations)}
+        head = json.dumps({"info": {"description": "barnlab export", "split": export.split_name,
+                                    "fold": part.fold, "role": part.role},
+                           "licenses": [], "categories": categories}, separators=(",", ":"))
+        # Entries are serialised once and shared: a frame is in the train or val file of every fold.
+        text = (f'{head[:-1]},"images":[{",".join(images[key] for key in keys)}],'
+                f'"annotations":[{",".join(part_annotations)}]}}')
+        (folder / part_file(part)).write_text(text, encoding="utf-8")
+        counts[part_file(part)] = {"images": len(keys), "annotations": len(part_annotations)}
     progress(total, total, "json")
     return counts
 
 
 def _entries(export: ExportSet, names: list[str]) -> tuple[dict, dict]:
-    """COCO image and annotation dicts per ``(run, frame_index)``; area and bbox computed on the RLEs."""
+    """JSON text of the COCO image and annotation entries per ``(run, frame_index)``.
+
+    Area and bbox are computed on the RLE, without decoding the mask.
+    """
     category = class_indices(export.classes)
-    images, annotations, rles, owners = {}, {}, [], []
+    images, annotations = {}, {}
     for image_id, (frame, name) in enumerate(zip(export.frames, names), start=1):
         key = (frame.run, frame.index)
-        images[key] = {"id": image_id, "file_name": name, "width": frame.width, "height": frame.height,
-                       "run": frame.run, "frame_index": frame.index, "timestamp": frame.timestamp}
+        images[key] = _json({"id": image_id, "file_name": name, "width": frame.width, "height": frame.height,
+                             "run": frame.run, "frame_index": frame.index, "timestamp": frame.timestamp})
         annotations[key] = []
         for a in frame.annotations:
             if list(a.rle["size"]) != [frame.height, frame.width]:
                 raise BarnlabError(f"annotation {a.id} of run {a.run!r} frame {a.frame_index} is "
                                    f"{a.rle['size'][1]}x{a.rle['size'][0]}, the frame {frame.width}x{frame.height}")
             rle = a.rle if isinstance(a.rle["counts"], str) else masks.normalized(a.rle)
-            rles.append({"size": rle["size"], "counts": rle["counts"].encode("ascii")})
-            owners.append((key, image_id, a, rle))
-    if not rles:
-        return images, annotations
-    areas = coco_mask.area(rles)
-    boxes = coco_mask.toBbox(rles)
-    for (key, image_id, a, rle), area, box in zip(owners, areas.tolist(), boxes.tolist()):
-        annotations[key].append({"id": a.id, "image_id": image_id, "category_id": category[a.class_name],
-                                 "segmentation": {"size": list(rle["size"]), "counts": rle["counts"]},
-                                 "area": int(area), "bbox": box, "iscrowd": 0, "source": a.source})
+            annotations[key].append(_json({
+                "id": a.id, "image_id": image_id, "category_id": category[a.class_name],
+                "segmentation": {"size": list(rle["size"]), "counts": rle["counts"]},
+                "area": masks.area(rle), "bbox": masks.bbox(rle), "iscrowd": 0, "source": a.source}))
     return images, annotations
+
+
+def _json(entry: dict) -> str:
+    return json.dumps(entry, separators=(",", ":"))

@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -58,23 +59,28 @@ def place_file(source: Path, target: Path) -> None:
         shutil.copyfile(source, target)
 
 
-def write_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", encoding="utf-8") as f:
-        json.dump(data, f, separators=(",", ":"))
-
-
 def content_hash(folder: Path, progress: Progress = silent) -> str:
-    """sha256 over every file but the manifest, in sorted relative-path order: path, NUL, sha256 of its bytes."""
+    """sha256 over every file but the manifest, in sorted relative-path order: path, NUL, sha256 of its bytes.
+
+    Files are hashed on a few threads (hashlib releases the GIL); the result does not depend on their number.
+    """
     names = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
     names = [n for n in names if n != MANIFEST]
     digest = hashlib.sha256()
-    for done, name in enumerate(names):
-        progress(done, len(names), "hashing")
-        with open(folder / name, "rb") as f:
-            digest.update(name.encode() + b"\0" + hashlib.file_digest(f, "sha256").digest())
+    pool = ThreadPoolExecutor(min(4, os.cpu_count() or 1))
+    try:
+        for done, (name, file_digest) in enumerate(zip(names, pool.map(lambda n: _file_digest(folder / n), names))):
+            progress(done, len(names), "hashing")
+            digest.update(name.encode() + b"\0" + file_digest)
+    finally:
+        pool.shutdown(cancel_futures=True)
     progress(len(names), len(names), "hashing")
     return digest.hexdigest()
+
+
+def _file_digest(path: Path) -> bytes:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").digest()
 
 
 def write_manifest(folder: Path, manifest: dict, progress: Progress = silent) -> dict:
