@@ -197,11 +197,16 @@ class Project:
 
     def _migrate(self, version: int) -> None:
         for target in range(version, SCHEMA_VERSION):
-            with self._transaction() as db:
-                for statement in MIGRATIONS[target].split(";"):
-                    if statement.strip():
-                        db.execute(statement)
-                db.execute(f"PRAGMA user_version = {target + 1}")
+            try:
+                with self._transaction() as db:
+                    for statement in MIGRATIONS[target].split(";"):
+                        if statement.strip():
+                            db.execute(statement)
+                    db.execute(f"PRAGMA user_version = {target + 1}")
+            except sqlite3.Error as exc:
+                self.close()
+                raise InputError(self.folder / DB_NAME,
+                                 f"cannot migrate schema {target} to {target + 1} ({exc}); the file is unchanged") from None
 
     def close(self) -> None:
         self._db.close()

@@ -128,7 +128,7 @@ def test_failed_migration_keeps_old_version(tmp_path: Path, monkeypatch) -> None
     folder = make_project(tmp_path / "project")
     monkeypatch.setattr(store, "MIGRATIONS", (*store.MIGRATIONS, "ALTER TABLE runs ADD COLUMN x INT; SELECT nope"))
     monkeypatch.setattr(store, "SCHEMA_VERSION", len(store.MIGRATIONS))
-    with pytest.raises(sqlite3.OperationalError):
+    with pytest.raises(InputError, match="cannot migrate schema .* the file is unchanged"):
         Project.open(folder)
     db = sqlite3.connect(folder / "barnlab.sqlite")
     assert db.execute("PRAGMA user_version").fetchone()[0] == len(store.MIGRATIONS) - 1
