@@ -69,12 +69,15 @@ def register(source, target, intrinsics: Intrinsics, depth_scale: float, source_
     import open3d.core as o3c
     from open3d.t.pipelines import odometry
 
+    import open3d as o3d
+
     init = np.eye(4) if init is None else np.asarray(init, float)
     criteria = [odometry.OdometryConvergenceCriteria(int(n)) for n in config.iterations]
     try:
-        result = odometry.rgbd_odometry_multi_scale(
-            source, target, intrinsic_tensor(intrinsics), o3c.Tensor(init, o3c.float64), depth_scale,
-            config.depth_max, criteria, _o3d_method(config.method), odometry.OdometryLossParams(config.depth_diff))
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            result = odometry.rgbd_odometry_multi_scale(
+                source, target, intrinsic_tensor(intrinsics), o3c.Tensor(init, o3c.float64), depth_scale,
+                config.depth_max, criteria, _o3d_method(config.method), odometry.OdometryLossParams(config.depth_diff))
     except RuntimeError as exc:
         if "Singular" not in str(exc):
             raise

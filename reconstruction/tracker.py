@@ -170,10 +170,13 @@ class Tracker:
         indices = list(range(len(run.frames))) if frames is None else list(frames)
         if not indices:
             raise BarnlabError(f"run {run.name!r}: no frames to reconstruct")
-        loop = _Loop(self, run, sources)
-        for done, index in enumerate(indices):
-            progress(done, len(indices), f"frame {index}")
-            loop.step(index)
+        import open3d as o3d
+
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            loop = _Loop(self, run, sources)
+            for done, index in enumerate(indices):
+                progress(done, len(indices), f"frame {index}")
+                loop.step(index)
         progress(len(indices), len(indices), "done")
         return TrackingResult(np.array([r.timestamp for r in loop.reports]), np.array(loop.poses), loop.reports,
                               str(self.device), self.config, loop.model)
@@ -391,3 +394,15 @@ class _Loop:
             return
         report.integrated = self.integrated_last = True
         self.model_empty = False
+
+
+def extract_mesh(result: TrackingResult, weight_threshold: float = 3.0, legacy: bool = False):
+    """Triangle mesh of the model (tensor geometry on the CPU, or legacy with ``legacy``)."""
+    mesh = result.model.extract_trianglemesh(weight_threshold).cpu()
+    return mesh.to_legacy() if legacy else mesh
+
+
+def extract_points(result: TrackingResult, weight_threshold: float = 3.0, legacy: bool = False):
+    """Surface point cloud of the model (tensor geometry on the CPU, or legacy with ``legacy``)."""
+    points = result.model.extract_pointcloud(weight_threshold).cpu()
+    return points.to_legacy() if legacy else points

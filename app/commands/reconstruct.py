@@ -1,0 +1,45 @@
+"""`barnlab reconstruct`: masked TSDF tracking of one run."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reconstruct", help="track a run with dynamic objects masked out and build its TSDF model")
+    p.add_argument("dir", help="project folder")
+    p.add_argument("--run", dest="run_name", required=True, metavar="R", help="run to reconstruct")
+    p.add_argument("--mask-source", default="annotations", metavar="SOURCES",
+                   help="annotations, model, residual or none; a comma list combines them (default annotations)")
+    p.add_argument("--classes", default="cow", help="comma list of classes to mask out (default cow)")
+    p.add_argument("--missing-masks", choices=("skip", "nearest"), default="skip",
+                   help="frames without annotations: no mask, or the nearest labeled frame's mask grown by the gap")
+    p.add_argument("--model-file", help="semantic ONNX model for --mask-source model")
+    p.add_argument("--method", choices=("p2p", "hybrid", "intensity"), default="p2p", help="odometry error (default p2p)")
+    p.add_argument("--mode", choices=("frame-to-model", "frame-to-frame"), default="frame-to-model")
+    p.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default 0.01)")
+    p.add_argument("--depth-max", type=float, default=3.0, help="ignore depth beyond this many metres (default 3)")
+    p.add_argument("--device", choices=("cpu", "cuda"), help="default: cuda when available, else cpu")
+    p.add_argument("--frames", choices=("all", "labeled"), default="all")
+    p.add_argument("--out", help="result folder (default: the project's cache, where the app finds it)")
+    p.set_defaults(run=_reconstruct)
+
+
+def _reconstruct(args) -> int:
+    from app.progress_bar import ProgressBar
+    from labeling.project import Project
+    from reconstruction.pipeline import reconstruct
+    from reconstruction.tracker import TrackerConfig
+
+    config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
+                           device=args.device)
+    classes = [c.strip() for c in args.classes.split(",") if c.strip()]
+    with Project.open(args.dir) as project:
+        done = reconstruct(project, args.run_name, config, args.mask_source, classes, args.missing_masks, args.model_file,
+                           args.frames, args.out, ProgressBar(f"reconstruct {args.run_name}"))
+    result = done.result
+    counts = result.status_counts()
+    stages = result.stage_ms()
+    print(f"{len(result.frames)} frames on {result.device}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    print(f"{stages['total']:.0f} ms/frame (" + ", ".join(f"{s} {stages[s]:.0f}" for s in ("raycast", "track", "integrate"))
+          + f"); masks: {', '.join(done.mask_sources) or 'none'}")
+    print(f"wrote {done.folder}")
+    return 0

@@ -1,0 +1,102 @@
+"""Reconstruction results on disk: trajectory, per-frame status, mesh and point cloud.
+
+A result folder holds ``trajectory.tum`` (TUM format, depth timestamps),
+``status.json`` (per-frame status, metrics and timings, device, config, mask
+sources), ``mesh.ply`` and ``points.ply``. It is written into a temporary
+sibling folder and renamed into place, so a folder is either complete or absent.
+Without an explicit folder a result lives in the project's cache under
+``reconstructions/<run>/<key>``, the key being a hash of everything that
+determines the result, so the app reopens it instantly.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from labeling.errors import InputError
+from reconstruction.tracker import TrackingResult, extract_mesh, extract_points
+from reconstruction.trajectory import Trajectory, read_tum, write_tum
+
+FILES = ("trajectory.tum", "status.json", "mesh.ply", "points.ply")
+
+
+def result_key(config: dict, mask_sources: list[str], frames: list[int] | None) -> str:
+    """A short stable hash of the tracker config, the mask sources and the frame selection."""
+    text = json.dumps({"config": config, "masks": mask_sources, "frames": frames}, sort_keys=True)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def cache_folder(project, run: str, key: str) -> Path:
+    return project.cache_dir / "reconstructions" / run / key
+
+
+def status_document(result: TrackingResult, run: str, mask_sources: list[str]) -> dict:
+    """What ``status.json`` holds."""
+    return {
+        "run": run, "device": result.device, "config": result.config.as_dict(), "mask_sources": mask_sources,
+        "created": time.time(), "frame_count": len(result.frames), "status_counts": result.status_counts(),
+        "ms_per_frame": result.stage_ms(), "frames": [asdict(f) for f in result.frames],
+    }
+
+
+def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sources: list[str]) -> Path:
+    """Write the four result files into ``folder`` atomically (replacing an older result there)."""
+    import open3d as o3d
+
+    folder = Path(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    staging = folder.with_name(f".{folder.name}.writing-{os.getpid()}")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    try:
+        write_tum(staging / "trajectory.tum", result.trajectory())
+        (staging / "status.json").write_text(json.dumps(status_document(result, run, mask_sources), indent=1))
+        o3d.io.write_triangle_mesh(str(staging / "mesh.ply"), extract_mesh(result, legacy=True))
+        o3d.io.write_point_cloud(str(staging / "points.ply"), extract_points(result, legacy=True))
+        old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
+        if folder.exists():
+            folder.rename(old)
+        staging.rename(folder)
+        shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return folder
+
+
+@dataclass
+class StoredResult:
+    """A result folder read back: trajectory and status now, geometry on demand."""
+
+    folder: Path
+    trajectory: Trajectory
+    status: dict
+
+    def mesh(self):
+        import open3d as o3d
+
+        return o3d.io.read_triangle_mesh(str(self.folder / "mesh.ply"))
+
+    def points(self):
+        import open3d as o3d
+
+        return o3d.io.read_point_cloud(str(self.folder / "points.ply"))
+
+
+def load_result(folder: str | Path) -> StoredResult:
+    """Read a result folder written by :func:`write_result`, or raise InputError naming what is missing."""
+    folder = Path(folder)
+    missing = [name for name in FILES if not (folder / name).is_file()]
+    if missing:
+        raise InputError(folder, f"is not a complete reconstruction (missing {', '.join(missing)})")
+    try:
+        status = json.loads((folder / "status.json").read_text())
+    except json.JSONDecodeError as exc:
+        raise InputError(folder / "status.json", f"is not valid JSON ({exc})") from None
+    return StoredResult(folder, read_tum(folder / "trajectory.tum"), status)
