@@ -199,9 +199,10 @@ def _slabs(lo, hi, origin, dirs) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class Hits:
-    """Per-pixel result of a cast: depth (camera z, inf = no hit), world point, normal, albedo, label."""
+    """Per-pixel result of a cast: depth (camera z, inf = no hit), world ray, point, normal, albedo, label."""
 
     depth: np.ndarray
+    rays: np.ndarray
     points: np.ndarray
     normals: np.ndarray
     albedo: np.ndarray
@@ -241,7 +242,7 @@ def cast(primitives: list[Primitive], world_from_camera: np.ndarray, rays_camera
         normals[rows, cols][where] = n
         albedo[rows, cols][where] = primitive.material(p, n)
         labels[rows, cols][where] = primitive.label
-    return Hits(depth, points, normals, albedo, labels)
+    return Hits(depth, dirs, points, normals, albedo, labels)
 
 
 def _screen_window(bounds, camera_from_world, rays_camera) -> tuple[slice, slice] | None:

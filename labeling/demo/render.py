@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from labeling.demo import sensor
-from labeling.demo.raycast import cast, rotate
+from labeling.demo.raycast import cast
 from labeling.demo.scene import LIGHT, DemoScene
 from labeling.errors import BarnlabError
 from labeling.run import Intrinsics
@@ -36,10 +37,13 @@ class RenderedFrame:
     world_from_camera: np.ndarray
 
 
+@lru_cache(maxsize=4)
 def camera_rays(k: Intrinsics) -> np.ndarray:
-    """H×W×3 ray directions in the camera frame with z = 1 (so a ray's t is the pixel's depth)."""
+    """H×W×3 ray directions in the camera frame with z = 1 (so a ray's t is the pixel's depth); read-only."""
     u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
-    return np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(u.shape)], axis=-1)
+    rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(u.shape)], axis=-1)
+    rays.flags.writeable = False
+    return rays
 
 
 def render_frame(scene: DemoScene, index: int, size: str = "small") -> RenderedFrame:
@@ -50,8 +54,7 @@ def render_frame(scene: DemoScene, index: int, size: str = "small") -> RenderedF
     rays = camera_rays(k)
     hits = cast(scene.primitives(t), pose, rays)
     rng = np.random.default_rng([scene.seed, index, k.width])
-    view = rotate(rays, pose[:3, :3])
-    incidence = np.abs(np.einsum("hwc,hwc->hw", hits.normals, view)) / np.linalg.norm(view, axis=-1)
+    incidence = np.abs(np.einsum("hwc,hwc->hw", hits.normals, hits.rays)) / np.linalg.norm(hits.rays, axis=-1)
     hit = np.isfinite(hits.depth)
     color = sensor.expose(hits.albedo, hits.normals, hit, LIGHT, rng)
     depth = sensor.measure_depth(hits.depth, incidence, rng)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 DEPTH_SCALE = 1000.0  # depth PNGs hold millimetres
@@ -27,7 +29,7 @@ def measure_depth(true_depth: np.ndarray, incidence_cos: np.ndarray, rng: np.ran
 
     finite = np.isfinite(true_depth)
     z = np.where(finite, true_depth, 0.0)
-    noisy = z + rng.standard_normal(z.shape) * axial_sigma(z)
+    noisy = z + rng.standard_normal(z.shape, dtype=np.float32) * axial_sigma(z)
     with np.errstate(divide="ignore"):
         steps = np.round(DISPARITY_FOCAL_BASELINE * DISPARITY_SUBPIXEL / noisy)
         quantised = DISPARITY_FOCAL_BASELINE * DISPARITY_SUBPIXEL / steps
@@ -35,20 +37,24 @@ def measure_depth(true_depth: np.ndarray, incidence_cos: np.ndarray, rng: np.ran
     far = np.where(finite, z, MAX_RANGE * 2).astype(np.float32)
     kernel = np.ones((3, 3), np.uint8)
     edges = (cv2.dilate(far, kernel) - cv2.erode(far, kernel)) > 0.04 * far
-    valid &= ~(edges & (rng.random(z.shape) < EDGE_DROPOUT))
-    valid &= rng.random(z.shape) >= RANDOM_DROPOUT
+    valid &= ~(edges & (rng.random(z.shape, dtype=np.float32) < EDGE_DROPOUT))
+    valid &= rng.random(z.shape, dtype=np.float32) >= RANDOM_DROPOUT
     return np.where(valid, np.round(quantised * DEPTH_SCALE), 0).astype(np.uint16)
 
 
 def expose(albedo: np.ndarray, normals: np.ndarray, hit: np.ndarray, light: np.ndarray,
            rng: np.random.Generator) -> np.ndarray:
     """H×W×3 uint8 RGB: ambient plus Lambert shading, slight vignetting and sensor noise."""
-    h, w = hit.shape
     lambert = np.clip((normals * light).sum(axis=-1), 0.0, None)
-    radiance = albedo * (0.5 + 0.55 * lambert)[..., None]
+    radiance = albedo * ((0.5 + 0.55 * lambert) * _vignetting(*hit.shape))[..., None]
     radiance[~hit] = 0.2
-    yy, xx = np.mgrid[0:h, 0:w]
-    r2 = ((xx - w / 2) / (w / 2)) ** 2 + ((yy - h / 2) / (h / 2)) ** 2
-    radiance *= (1 - 0.12 * r2)[..., None]
-    radiance += rng.standard_normal(radiance.shape) * 0.01
+    radiance += rng.standard_normal(radiance.shape, dtype=np.float32) * 0.01
     return np.clip(radiance * 255, 0, 255).astype(np.uint8)
+
+
+@lru_cache(maxsize=4)
+def _vignetting(height: int, width: int) -> np.ndarray:
+    """Brightness falling off by 12 % towards the image corners."""
+    yy, xx = np.mgrid[0:height, 0:width]
+    r2 = ((xx - width / 2) / (width / 2)) ** 2 + ((yy - height / 2) / (height / 2)) ** 2
+    return 1 - 0.12 * r2
