@@ -18,7 +18,7 @@ from app.undo_commands import (AddAnnotationCommand, DeleteAnnotationCommand, Fr
                                PromptCommand, PropagationCommand, UpdateAnnotationCommand)
 from app.workers import Task, TaskRunner
 from labeling import mask_edit, overlay
-from labeling.errors import BarnlabError
+from labeling.errors import BarnlabError, Cancelled
 from labeling.frame_state import frame_states, next_unlabeled
 from labeling.project import Annotation, ClassInfo, Project
 from labeling.run import Frame, Run
@@ -73,6 +73,7 @@ class LabelEditor(QObject):
         self._embed_locks_guard = threading.Lock()
         self._generation = 0
         self._reported: set[str] = set()
+        self.stopped = False
 
     # ----- project, segmenter, run --------------------------------------------
 
@@ -319,7 +320,7 @@ class LabelEditor(QObject):
         self.proposer.start(task)
 
     def _proposal_done(self, generation: int, proposal: Proposal) -> None:
-        if generation == self._generation:
+        if generation == self._generation and not self.stopped:
             self.proposal = proposal
             self.proposalChanged.emit()
 
@@ -363,7 +364,7 @@ class LabelEditor(QObject):
     def _background_failed(self, exc: BaseException) -> None:
         """Report each distinct background error once (prefetching would repeat it for every frame)."""
         text = f"{type(exc).__name__}: {exc}"
-        if text not in self._reported:
+        if not self.stopped and not isinstance(exc, Cancelled) and text not in self._reported:
             self._reported.add(text)
             self.error.emit(exc)
 
@@ -403,17 +404,21 @@ class LabelEditor(QObject):
         """Run long work (import, demo, propagation) in the background with progress in the status bar."""
         task = Task(function, text)
         task.signals.progress.connect(lambda done, total, _t: self.busy.emit(text, done, max(total, 1)))
-        task.signals.finished.connect(lambda result: (self.busy.emit(text, 0, 0), on_done(result)))
-        task.signals.failed.connect(lambda exc: (self.busy.emit(text, 0, 0), self.error.emit(exc)))
+        task.signals.finished.connect(lambda result: self.stopped or (self.busy.emit(text, 0, 0), on_done(result)))
+        task.signals.failed.connect(lambda exc: self.stopped or (self.busy.emit(text, 0, 0), self.error.emit(exc)))
         self.busy.emit(text, 0, 1)
         return self.jobs.start(task)
 
-    def cancel_jobs(self) -> None:
-        for runner in (self.jobs, self.proposer, self.embedder):
-            runner.cancel_all()
-
     def cancel_background(self) -> None:
-        """Cancel all background work and wait for it (used before switching project and on quit)."""
+        """Cancel all background work and wait for it (used before switching project)."""
         for runner in (self.jobs, self.proposer, self.embedder):
             runner.shutdown()
         self._embedding_jobs = {}
+
+    def shut_down(self) -> None:
+        """Stop for good (the window closes): cancel and wait for background work, ignore late results, close."""
+        self.stopped = True
+        self.cancel_background()
+        if self.project is not None:
+            self.project.close()
+            self.project = None

@@ -653,10 +653,7 @@ class MainWindow(QMainWindow):
     def closeEvent(self, event) -> None:
         """Cancel background work, wait for it, then close the project."""
         self.statusBar().showMessage("Stopping background work…")
-        self.editor.cancel_background()
-        if self.editor.project is not None:
-            self.editor.project.close()
-            self.editor.project = None
+        self.editor.shut_down()
         super().closeEvent(event)
 
 

@@ -78,9 +78,12 @@ class TaskRunner(QObject):
         return any(not t.done.is_set() for t in self._tasks)
 
     def clear_queued(self) -> None:
-        """Drop the tasks that have not started yet."""
-        self.pool.clear()
-        self._tasks = {t for t in self._tasks if t.started.is_set()}
+        """Drop the tasks that have not started yet; each reports Cancelled through its ``failed`` signal."""
+        for task in list(self._tasks):
+            if self.pool.tryTake(task):
+                self._tasks.discard(task)
+                task.done.set()
+                task.signals.failed.emit(Cancelled(task.what))
 
     def cancel_all(self) -> None:
         """Ask running tasks to stop at their next progress report and drop the queued ones."""

@@ -72,6 +72,12 @@ def click(qtbot, window, x: float, y: float, button=Qt.MouseButton.LeftButton,
     qtbot.mouseClick(window.canvas.viewport(), button, modifier, view_point)
 
 
+def settle(qtbot, editor) -> None:
+    """Wait until pending proposals are computed and their results delivered."""
+    qtbot.waitUntil(lambda: not editor.proposer.busy(), timeout=20000)
+    qtbot.wait(30)
+
+
 def drag(qtbot, window, start: tuple[float, float], end: tuple[float, float]) -> None:
     """Drag with the left button from image pixel ``start`` to ``end``."""
     a, b = window.canvas.mapFromScene(*start), window.canvas.mapFromScene(*end)
@@ -160,7 +166,8 @@ def test_refinement_negative_points_box_and_fifty_undo_steps(qtbot, demo):
     assert segmenter.previous[1] is not None  # the second proposal refines the first
     click(qtbot, window, 120, 120, modifier=Qt.KeyboardModifier.ShiftModifier)
     assert len(editor.prompts.positive) == 1 and len(editor.prompts.negative) == 2
-    qtbot.waitUntil(lambda: len(segmenter.previous) == 3)
+    settle(qtbot, editor)
+    assert len(segmenter.previous) == 3
     assert editor.proposal.mask[100, 96] and not editor.proposal.mask[100, 103]
     key(qtbot, window, Qt.Key.Key_R)
     drag(qtbot, window, (10, 10), (60, 50))

@@ -1,0 +1,203 @@
+"""The window's panels and dialogs: import, demo, propagation, classes, depth view, error hook, run_app."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtWidgets import QApplication, QMessageBox
+
+from app.classes_panel import ClassDialog
+from app.import_dialog import ImportDialog
+from labeling import overlay
+from labeling.project import Project
+from tests.demo_subset import demo_subset_project
+from tests.doubles.segmenters import DiscSegmenterDouble
+from tests.test_app_window import double_loader, isolated_settings, key, make_window  # noqa: F401
+
+pytestmark = pytest.mark.usefixtures("isolated_settings")
+
+
+@pytest.fixture(scope="module")
+def labeled_template(tmp_path_factory) -> Path:
+    """Three demo frames; frame 0 carries the exact masks."""
+    folder = tmp_path_factory.mktemp("labeled") / "project"
+    project, _ = demo_subset_project(folder, [0, 4, 8], labeled=(0,))
+    project.close()
+    return folder
+
+
+@pytest.fixture
+def labeled(labeled_template, tmp_path) -> Path:
+    folder = tmp_path / "project"
+    shutil.copytree(labeled_template, folder)
+    return folder
+
+
+def test_import_dialog_imports_a_tum_run_in_the_background(qtbot, tmp_path, fr1_rpy, monkeypatch):
+    Project.create(tmp_path / "p").close()
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    window.open_project(tmp_path / "p")
+    assert window.editor.run is None
+
+    def fill_and_accept(dialog: ImportDialog) -> int:
+        dialog.source.setText(str(fr1_rpy))
+        dialog.name.setText("desk")
+        dialog.stride.setValue(10)
+        return 1
+
+    monkeypatch.setattr(ImportDialog, "exec", fill_and_accept)
+    window.actions_by_name["project.import"].trigger()
+    qtbot.waitUntil(lambda: window.editor.run is not None, timeout=30000)
+    assert window.editor.run.name == "desk" and len(window.editor.order) == 12
+    assert window.runs.topLevelItem(0).text(0) == "desk" and window.runs.topLevelItem(0).text(1) == "12"
+    assert window.editor.frame.color.shape == (480, 640, 3)
+    window.close()
+
+
+def test_a_cancelled_import_leaves_the_project_unchanged(qtbot, tmp_path, fr1_rpy, monkeypatch):
+    Project.create(tmp_path / "p").close()
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    window.open_project(tmp_path / "p")
+    monkeypatch.setattr(ImportDialog, "exec", lambda dialog: dialog.source.setText(str(fr1_rpy)) or 1)
+    blocker = window.editor.run_job(lambda _p: time.sleep(0.3), "a job before the import", lambda _r: None)
+    window.import_run()
+    assert window.busy_label.text().startswith("Importing")
+    window.cancel_button.click()  # the queued import is dropped before it starts
+    assert not window.busy_label.isVisible()
+    qtbot.waitUntil(lambda: blocker.done.is_set() and not window.editor.jobs.busy())
+    assert window.editor.project.runs() == []
+    window.close()
+
+
+def test_help_opens_the_demo_project(qtbot, tmp_path, monkeypatch):
+    import app.paths
+    import labeling.demo
+
+    made = []
+
+    def small_demo(folder, progress, **_kwargs):  # a stand-in for the 150-frame render: three demo frames
+        project, _ = demo_subset_project(Path(folder), [0, 8, 16], labeled=())
+        progress(1, 1, "rendered")
+        made.append(folder)
+        return project
+
+    monkeypatch.setattr(app.paths, "default_demo_dir", lambda: tmp_path / "demo-project")
+    monkeypatch.setattr(labeling.demo, "create_demo_project", small_demo)
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    assert window.stack.currentWidget() is window.welcome
+    demo_action = next(a for a in window.menu("help").actions() if "demo" in a.text())
+    demo_action.trigger()
+    qtbot.waitUntil(lambda: window.editor.project is not None, timeout=20000)
+    assert window.editor.run.name == "demo" and made == [tmp_path / "demo-project"]
+    assert window.recent_projects()[0] == str((tmp_path / "demo-project").resolve())
+    window.close()
+    again = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    demo_action = next(a for a in again.menu("help").actions() if "demo" in a.text())
+    demo_action.trigger()  # the demo exists now: it is opened, not rendered again
+    assert again.editor.project is not None and len(made) == 1
+    again.close()
+
+
+def test_propagate_fills_the_next_frame_and_undoes(qtbot, labeled):
+    window = make_window(qtbot)
+    window.open_project(labeled)
+    editor = window.editor
+    editor.go_to(0)
+    source = {a.class_name for a in editor.annotations}
+    key(qtbot, window, Qt.Key.Key_G)
+    qtbot.waitUntil(lambda: editor.index == 1 and bool(editor.annotations), timeout=60000)
+    assert {a.class_name for a in editor.annotations} <= source
+    assert all(a.source == "propagated" for a in editor.annotations)
+    count = len(editor.annotations)
+    editor.undo_stack.undo()
+    assert editor.project.annotations("demo", 1) == []
+    editor.undo_stack.redo()
+    assert len(editor.project.annotations("demo", 1)) == count
+    window.close()
+
+
+def test_class_settings_visibility_and_selection(qtbot, labeled, monkeypatch):
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    window.open_project(labeled)
+    editor = window.editor
+    editor.go_to(0)
+    silage = next(m for a, m in zip(editor.annotations, editor.masks) if a.class_name == "silage")
+    y, x = np.argwhere(overlay.mask_edge(silage, 3) ^ silage)[0]  # inside, away from the border
+
+    def edit(dialog: ClassDialog) -> int:
+        dialog.name.setText("feed")
+        dialog.color = "#ffe119"
+        dialog.priority.setValue(5)
+        return 1
+
+    monkeypatch.setattr(ClassDialog, "exec", edit)
+    window.edit_class("silage")
+    info = editor.project.class_info("feed")
+    assert (info.color, info.priority) == ("#ffe119", 5)
+    assert tuple(editor.overlay(1.0, set())[y, x, :3]) == (255, 225, 25)
+    assert editor.annotations[-1].class_name == "feed"  # highest priority drawn on top
+    item = window.classes_panel.classes.item(1)
+    assert "feed" in item.text()
+    item.setCheckState(Qt.CheckState.Unchecked)
+    assert window.classes_panel.hidden == {"feed"}
+    assert editor.overlay(1.0, window.classes_panel.hidden)[y, x, 3] == 0
+    key(qtbot, window, Qt.Key.Key_2)
+    assert editor.class_name == "feed" and window.classes_panel.classes.currentRow() == 1
+    window.classes_panel.classes.setCurrentRow(0)
+    assert editor.class_name == "cow"
+    window.close()
+
+
+def test_depth_view_and_cursor_readout(qtbot, labeled):
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    window.open_project(labeled)
+    editor = window.editor
+    colour = window.canvas._image.pixmap().toImage().pixelColor(100, 200)
+    key(qtbot, window, Qt.Key.Key_V)
+    assert window.depth_view
+    assert window.canvas._image.pixmap().toImage().pixelColor(100, 200) != colour
+    point = window.canvas.mapFromScene(100.5, 200.5)
+    qtbot.mouseMove(window.canvas.viewport(), point)
+    expected = editor.frame.depth[200, 100] / editor.run.depth_scale
+    assert f"x 100, y 200" in window.position_label.text()
+    assert f"depth {expected:.3f} m" in window.position_label.text()
+    window.close()
+
+
+def test_unexpected_errors_go_to_a_dialog(qtbot, monkeypatch):
+    from app.error_dialog import install_excepthook
+
+    shown = []
+    monkeypatch.setattr(QMessageBox, "exec", lambda box: shown.append((box.text(), box.detailedText())) or 0)
+    monkeypatch.setattr(sys, "excepthook", sys.excepthook)
+    install_excepthook()
+    try:
+        raise ZeroDivisionError("boom in a slot")
+    except ZeroDivisionError:
+        sys.excepthook(*sys.exc_info())
+    [(text, details)] = shown
+    assert "ZeroDivisionError: boom in a slot" in text and "Traceback" in details
+
+
+def test_run_app_opens_the_project_and_returns_on_close(qtbot, labeled, monkeypatch):
+    import app.main_window
+
+    monkeypatch.setattr(app.main_window, "_load_segmenter", lambda _n, _d: DiscSegmenterDouble())
+    monkeypatch.setattr(sys, "excepthook", sys.excepthook)
+    seen = []
+
+    def check_and_close():
+        window = next(w for w in QApplication.topLevelWidgets() if isinstance(w, app.main_window.MainWindow)
+                      and w.isVisible())
+        seen.append(window.editor.run.name)
+        window.close()
+
+    QTimer.singleShot(300, check_and_close)
+    assert app.main_window.run_app(str(labeled)) == 0
+    assert seen == ["demo"]
