@@ -5,8 +5,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import secrets
 import shutil
-import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
@@ -33,12 +33,13 @@ def atomic_folder(out: Path, force: bool = False, protect: Path | None = None) -
     if out.is_dir() and any(out.iterdir()) and not force:
         raise InputError(out, "exists and is not empty; pass --force to replace it")
     out.parent.mkdir(parents=True, exist_ok=True)
-    temp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    temp = _sibling(out, "tmp")
+    temp.mkdir()  # not mkdtemp: the export gets the user's usual permissions, not 0700
     try:
         yield temp
         if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-            out.rename(old / out.name)
+            old = _sibling(out, "old")
+            out.rename(old)
             temp.rename(out)
             shutil.rmtree(old)
         else:
@@ -46,6 +47,10 @@ def atomic_folder(out: Path, force: bool = False, protect: Path | None = None) -
     finally:
         if temp.exists():
             shutil.rmtree(temp)
+
+
+def _sibling(out: Path, kind: str) -> Path:
+    return out.parent / f".{out.name}.{os.getpid()}-{secrets.token_hex(4)}.{kind}"
 
 
 def place_file(source: Path, target: Path) -> None:

@@ -37,7 +37,7 @@ def mask_name(frame: ExportFrame) -> str:
 
 def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
     """Write the semantic export into ``folder``; returns counts for the manifest."""
-    colours = palette(export.classes).tobytes()
+    colours = palette(export.classes)[: len(export.classes) + 1].tobytes()
     for done, frame in enumerate(export.frames):
         progress(done, len(export.frames), "images and masks")
         _write_image(frame.color_path, folder / image_name(frame))
@@ -76,4 +76,4 @@ def write_palette_png(path: Path, labels: np.ndarray, colours: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     image = Image.fromarray(labels)
     image.putpalette(colours)
-    image.save(path)
+    image.save(path, compress_level=1)  # masks are small at any level; level 1 is twice as fast as the default

@@ -110,3 +110,32 @@ def test_bad_files_name_the_problem(two_runs, tmp_path):
         import_coco(two_runs, bad)
     with pytest.raises(InputError, match="missing"):
         import_coco(two_runs, tmp_path / "absent.json")
+
+
+def test_round_trip_when_file_names_repeat_within_a_run(tmp_path):
+    """Frames of one run in two folders with equal file names: the export prefixes the index, import still matches."""
+    import cv2
+
+    from labeling import masks
+
+    project = Project.create(tmp_path / "p")
+    refs = []
+    for i in range(4):
+        path = tmp_path / "frames" / f"cam{i % 2}" / f"{i // 2:06d}.png"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(path), np.full((30, 40, 3), 40 * i, np.uint8))
+        refs.append(FrameRef(i, 10.0 + i, path))
+    project.add_run(Run("a", Intrinsics(40, 30, 30.0, 30.0, 20.0, 15.0), 1000.0, refs))
+    for i in range(4):
+        mask = np.zeros((30, 40), bool)
+        mask[i:i + 10, 3 * i:3 * i + 12] = True
+        project.add_annotation("a", i, "cow", masks.encode(mask), "manual")
+    export(project, tmp_path / "coco", "coco")
+    names = [img["file_name"] for img in json.loads((tmp_path / "coco" / "annotations.json").read_text())["images"]]
+    assert names == ["images/a/000000_000000.png", "images/a/000001_000000.png",
+                     "images/a/000002_000001.png", "images/a/000003_000001.png"]
+    with Project.create(tmp_path / "fresh") as fresh:
+        fresh.add_run(project.run("a"))
+        assert import_coco(fresh, tmp_path / "coco" / "annotations.json").imported == 4
+        assert _mask_table(fresh) == _mask_table(project)
+    project.close()

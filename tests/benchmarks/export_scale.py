@@ -1,11 +1,11 @@
 """Benchmark: export 10,000 annotated 640×480 frames to COCO (target: under 30 s), time per stage.
 
-    .venv/bin/python tests/benchmarks/export_scale.py [--frames N] [--runs R] [--folds K] [--keep DIR]
+    .venv/bin/python tests/benchmarks/export_scale.py [--frames N] [--runs R] [--folds K] [--format F] [--keep DIR]
 
 Builds a project of R runs with silage and cow blob masks on every frame
 (200 distinct PNG images and mask sets, hard-linked and reused under distinct
 file names), plans a K-fold blocks split, then exports it to COCO with the
-split (one JSON per fold and role) and without.
+split (one JSON per fold and role) and without. The 30 s target is for COCO.
 """
 
 from __future__ import annotations
@@ -80,10 +80,10 @@ class StageClock:
         return [(name, stop - start) for (name, start), stop in zip(self.starts, ends)]
 
 
-def timed_export(project: Project, out: Path, split: str | None) -> tuple[list[tuple[str, float]], float, dict]:
+def timed_export(project: Project, out: Path, format: str, split: str | None) -> tuple[list, float, dict]:
     clock = StageClock()
     start = time.perf_counter()
-    manifest = export(project, out, "coco", split=split, progress=clock)
+    manifest = export(project, out, format, split=split, progress=clock)
     end = time.perf_counter()
     return clock.table(end), end - start, manifest
 
@@ -93,6 +93,7 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=10_000)
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--folds", type=int, default=5)
+    parser.add_argument("--format", choices=("coco", "semantic"), default="coco")
     parser.add_argument("--keep", help="build in this folder and keep it (default: a temporary folder)")
     args = parser.parse_args()
     folder = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="barnlab-export-bench-"))
@@ -111,11 +112,11 @@ def main() -> int:
     print(f"{'store split':32} {t3 - t2:8.2f}")
     totals = {}
     for split in ("cv", None):
-        stages, total, manifest = timed_export(project, folder / f"coco-{split or 'all'}", split)
-        label = f"export coco, split {split}" if split else "export coco, no split"
+        stages, total, manifest = timed_export(project, folder / f"export-{split or 'all'}", args.format, split)
+        label = f"export {args.format}, " + (f"split {split}" if split else "no split")
         for name, seconds in stages:
             print(f"{'  ' + label + ': ' + name:32} {seconds:8.2f}")
-        print(f"{label:32} {total:8.2f}   ({len(manifest['counts']['files'])} JSON files)")
+        print(f"{label:32} {total:8.2f}   ({len(manifest['counts']['files'])} annotation/list files)")
         totals[label] = total
     project.close()
     worst = max(totals.values())
