@@ -326,6 +326,9 @@ class _Loop:
             if self._accept(report, estimate, pose, predicted, coverage_ok=report.coverage >= cfg.min_coverage):
                 self._confirm()
                 return pose
+            rejected = f"frame-to-model rejected ({report.note})"
+        else:
+            rejected = ""
         # Frame-to-frame: against the previous frame in that mode, else the last good frame as fallback.
         key = self.keyframe
         estimate = register(source, key.rgbd, self.intrinsics, self.scale, prepared.valid_pixels, self.odo,
@@ -336,11 +339,11 @@ class _Loop:
                 self._confirm()
             else:
                 self._lose()
-                report.status = "recovered"
+                report.status, report.note = "recovered", rejected
             return pose
         self._lose()
         report.status = "lost"
-        report.note = report.note or "odometry rejected"
+        report.note = "; ".join(n for n in (rejected, f"frame-to-frame rejected ({report.note})") if n)
         return predicted
 
     def _accept(self, report: FrameReport, estimate: OdometryEstimate, pose: np.ndarray, predicted: np.ndarray,
