@@ -158,3 +158,21 @@ def test_cli_propagate(demo):
     result = subprocess.run([sys.executable, "-m", "app.cli", "propagate", str(demo.project.folder), "--run", "demo",
                              "--from", "1", "--to", "1"], capture_output=True, text=True)
     assert result.returncode == 1 and "both frame 1" in result.stderr
+
+
+@pytest.mark.parametrize("contract", ["sam1", "sam2"])
+def test_propagate_cows_with_sam_test_double(demo, tmp_path, contract):
+    """The SAM path end to end (mask_input in the decoder's 256×256 frame) with the SAM ONNX test doubles."""
+    import sam_onnx_doubles
+
+    name = f"double-{contract}"  # the embedding cache is keyed by model name
+    sam_onnx_doubles.write_pair(tmp_path, name, contract)
+    made = propagate(demo.project, "demo", 0, 1, classes=["cow"], segmenter_name=name, models_dir=tmp_path)
+    try:
+        assert len(made) == len(exact_masks(demo.run, 0)["cow"])
+        assert {a.prompts["segmenter"] for a in made} == {name}
+        truth = exact_masks(demo.run, 1)["cow"]
+        assert np.mean([max(iou(a.mask(), t) for t in truth) for a in made]) > 0.5
+    finally:
+        for annotation in made:
+            demo.project.delete_annotation(annotation.id)
