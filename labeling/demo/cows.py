@@ -1,4 +1,4 @@
-"""Cows built from ellipsoids: body, hindquarters, neck, head and four swinging legs, with a patchy coat.
+"""Cows built from ellipsoids: body, hindquarters, neck, head, ears and four swinging legs, with a patchy coat.
 
 A cow stands on the platform behind the curb. An eating cow faces the alley and
 lowers its head under the neck rail onto the feed (``reach`` 1) or lifts it
@@ -19,6 +19,7 @@ COATS = {
     "holstein": ((0.07, 0.07, 0.08), (0.90, 0.90, 0.88)),
     "fleckvieh": ((0.50, 0.30, 0.17), (0.92, 0.89, 0.83)),
 }
+MUZZLE = (0.42, 0.33, 0.32)
 _HEAD_UP = (np.array([1.0, 0.0, 1.3]), np.array([0.6, 0.0, -0.8]))
 _HEAD_DOWN = (np.array([1.5, 0.0, 0.18]), np.array([0.45, 0.0, -0.89]))
 
@@ -69,17 +70,20 @@ class Cow:
              _frame(neck_end - neck_start)),
             (head, (0.25, 0.11, 0.12), _frame(head_dir)),
         ]
+        for side in (1.0, -1.0):  # ears, sticking out sideways behind the eyes
+            ear = head - 0.13 * head_dir + np.array([0.0, 0.15 * side, 0.0]) + 0.05 * _frame(head_dir)[:, 2]
+            local.append((ear, (0.05, 0.09, 0.02), _frame(head_dir)))
         swing = 0.32 if self.velocity else 0.0
         gait = 2 * np.pi * 1.1 * t + self.phase
         for i, (u, v) in enumerate(((0.5, 0.19), (0.5, -0.19), (-0.52, 0.19), (-0.52, -0.19))):
             angle = swing * np.sin(gait + (np.pi if i in (1, 2) else 0.0))
             down = np.array([np.sin(angle), 0.0, -np.cos(angle)])
             local.append((np.array([u, v, 0.76]) + 0.38 * down, (0.075, 0.075, 0.41), _frame(down, up=False)))
-        material = self._material(rotation, origin)
+        material = self._material(rotation, origin, head, head_dir)
         return [Ellipsoid(material, self.label, origin + rotation @ center, np.array(semi), rotation @ frame)
                 for center, semi, frame in local]
 
-    def _material(self, rotation: np.ndarray, origin: np.ndarray):
+    def _material(self, rotation: np.ndarray, origin: np.ndarray, head: np.ndarray, head_dir: np.ndarray):
         dark, light = (np.array(c) for c in COATS[self.coat])
         ou, ow = self.patch_offset
 
@@ -89,7 +93,12 @@ class Cow:
             field = self.patches.sample(u + v + ou, w + 0.8 * v - 0.5 * u + ow)
             dark_share = np.clip((field - 0.1) * 3.0, 0.0, 1.0)
             dark_share = np.where(w < 0.25, dark_share * 0.3, dark_share)  # pale lower legs
-            return light * (1 - dark_share[:, None]) + dark * dark_share[:, None]
+            coat = light * (1 - dark_share[:, None]) + dark * dark_share[:, None]
+            from_head = local - head
+            near_head = np.einsum("ij,ij->i", from_head, from_head) < 0.09
+            muzzle = near_head & ((from_head * head_dir).sum(axis=1) > 0.15)
+            coat[muzzle] = MUZZLE
+            return coat
 
         return material
 

@@ -138,7 +138,7 @@ class Ellipsoid(Primitive):
 
 @dataclass
 class HeightField(Primitive):
-    """Surface ``z = height(x, y)`` inside the box ``lo``..``hi`` (height 0 outside): ray marching, then regula falsi."""
+    """Surface ``z = height(x, y)`` in the box ``lo``..``hi`` (0 outside), found by ray marching and regula falsi."""
 
     height: Callable[[np.ndarray, np.ndarray], np.ndarray] = lambda x, y: np.zeros_like(x)
     lo: np.ndarray = field(default_factory=lambda: np.zeros(3))

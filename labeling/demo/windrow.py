@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+BUMP_TERMS = 30  # the sine series' length: terms beyond 5 are lumps down to ~0.4 m along the alley
+
 
 @dataclass(frozen=True)
 class Windrow:
@@ -28,10 +30,12 @@ class Windrow:
     def random(cls, rng: np.random.Generator, x0: float, length: float) -> "Windrow":
         """A windrow with a flat-ish, slightly uneven top (square-wave harmonics plus seeded bumps)."""
         while True:
-            coefficients = [1.0, 0.0, 1 / 3, 0.0, 1 / 5, 0.0, 0.0, 0.0, 0.0]
-            coefficients = [c + rng.uniform(-0.06, 0.06) for c in coefficients]
-            windrow = cls(x0, length, center=-0.28 + rng.uniform(-0.03, 0.03), half_width=0.46 + rng.uniform(-0.03, 0.03),
-                          h0=0.27 + rng.uniform(-0.02, 0.02), coefficients=tuple(coefficients))
+            coefficients = [1.0, 0.0, 1 / 3, 0.0, 1 / 5] + [0.0] * (BUMP_TERMS - 5)
+            coefficients = [c + rng.uniform(-0.06, 0.06) * (5 / max(k, 5)) ** 0.5
+                            for k, c in enumerate(coefficients, start=1)]
+            windrow = cls(x0, length, center=-0.28 + rng.uniform(-0.03, 0.03),
+                          half_width=0.46 + rng.uniform(-0.03, 0.03), h0=0.27 + rng.uniform(-0.02, 0.02),
+                          coefficients=tuple(coefficients))
             s = np.linspace(0.0, 1.0, 2001)[1:-1]
             if np.all(windrow.along(s) > 0):
                 return windrow
