@@ -51,8 +51,8 @@ class WarpConfig:
 def prompts_from_mask(mask: np.ndarray, margin: float = BOX_MARGIN, points: int = INTERIOR_POINTS) -> Prompts:
     """The mask's box grown by ``margin`` of its size on each side, and up to ``points`` interior points.
 
-    Points are the maxima of the distance transform, each at least its own
-    distance away from the ones before, so they spread over the object's thick parts.
+    Points are maxima of the distance transform (the centres of the thickest
+    parts), each at least twice the previous one's distance to the outline away from it.
     """
     import cv2
 
@@ -91,7 +91,8 @@ def previous_from_mask(segmenter: Segmenter, mask: np.ndarray) -> Proposal:
     from labeling.segmenters.onnx_sam import LOW_RES
 
     h, w = mask.shape
-    size = (LOW_RES, LOW_RES) if contract == "sam2" else (round(w * LOW_RES / max(h, w)), round(h * LOW_RES / max(h, w)))
+    scale = LOW_RES / max(h, w)
+    size = (LOW_RES, LOW_RES) if contract == "sam2" else (round(w * scale), round(h * scale))
     canvas = np.zeros((LOW_RES, LOW_RES), np.float32)
     canvas[:size[1], :size[0]] = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA)
     return Proposal(mask, 1.0, np.where(canvas > 0.5, MASK_LOGIT, -MASK_LOGIT).astype(np.float32))
@@ -214,7 +215,7 @@ def extend_into_unseen(segmenter: Segmenter, target_embedding, warped: np.ndarra
     """
     import cv2
 
-    count, labels = cv2.connectedComponents(unseen.astype(np.uint8), connectivity=8)
+    _, labels = cv2.connectedComponents(unseen.astype(np.uint8), connectivity=8)
     touching = np.unique(labels[cv2.dilate(warped.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)])
     reach = np.isin(labels, touching[touching > 0])
     if not reach.any() or not warped.any():
@@ -249,7 +250,10 @@ def relative_pose(source: Frame, target: Frame, intrinsics: Intrinsics, depth_sc
     """target_from_source by masked RGB-D odometry; the dynamic masks (cows) are left out of the fit."""
     from reconstruction.odometry import OdometryConfig, frame_to_frame
 
-    depth_max = float(np.percentile(source.depth[source.depth > 0], 99)) / depth_scale + 0.5
+    measured = source.depth[source.depth > 0]
+    if measured.size == 0:
+        raise BarnlabError(f"frame {source.index} has no depth measurements; odometry needs depth")
+    depth_max = float(np.percentile(measured, 99)) / depth_scale + 0.5
     estimate = frame_to_frame(source, target, intrinsics, depth_scale, source_dynamic, target_dynamic,
                               OdometryConfig(method="hybrid", depth_max=depth_max))
     if not estimate.ok:
