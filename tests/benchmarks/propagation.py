@@ -134,11 +134,7 @@ def print_table(chains: dict, starts: list[int], model: str) -> None:
     for label, shown, pose, key in rows:
         print(f"{label:22} {shown:12} " + " ".join(f"{mean(pose, key, s):7.3f}" for s in range(STEPS)))
     seconds = [step["seconds"] for c in chains["odometry"] for step in c["steps"]]
-    print(f"\nafter 1 step / after {STEPS} steps: silage {mean('odometry', 'silage', 0):.3f} / "
-          f"{mean('odometry', 'silage', STEPS - 1):.3f} (ground-truth pose {mean('groundtruth', 'silage', 0):.3f} / "
-          f"{mean('groundtruth', 'silage', STEPS - 1):.3f}), "
-          f"cow instances {mean('odometry', 'cow_instances', 0):.3f} / {mean('odometry', 'cow_instances', STEPS - 1):.3f}")
-    print(f"median time per propagate call (cows + silage, odometry, embedding included): "
+    print(f"\nmedian time per propagate call (cows + silage, odometry, embedding included): "
           f"{np.median(seconds):.2f} s")
 
 
