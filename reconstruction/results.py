@@ -57,8 +57,13 @@ def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sour
     try:
         write_tum(staging / "trajectory.tum", result.trajectory())
         (staging / "status.json").write_text(json.dumps(status_document(result, run, mask_sources), indent=1))
-        o3d.io.write_triangle_mesh(str(staging / "mesh.ply"), extract_mesh(result, legacy=True))
-        o3d.io.write_point_cloud(str(staging / "points.ply"), extract_points(result, legacy=True))
+        # Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all.
+        weight = float(min(3, max(1, sum(f.integrated for f in result.frames))))
+        mesh, points = extract_mesh(result, weight, legacy=True), extract_points(result, weight, legacy=True)
+        if not (mesh.has_vertices() and o3d.io.write_triangle_mesh(str(staging / "mesh.ply"), mesh)):
+            _write_empty_ply(staging / "mesh.ply")
+        if not (points.has_points() and o3d.io.write_point_cloud(str(staging / "points.ply"), points)):
+            _write_empty_ply(staging / "points.ply")
         old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
         if folder.exists():
             folder.rename(old)
@@ -68,6 +73,12 @@ def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sour
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return folder
+
+
+def _write_empty_ply(path: Path) -> None:
+    """A valid PLY without vertices (Open3D refuses to write empty geometry)."""
+    path.write_text("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+                    "property float z\nend_header\n")
 
 
 @dataclass

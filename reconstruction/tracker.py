@@ -68,6 +68,7 @@ class TrackerConfig:
     integrate: bool = True
     motion_prior: bool = True
     raycast_correction: bool = True
+    raycast_min_weight: float = 0.0
     min_fitness: float = 0.3
     max_rmse: float = 0.05
     max_jump_translation: float = 0.1
@@ -304,7 +305,7 @@ class _Loop:
                 self.scale, cfg.depth_max, cfg.trunc)
         attributes = ["depth", "color"] if self.odo.uses_color else ["depth"]
         result = grid.ray_cast(blocks, self.K, extrinsic, frame.color.shape[1], frame.color.shape[0], attributes,
-                               self.scale, cfg.depth_min, cfg.depth_max, -1.0, cfg.trunc)
+                               self.scale, cfg.depth_min, cfg.depth_max, cfg.raycast_min_weight, cfg.trunc)
         depth = result["depth"]
         if self.odo.uses_color:
             color = result["color"]
