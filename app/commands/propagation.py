@@ -13,8 +13,9 @@ def register(sub) -> None:
     p.add_argument("--to", dest="target", type=int, required=True, metavar="J", help="frame to label")
     p.add_argument("--class", dest="classes", action="append", metavar="C",
                    help="only this class (repeatable; default: every class on frame I)")
-    p.add_argument("--model", default="builtin", help="segmenter for moving classes (default: builtin)")
-    p.add_argument("--models", metavar="DIR", help="folder with NAME.encoder.onnx + NAME.decoder.onnx")
+    p.add_argument("--model", default="builtin", metavar="NAME",
+                   help="segmenter that re-segments cows and grows silage into new view (default: builtin)")
+    p.add_argument("--models", metavar="DIR", help="models folder (default: $BARNLAB_MODELS or the user folder)")
     p.set_defaults(run=_propagate)
 
     p = sub.add_parser("prelabel", help="propose all masks of frames with a semantic segmentation ONNX model")
@@ -28,12 +29,14 @@ def register(sub) -> None:
 
 
 def _propagate(args) -> int:
+    from app.paths import default_models_dir
     from labeling.project import Project
     from labeling.propagation import propagate
+    from labeling.segmenters.catalog import models_dir
 
     with Project.open(args.dir) as project:
         made = propagate(project, args.run_name, args.source, args.target, classes=args.classes,
-                         segmenter_name=args.model, models_dir=args.models)
+                         segmenter_name=args.model, models_dir=models_dir(args.models, default_models_dir()))
     counts: dict[str, int] = {}
     for annotation in made:
         counts[annotation.class_name] = counts.get(annotation.class_name, 0) + 1
