@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "project",
     "demo",
     "importing",
+    "segment",
     "evaluate",
     "propagation",
     "dataset",

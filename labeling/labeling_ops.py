@@ -1,0 +1,93 @@
+"""Scriptable labeling: one prompted proposal saved as an annotation, and embedding a whole run ahead of time."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from labeling.errors import BarnlabError, InputError
+from labeling.progress import Progress, silent
+from labeling.project import Annotation, Project
+from labeling.segmenters.base import Prompts, Segmenter
+from labeling.segmenters.cache import EmbeddingCache
+
+
+def label_frame(project: Project, run: str, frame_index: int, class_name: str, prompts: Prompts,
+                segmenter_name: str = "builtin", models_dir: str | Path | None = None,
+                write_mask: str | Path | None = None, segmenter: Segmenter | None = None) -> Annotation:
+    """Propose a mask for ``prompts`` on one frame (embedding it first if it is not cached) and store it.
+
+    The annotation has source ``prompt`` and keeps the prompts; ``write_mask``
+    also writes the mask as a PNG (uint8, 255 = object), atomically.
+    """
+    from labeling.segmenters.catalog import load_segmenter
+
+    if prompts.is_empty():
+        raise BarnlabError("no prompt given: pass --box x0,y0,x1,y1 and/or --point x,y,1|0")
+    project.class_info(class_name)
+    loaded = project.run(run)
+    if not 0 <= frame_index < len(loaded.frames):
+        raise BarnlabError(f"run {run!r} has no frame {frame_index} (it has {len(loaded.frames)} frames, 0-based)")
+    frame = loaded.load(frame_index)
+    h, w = frame.color.shape[:2]
+    _check_inside(prompts, w, h)
+    segmenter = segmenter or load_segmenter(segmenter_name, models_dir)
+    embedding = EmbeddingCache(project.cache_dir, segmenter).get(run, frame)
+    proposal = segmenter.propose(embedding, prompts)
+    if not proposal.mask.any():
+        raise BarnlabError(f"the {segmenter.name} segmenter found nothing for these prompts on frame {frame_index}")
+    if write_mask is not None:
+        write_mask_png(Path(write_mask), proposal.mask)
+    return project.add_annotation(run, frame_index, class_name, proposal.mask, "prompt",
+                                  {**prompts.to_json(), "segmenter": segmenter.name, "score": proposal.score})
+
+
+def embed_run(project: Project, run: str, segmenter: Segmenter, progress: Progress = silent,
+              frames: list[int] | None = None) -> tuple[int, int]:
+    """Embed every labeling frame of ``run`` (or ``frames``) into the project cache; returns (computed, skipped).
+
+    Frames already cached are skipped, so a cancelled run resumes where it stopped.
+    """
+    loaded = project.run(run)
+    indices = frames if frames is not None else [f.index for f in loaded.labeling_frames()]
+    cache = EmbeddingCache(project.cache_dir, segmenter, memory_items=1)
+    computed = skipped = 0
+    for done, index in enumerate(indices):
+        progress(done, len(indices), f"frame {index}")
+        if cache.has(run, index):
+            skipped += 1
+            continue
+        cache.get(run, loaded.load(index))
+        computed += 1
+    progress(len(indices), len(indices), f"{computed} embedded, {skipped} cached")
+    return computed, skipped
+
+
+def write_mask_png(path: Path, mask: np.ndarray) -> None:
+    """Write an H×W bool mask as a uint8 PNG (255 = object) via a temporary file and rename."""
+    import cv2
+
+    if path.suffix.lower() != ".png":
+        raise InputError(path, "mask file must end in .png")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        if not cv2.imwrite(tmp, mask.astype(np.uint8) * 255):
+            raise InputError(path, "cannot be written")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _check_inside(prompts: Prompts, w: int, h: int) -> None:
+    points = [*prompts.positive, *prompts.negative]
+    if prompts.box is not None:
+        points += [prompts.box[:2], prompts.box[2:]]
+    for x, y in points:
+        if not (0 <= x <= w and 0 <= y <= h):
+            raise BarnlabError(f"prompt ({x:g}, {y:g}) lies outside the {w}x{h} frame")

@@ -1,0 +1,100 @@
+"""`barnlab models`, `barnlab embed` and `barnlab label` on real projects (TUM fr3 import, demo frames)."""
+
+import cv2
+import numpy as np
+import pytest
+
+import sam_onnx_doubles as doubles
+from app.cli import main
+from demo_subset import demo_subset_project
+from labeling.demo.demo_run import exact_masks
+from labeling.errors import Cancelled
+from labeling.labeling_ops import embed_run
+from labeling.project import Project
+from labeling.segmenters.base import Prompts
+from labeling.segmenters.builtin import BuiltinSegmenter
+from labeling.segmenters.cache import EmbeddingCache
+from labeling.segmenters.evaluation import box_of, iou
+
+
+@pytest.fixture
+def fr3_project(tmp_path, fr3_walking):
+    folder = tmp_path / "fr3"
+    assert main(["new", str(folder)]) == 0
+    assert main(["import", str(folder), str(fr3_walking), "--name", "fr3"]) == 0
+    return folder
+
+
+def test_label_embeds_on_demand_and_writes_the_mask(fr3_project, fr3_walking, tmp_path, capsys):
+    people = cv2.imread(str(next((fr3_walking / "mask").glob("*.png"))), cv2.IMREAD_UNCHANGED) == 0
+    count, labels = cv2.connectedComponents(people.astype(np.uint8))
+    standing = labels == labels[240, 560]
+    x0, y0, x1, y1 = (int(v) for v in box_of(standing))
+    out = tmp_path / "out" / "person.png"
+    with Project.open(fr3_project) as project:
+        project.add_class("person", "#ffe119", 3)
+        assert not EmbeddingCache(project.cache_dir, BuiltinSegmenter()).has("fr3", 0)
+    code = main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
+                 "--box", f"{x0},{y0},{x1},{y1}", "--point", "560,200,1", "--write-mask", str(out)])
+    assert code == 0 and "saved annotation" in capsys.readouterr().out
+    written = cv2.imread(str(out), cv2.IMREAD_UNCHANGED)
+    assert written.dtype == np.uint8 and set(np.unique(written)) <= {0, 255}
+    with Project.open(fr3_project) as project:
+        (annotation,) = project.annotations("fr3", 0, "person")
+        assert annotation.source == "prompt"
+        assert Prompts.from_json(annotation.prompts) == Prompts(((560.0, 200.0),), (), (x0, y0, x1, y1))
+        assert np.array_equal(annotation.mask(), written == 255)
+        assert iou(annotation.mask(), standing) > 0.6
+        assert EmbeddingCache(project.cache_dir, BuiltinSegmenter()).has("fr3", 0)
+
+
+def test_label_reports_user_errors(fr3_project, capsys):
+    assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow"]) == 1
+    assert "no prompt given" in capsys.readouterr().err
+    assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow",
+                 "--box", "10,10,900,50"]) == 1
+    assert "outside the 640x480 frame" in capsys.readouterr().err
+    assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow",
+                 "--point", "10,10,1", "--model", "nope", "--models", "/nonexistent"]) == 1
+    assert "no segmenter named 'nope'" in capsys.readouterr().err
+
+
+def test_embed_is_resumable_and_label_uses_the_cache(tmp_path, capsys):
+    project, _ = demo_subset_project(tmp_path / "demo", [0, 8, 16], labeled=())
+    segmenter = BuiltinSegmenter()
+
+    def stop_after_first(done, total, text):
+        if done == 1:
+            raise Cancelled("embedding")
+
+    with pytest.raises(Cancelled):
+        embed_run(project, "demo", segmenter, stop_after_first)
+    cache = EmbeddingCache(project.cache_dir, segmenter)
+    assert [cache.has("demo", i) for i in range(3)] == [True, False, False]
+    assert not list(cache.folder.rglob("*.tmp"))
+    project.close()
+    assert main(["embed", str(tmp_path / "demo"), "--run", "demo"]) == 0
+    assert "2 embedded, 1 already cached" in capsys.readouterr().out
+    assert all(cache.has("demo", i) for i in range(3))
+
+    with Project.open(tmp_path / "demo") as project:
+        truth = max(exact_masks(project.run("demo"), 1)["cow"], key=np.count_nonzero)
+    box = ",".join(str(int(v)) for v in box_of(truth))
+    assert main(["label", str(tmp_path / "demo"), "--run", "demo", "--frame", "1", "--class", "cow",
+                 "--box", box]) == 0
+    with Project.open(tmp_path / "demo") as project:
+        (annotation,) = project.annotations("demo", 1, "cow")
+        assert iou(annotation.mask(), truth) > 0.45
+
+
+def test_models_lists_builtin_and_onnx_pairs(tmp_path, capsys, monkeypatch):
+    doubles.write_pair(tmp_path, "tiny-sam2", "sam2")
+    doubles.sam1_decoder(tmp_path / "half.decoder.onnx")
+    monkeypatch.setenv("BARNLAB_MODELS", str(tmp_path))
+    assert main(["models"]) == 0
+    out = capsys.readouterr().out
+    assert f"models folder: {tmp_path}" in out
+    assert "builtin" in out and "builtin CPU" in out
+    line = next(l for l in out.splitlines() if l.startswith("tiny-sam2"))
+    assert "sam2" in line and ("CPU" in line or "CUDA" in line)
+    assert "half.encoder.onnx is missing" in out
