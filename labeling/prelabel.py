@@ -37,9 +37,9 @@ class SemanticModel:
         import onnxruntime as ort
 
         self.path = Path(path)
-        self.classes, json_size = _read_class_file(self.path)
         if not self.path.is_file():
             raise InputError(self.path, "model file is missing")
+        self.classes, json_size = _read_class_file(self.path)
         try:
             self._session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types for unreadable models

@@ -200,3 +200,9 @@ def test_cli_prelabel_missing_json_is_one_line_error(colour_project, tmp_path):
                              "--model-file", str(path)], capture_output=True, text=True)
     assert result.returncode == 1
     assert result.stderr.strip().count("\n") == 0 and "m.json" in result.stderr
+
+
+def test_missing_model_file_names_the_model(tmp_path):
+    with pytest.raises(InputError) as err:
+        SemanticModel(tmp_path / "absent.onnx")
+    assert err.value.path == tmp_path / "absent.onnx" and "missing" in err.value.problem
