@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QBrush, QColor, QImage, QPainter, QPainterPath, QPen, QPixmap, QPolygonF
-from PySide6.QtWidgets import (QGraphicsEllipseItem, QGraphicsItemGroup, QGraphicsPathItem, QGraphicsPixmapItem,
+from PySide6.QtWidgets import (QGraphicsEllipseItem, QGraphicsItem, QGraphicsItemGroup, QGraphicsPathItem, QGraphicsPixmapItem,
                                QGraphicsRectItem, QGraphicsScene, QGraphicsView)
 
 from labeling.segmenters.base import Prompts
@@ -44,8 +44,8 @@ class Canvas(QGraphicsView):
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.tool = "points"
         self.radius = 8
+        self._fitted = True
         self._image = QGraphicsPixmapItem()
-        self._image.setTransformationMode(Qt.TransformationMode.SmoothTransformation)
         self._overlay = QGraphicsPixmapItem()
         self._proposal = QGraphicsPathItem()
         self._prompts = QGraphicsItemGroup()
@@ -102,11 +102,11 @@ class Canvas(QGraphicsView):
         for item in self._prompts.childItems():
             self._prompts.removeFromGroup(item)
             self.scene().removeItem(item)
-        scale = 1.0 / max(self.transform().m11(), 1e-6)
         for points, color in ((prompts.positive, "#2ecc40"), (prompts.negative, "#ff4136")):
             for x, y in points:
-                r = 5 * scale
-                dot = QGraphicsEllipseItem(x - r, y - r, 2 * r, 2 * r)
+                dot = QGraphicsEllipseItem(-5, -5, 10, 10)  # screen pixels, whatever the zoom
+                dot.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations)
+                dot.setPos(x, y)
                 dot.setBrush(QColor(color))
                 dot.setPen(_cosmetic_pen("#ffffff", 1.5))
                 self._prompts.addToGroup(dot)
@@ -127,11 +127,28 @@ class Canvas(QGraphicsView):
         self._move_cursor(self._cursor.rect().center())
 
     def fit(self) -> None:
+        """Show the whole frame; it stays fitted when the view is resized, until the user zooms."""
+        self._fitted = True
         if not self._image.pixmap().isNull():
             self.fitInView(self._image, Qt.AspectRatioMode.KeepAspectRatio)
+            self._update_smoothing()
 
     def zoom(self, factor: float) -> None:
+        self._fitted = False
         self.scale(factor, factor)
+        self._update_smoothing()
+
+    def resizeEvent(self, event) -> None:
+        super().resizeEvent(event)
+        if self._fitted:
+            self.fit()
+
+    def _update_smoothing(self) -> None:
+        """Smooth scaling when zoomed out, sharp pixels when zoomed in (to see where the mask border is)."""
+        sharp = self.transform().m11() >= 3
+        mode = Qt.TransformationMode.FastTransformation if sharp else Qt.TransformationMode.SmoothTransformation
+        for item in (self._image, self._overlay):
+            item.setTransformationMode(mode)
 
     # ----- mouse ---------------------------------------------------------
 

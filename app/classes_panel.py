@@ -23,6 +23,7 @@ class ClassDialog(QDialog):
     def __init__(self, info: ClassInfo | None, parent=None):
         super().__init__(parent)
         self.setWindowTitle("Class settings" if info else "New class")
+        self.setMinimumWidth(340)
         self.color = info.color if info else "#4363d8"
         self.name = QLineEdit(info.name if info else "")
         self.color_button = QPushButton()

@@ -8,6 +8,7 @@ from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QDoubleSpin
                                QHBoxLayout, QLineEdit, QPushButton, QSpinBox, QWidget)
 
 from labeling.errors import BarnlabError
+from labeling.sources.tum import CAMERAS
 
 FORMAT_HELP = {
     "": "detect from the source",
@@ -44,8 +45,11 @@ class ImportDialog(QDialog):
         self.stride = QSpinBox()
         self.stride.setRange(1, 1000)
         self.stride.setToolTip("label every n-th frame (all frames are kept for reconstruction)")
-        self.camera = QLineEdit()
-        self.camera.setPlaceholderText("default: the recording's colour camera (bag files)")
+        self.camera = QComboBox()
+        self.camera.addItem("from the folder name (TUM)", None)
+        for name in CAMERAS:
+            self.camera.addItem(f"{name} preset", name)
+        self.camera.setToolTip("TUM camera preset: intrinsics and distortion of the freiburg sensors")
         self.intrinsics = QLineEdit()
         self.intrinsics.setPlaceholderText("fx fy cx cy — default: from the source")
         self.depth_scale = QDoubleSpinBox()
@@ -98,5 +102,5 @@ class ImportDialog(QDialog):
             intrinsics = values
         return {"source": Path(source).expanduser(), "name": self.name.text().strip() or None,
                 "format": self.format.currentData() or None, "stride": self.stride.value(),
-                "camera": self.camera.text().strip() or None, "intrinsics": intrinsics,
+                "camera": self.camera.currentData(), "intrinsics": intrinsics,
                 "depth_scale": self.depth_scale.value() or None, "fps": self.fps.value() or None}

@@ -96,6 +96,7 @@ class LabelEditor(QObject):
         else:
             self.runChanged.emit()
             self.frameChanged.emit()
+            self.embeddingProgress.emit(0, 0)
 
     def set_segmenter(self, segmenter: Segmenter, name: str, models_dir: Path | None) -> None:
         self.embedder.shutdown()

@@ -241,7 +241,8 @@ class MainWindow(QMainWindow):
         self.embedding_bar = QProgressBar()
         self.embedding_bar.setFixedWidth(170)
         self.embedding_bar.setFormat("Embeddings %v/%m")
-        self.embedding_bar.setValue(0)
+        self.embedding_bar.setRange(0, 1)
+        self.embedding_bar.hide()
         self.busy_label = QLabel()
         self.busy_bar = QProgressBar()
         self.busy_bar.setFixedWidth(140)
@@ -620,6 +621,7 @@ class MainWindow(QMainWindow):
         self.classes_panel.set_classes(e.classes(), e.class_name, counts)
 
     def _show_embeddings(self, done: int, total: int) -> None:
+        self.embedding_bar.setVisible(total > 0)
         self.embedding_bar.setMaximum(max(total, 1))
         self.embedding_bar.setValue(done)
         self.embedding_bar.setToolTip(f"{done} of {total} labeling frames of the run have a cached embedding")

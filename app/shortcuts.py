@@ -32,7 +32,7 @@ SHORTCUTS: tuple[Shortcut, ...] = (
     Shortcut("edit.accept", "Accept proposal into the current class", ("Return", "Enter"), "Edit"),
     Shortcut("edit.clear", "Clear prompts and proposal", ("Esc",), "Edit"),
     Shortcut("edit.delete", "Delete selected (or hovered) annotation", ("Del", "Backspace"), "Edit"),
-    Shortcut("edit.propagate", "Propagate to the next labeled frame", ("G",), "Edit"),
+    Shortcut("edit.propagate", "Propagate this frame's masks to the next frame", ("G",), "Edit"),
     Shortcut("edit.undo", "Undo", ("Ctrl+Z",), "Edit"),
     Shortcut("edit.redo", "Redo", ("Ctrl+Shift+Z", "Ctrl+Y"), "Edit"),
     Shortcut("class.select", "Select class 1–9", tuple(str(i) for i in range(1, 10)), "Classes"),

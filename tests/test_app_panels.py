@@ -162,6 +162,7 @@ def test_depth_view_and_cursor_readout(qtbot, labeled):
     key(qtbot, window, Qt.Key.Key_V)
     assert window.depth_view
     assert window.canvas._image.pixmap().toImage().pixelColor(100, 200) != colour
+    qtbot.wait(50)  # let the layout settle (the status bar changes when embeddings arrive)
     point = window.canvas.mapFromScene(100.5, 200.5)
     qtbot.mouseMove(window.canvas.viewport(), point)
     expected = editor.frame.depth[200, 100] / editor.run.depth_scale
