@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "importing",
     "segment",
     "evaluate",
+    "objects",
     "propagation",
     "dataset",
     "reconstruct",
