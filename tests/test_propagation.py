@@ -176,3 +176,27 @@ def test_propagate_cows_with_sam_test_double(demo, tmp_path, contract):
     finally:
         for annotation in made:
             demo.project.delete_annotation(annotation.id)
+
+
+def test_class_motion_defaults_and_migration_of_older_projects(tmp_path):
+    import sqlite3
+
+    from labeling.project import DB_NAME, MIGRATIONS, Project
+
+    with Project.create(tmp_path / "new") as project:
+        assert {c.name: c.motion for c in project.classes()} == {"cow": "moving", "silage": "static"}
+        assert project.add_class("person", "#ffffff", 3).motion == "moving"
+        assert project.update_class("person", motion="static").motion == "static"
+        with pytest.raises(BarnlabError, match="unknown class motion"):
+            project.update_class("person", motion="flying")
+    old = tmp_path / "old"
+    old.mkdir()
+    db = sqlite3.connect(old / DB_NAME)
+    db.executescript(MIGRATIONS[0])
+    db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)",
+                   [("cow", "#e6194b", 2), ("silage", "#3cb44b", 1), ("hay", "#aaaa00", 0)])
+    db.execute("PRAGMA user_version = 1")
+    db.commit()
+    db.close()
+    with Project.open(old) as project:
+        assert {c.name: c.motion for c in project.classes()} == {"cow": "moving", "silage": "static", "hay": "moving"}
