@@ -16,6 +16,7 @@ from labeling.run import Frame, Intrinsics
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
 
 METHODS = ("p2p", "hybrid", "intensity")
+UNSOLVABLE = ("Singular 6x6 linear system", "Invalid inlier_count")
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ class OdometryConfig:
 class OdometryEstimate:
     """``transform``: 4x4 target_from_source; ``fitness_valid``: inlier share of the source's valid pixels.
 
-    ``ok`` is False when Open3D could not solve (singular system); ``transform`` is then ``init``.
+    ``ok`` is False when Open3D could not solve (singular system, no inliers); ``transform`` is then ``init``.
     """
 
     transform: np.ndarray
@@ -78,8 +79,8 @@ def register(source, target, intrinsics: Intrinsics, depth_scale: float, source_
             result = odometry.rgbd_odometry_multi_scale(
                 source, target, intrinsic_tensor(intrinsics), o3c.Tensor(init, o3c.float64), depth_scale,
                 config.depth_max, criteria, _o3d_method(config.method), odometry.OdometryLossParams(config.depth_diff))
-    except RuntimeError as exc:
-        if "Singular" not in str(exc):
+    except RuntimeError as exc:  # nothing to align: too few valid pixels or no overlap
+        if not any(text in str(exc) for text in UNSOLVABLE):
             raise
         return OdometryEstimate(init, 0.0, float("inf"), False)
     pixels = source.depth.rows * source.depth.columns

@@ -69,6 +69,7 @@ class TrackerConfig:
     motion_prior: bool = True
     raycast_correction: bool = True
     raycast_min_weight: float = 0.0
+    view_blocks: bool = False
     min_fitness: float = 0.3
     max_rmse: float = 0.05
     max_jump_translation: float = 0.1
@@ -152,6 +153,7 @@ class _Keyframe:
 
     rgbd: object
     pose: np.ndarray
+    valid: int
 
 
 class Tracker:
@@ -240,11 +242,11 @@ class _Loop:
         report.masked_pixels = int(prepared.mask.sum()) if prepared.mask is not None else 0
 
         clock = time.perf_counter()
-        source = prepared.rgbd(self.device, float_color=self.odo.uses_color and use_model)
-        if self.keyframe is None:
-            pose = predicted
+        plain = prepared.rgbd(self.device)
+        if self.keyframe is None or not self.keyframe.valid:
+            pose, report.note = predicted, "first frame with depth"
         else:
-            pose = self._track(report, source, prepared, predicted, raycast if use_model else None)
+            pose = self._track(report, plain, prepared, predicted, raycast if use_model else None)
         timings["track"] = time.perf_counter() - clock
 
         clock = time.perf_counter()
@@ -252,9 +254,7 @@ class _Loop:
         timings["integrate"] = time.perf_counter() - clock
 
         if report.status != "lost":
-            # Frame-to-frame odometry compares integer colours; keep this frame for the next one.
-            plain = source if not (self.odo.uses_color and use_model) else prepared.rgbd(self.device)
-            self.keyframe = _Keyframe(plain, pose)
+            self.keyframe = _Keyframe(plain, pose, prepared.valid_pixels)
             if self.poses:
                 self.velocity = np.linalg.inv(self.poses[-1]) @ pose
         self.poses.append(pose)
@@ -297,9 +297,9 @@ class _Loop:
         cfg = self.cfg
         extrinsic = o3c.Tensor(np.linalg.inv(self._raycast_pose(pose)), o3c.float64)
         grid = self.model.voxel_grid
-        if self.integrated_last:
+        if self.integrated_last and not cfg.view_blocks:
             blocks = self.model.frustum_block_coords
-        else:  # the last integrated frustum may be far away: take the blocks this view should see
+        else:  # the blocks the input depth touches at the predicted pose
             blocks = grid.compute_unique_block_coordinates(
                 o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)), self.K, extrinsic,
                 self.scale, cfg.depth_max, cfg.trunc)
@@ -316,12 +316,15 @@ class _Loop:
 
     def _track(self, report: FrameReport, source, prepared: PreparedFrame, predicted: np.ndarray,
                raycast: dict | None) -> np.ndarray:
+        """Pose of the frame; ``source`` is its RGBDImage with uint8 colour (as frame-to-frame odometry needs)."""
         cfg = self.cfg
         if raycast is not None:
             model_valid = raycast["depth_m"] > 0
             input_valid = prepared.depth > 0
             report.coverage = float(np.count_nonzero(model_valid & input_valid) / max(1, np.count_nonzero(input_valid)))
-            estimate = register(source, raycast["target"], self.intrinsics, self.scale, prepared.valid_pixels,
+            # The raycast colour is float in [0, 1]: give the input the same range for Intensity and Hybrid.
+            model_source = prepared.rgbd(self.device, float_color=True) if self.odo.uses_color else source
+            estimate = register(model_source, raycast["target"], self.intrinsics, self.scale, prepared.valid_pixels,
                                 self.odo, np.eye(4))
             pose = predicted @ estimate.transform
             if self._accept(report, estimate, pose, predicted, coverage_ok=report.coverage >= cfg.min_coverage):
