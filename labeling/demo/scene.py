@@ -17,9 +17,9 @@ from labeling.demo.textures import NoiseTile
 from labeling.demo.windrow import Windrow
 
 FPS = 15.0
-FRAME_COUNT = 150
-LABEL_STRIDE = 8
-SPEED = 0.35  # m/s, the feed-pushing robot's speed
+FRAME_COUNT = 120
+LABEL_STRIDE = 6
+SPEED = 0.45  # m/s, the feed-pushing robot's speed
 CURB_DEPTH, CURB_HEIGHT = 0.2, 0.5
 RAIL_Y, RAIL_Z, RAIL_RADIUS = 0.12, 1.2, 0.03
 POST_SPACING, POST_RADIUS = 2.4, 0.045
@@ -59,7 +59,7 @@ class DemoScene:
                         lo=np.array([windrow.x0, windrow.y_front, 0.0]),
                         hi=np.array([windrow.x1, 0.0, windrow.max_height() + 1e-3])),
             Cylinder(_steel(), center=np.array([0.0, RAIL_Y, RAIL_Z]), radius=RAIL_RADIUS, axis=0,
-                     extent=(-30.0, 30.0)),
+                     extent=(-np.inf, np.inf)),
         ]
         first_post = rng.uniform(-1.0, 1.0)
         for k in range(-3, int(travel / POST_SPACING) + 4):
@@ -105,11 +105,11 @@ def _herd(rng: np.random.Generator, patches: NoiseTile, travel: float) -> list[C
 
     eat_y = 1.05
     specs = [
-        dict(x=-0.75 + rng.uniform(-0.1, 0.1), y=eat_y, heading=-np.pi / 2, coat="holstein", reach_period=5.0),
-        dict(x=0.15 + rng.uniform(-0.1, 0.1), y=eat_y + 0.05, heading=-np.pi / 2, coat="fleckvieh",
+        dict(x=-1.05 + rng.uniform(-0.1, 0.1), y=eat_y, heading=-np.pi / 2, coat="holstein", reach_period=5.0),
+        dict(x=-0.35 + rng.uniform(-0.1, 0.1), y=eat_y + 0.05, heading=-np.pi / 2, coat="fleckvieh",
              reach_period=6.5),
-        dict(x=3.6 + rng.uniform(-0.2, 0.2), y=1.9, heading=np.pi, coat="holstein", velocity=0.6),
-        dict(x=travel + 2.6 + rng.uniform(-0.1, 0.1), y=eat_y, heading=-np.pi / 2, coat="fleckvieh",
+        dict(x=3.4 + rng.uniform(-0.2, 0.2), y=1.9, heading=np.pi, coat="holstein", velocity=0.9),
+        dict(x=travel + 2.2 + rng.uniform(-0.1, 0.1), y=eat_y, heading=-np.pi / 2, coat="fleckvieh",
              reach_period=4.0),
     ]
     return [Cow(FIRST_COW + i, patches=patches, patch_offset=offset(), phase=rng.uniform(0, 2 * np.pi), **spec)
