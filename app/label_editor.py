@@ -68,7 +68,7 @@ class LabelEditor(QObject):
         self.models_dir: Path | None = None
         self.cache: EmbeddingCache | None = None
         self._embedded: set[int] = set()
-        self._embedding_jobs: dict[int, Task] = {}
+        self._embedding_jobs: dict[tuple[str, int], Task] = {}  # (run, frame) -> prefetch task
         self._embed_locks: dict[tuple[str, int], threading.Lock] = {}
         self._embed_locks_guard = threading.Lock()
         self._generation = 0
@@ -331,17 +331,16 @@ class LabelEditor(QObject):
         if self.cache is None or self.index not in self.order:
             return
         self.embedder.clear_queued()
-        self._embedding_jobs = {i: t for i, t in self._embedding_jobs.items() if t.started.is_set()}
         position = self.order.index(self.index)
         run, cache = self.run, self.cache
         for priority, index in enumerate(self.order[position:position + 1 + PREFETCH_AHEAD]):
-            if index in self._embedded or index in self._embedding_jobs:
+            if index in self._embedded or (run.name, index) in self._embedding_jobs:
                 continue
             task = Task(lambda _progress, i=index: self._embed(cache, run.name, run.load(i)),
                         f"embedding frame {index}")
             task.signals.finished.connect(lambda _e, r=run.name, i=index: self._embedding_done(r, i))
-            task.signals.failed.connect(lambda exc, i=index: self._embedding_failed(i, exc))
-            self._embedding_jobs[index] = task
+            task.signals.failed.connect(lambda exc, r=run.name, i=index: self._embedding_failed(r, i, exc))
+            self._embedding_jobs[(run.name, index)] = task
             self.embedder.start(task, PREFETCH_AHEAD - priority)
 
     def _embed(self, cache: EmbeddingCache, run_name: str, frame: Frame):
@@ -352,14 +351,15 @@ class LabelEditor(QObject):
             return cache.get(run_name, frame)
 
     def _embedding_done(self, run_name: str, index: int) -> None:
-        if index in self._embedding_jobs and self._embedding_jobs[index].done.is_set():
-            del self._embedding_jobs[index]
+        job = self._embedding_jobs.get((run_name, index))
+        if job is not None and job.done.is_set():
+            del self._embedding_jobs[(run_name, index)]
         if self.run is not None and self.run.name == run_name and index not in self._embedded:
             self._embedded.add(index)
             self.embeddingProgress.emit(len(self._embedded), len(self.order))
 
-    def _embedding_failed(self, index: int, exc: BaseException) -> None:
-        self._embedding_jobs.pop(index, None)
+    def _embedding_failed(self, run_name: str, index: int, exc: BaseException) -> None:
+        self._embedding_jobs.pop((run_name, index), None)
         self._background_failed(exc)
 
     def _background_failed(self, exc: BaseException) -> None:

@@ -18,9 +18,9 @@ from labeling import overlay
 from labeling.project import Project
 from tests.demo_subset import demo_subset_project
 from tests.doubles.segmenters import DiscSegmenterDouble
-from tests.test_app_window import double_loader, isolated_settings, key, make_window  # noqa: F401
+from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture)
+from tests.app_gui import double_loader, key, make_window
 
-pytestmark = pytest.mark.usefixtures("isolated_settings")
 
 
 @pytest.fixture(scope="module")

@@ -6,16 +6,17 @@ import shutil
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
-from PySide6.QtCore import QElapsedTimer, QPoint, Qt, QTimer
+from PySide6.QtCore import QElapsedTimer, Qt, QTimer
+from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import QMessageBox
 
-from app.main_window import MainWindow
 from app.shortcuts import SHORTCUTS
 from labeling.demo.demo_run import exact_masks
 from labeling.project import Project
+from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture)
+from tests.app_gui import click, double_loader, drag, interior_point, key, make_window, settle
 from tests.demo_subset import demo_subset_project
 from tests.doubles.segmenters import DiscSegmenterDouble
 
@@ -36,61 +37,6 @@ def demo(demo_template, tmp_path) -> Path:
     folder = tmp_path / "project"
     shutil.copytree(demo_template, folder)
     return folder
-
-
-@pytest.fixture(autouse=True)
-def isolated_settings(tmp_path, monkeypatch):
-    """Keep QSettings (recent projects, segmenter) out of the user's real configuration."""
-    from PySide6.QtCore import QSettings
-
-    QSettings.setPath(QSettings.Format.NativeFormat, QSettings.Scope.UserScope, str(tmp_path / "settings"))
-    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "settings"))
-
-
-def make_window(qtbot, loader=None, **kwargs) -> MainWindow:
-    window = MainWindow(segmenter_loader=loader, **kwargs) if loader else MainWindow(**kwargs)
-    qtbot.addWidget(window)
-    window.show()
-    qtbot.waitExposed(window)
-    window.activateWindow()
-    qtbot.waitUntil(lambda: window.editor.segmenter is not None, timeout=10000)
-    return window
-
-
-def double_loader(segmenter):
-    return lambda _name, _models_dir: segmenter
-
-
-def key(qtbot, window, key, modifier=Qt.KeyboardModifier.NoModifier) -> None:
-    qtbot.keyClick(window.canvas, key, modifier)
-
-
-def click(qtbot, window, x: float, y: float, button=Qt.MouseButton.LeftButton,
-          modifier=Qt.KeyboardModifier.NoModifier) -> None:
-    """Click image pixel (x, y) on the canvas."""
-    view_point = window.canvas.mapFromScene(x + 0.5, y + 0.5)
-    qtbot.mouseClick(window.canvas.viewport(), button, modifier, view_point)
-
-
-def settle(qtbot, editor) -> None:
-    """Wait until pending proposals are computed and their results delivered."""
-    qtbot.waitUntil(lambda: not editor.proposer.busy(), timeout=20000)
-    qtbot.wait(30)
-
-
-def drag(qtbot, window, start: tuple[float, float], end: tuple[float, float]) -> None:
-    """Drag with the left button from image pixel ``start`` to ``end``."""
-    a, b = window.canvas.mapFromScene(*start), window.canvas.mapFromScene(*end)
-    qtbot.mousePress(window.canvas.viewport(), Qt.MouseButton.LeftButton, pos=a)
-    qtbot.mouseMove(window.canvas.viewport(), b)
-    qtbot.mouseRelease(window.canvas.viewport(), Qt.MouseButton.LeftButton, pos=b)
-
-
-def interior_point(mask: np.ndarray) -> tuple[int, int]:
-    """The pixel of ``mask`` farthest from its border, as (x, y)."""
-    distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
-    y, x = np.unravel_index(np.argmax(distance), distance.shape)
-    return int(x), int(y)
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -313,15 +259,9 @@ def test_every_shortcut_has_an_action_and_a_help_row(qtbot):
     bound = {s.toString() for a in window.actions() for s in a.shortcuts()}
     for shortcut in SHORTCUTS:
         for keys in shortcut.keys:
-            assert QKeySequenceText(keys) in bound, keys
+            assert QKeySequence(keys).toString() in bound, keys
     dialog = ShortcutsDialog(window)
     rows = [dialog.table.topLevelItem(g).child(r).text(1) for g in range(dialog.table.topLevelItemCount())
             for r in range(dialog.table.topLevelItem(g).childCount())]
     assert rows == [s.text for s in SHORTCUTS]
     window.close()
-
-
-def QKeySequenceText(keys: str) -> str:
-    from PySide6.QtGui import QKeySequence
-
-    return QKeySequence(keys).toString()
