@@ -129,3 +129,20 @@ def test_bad_inputs(source_run, composited, tmp_path):
     with pytest.raises(InputError, match="not a composited run"):
         open_composite(tmp_path)
     assert not (tmp_path / "x").exists()
+
+
+def test_cli_writes_the_run_and_adds_it_with_masks(fr1_rpy, tmp_path, capsys):
+    from app.cli import main
+
+    with Project.create(tmp_path / "project"):
+        pass
+    out = tmp_path / "fr1_cows"
+    assert main(["composite-objects", str(fr1_rpy), str(out), "--frames", "1", "--objects", "1",
+                 "--project", str(tmp_path / "project")]) == 0
+    assert "added run 'fr1_cows'" in capsys.readouterr().out
+    with Project.open(tmp_path / "project") as project:
+        (annotation,) = project.annotations("fr1_cows")
+        assert annotation.class_name == "cow" and annotation.area == np.count_nonzero(
+            read_mask(out, open_composite(out).frames[0]))
+    assert main(["composite-objects", str(tmp_path), str(tmp_path / "x")]) == 1
+    assert "is not a TUM folder" in capsys.readouterr().err
