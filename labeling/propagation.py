@@ -16,8 +16,8 @@ Each class's ``motion`` (see :data:`labeling.project.MOTIONS`) picks the method:
   places a cow hid), the segmenter grows the warped mask into that region.
 
 The relative pose comes from masked RGB-D odometry between the two frames
-(:func:`reconstruction.odometry.frame_to_frame`) with the moving objects of both
-frames masked out, unless the caller passes one.
+(:func:`reconstruction.odometry.frame_to_frame`, chained through the frames in
+between for a start) with the moving objects masked out, unless the caller passes one.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labeling.errors import BarnlabError
-from labeling.run import Frame, Intrinsics
+from labeling.run import Frame, Intrinsics, Run
 from labeling.segmenters.base import Prompts, Proposal, Segmenter
 
 BOX_MARGIN = 0.1  # share of the box side added on each side (the object moved a little)
@@ -245,19 +245,37 @@ def _drop_small(mask: np.ndarray, min_area: int) -> np.ndarray:
     return np.isin(labels, keep)
 
 
-def relative_pose(source: Frame, target: Frame, intrinsics: Intrinsics, depth_scale: float,
-                  source_dynamic: np.ndarray | None, target_dynamic: np.ndarray | None) -> np.ndarray:
-    """target_from_source by masked RGB-D odometry; the dynamic masks (cows) are left out of the fit."""
+def relative_pose(run: Run, source: Frame, target: Frame, source_dynamic: np.ndarray | None,
+                  target_dynamic: np.ndarray | None) -> np.ndarray:
+    """target_from_source by masked RGB-D odometry; the dynamic masks (cows) are left out of the fit.
+
+    Odometry converges only over small motions, so when frames lie between the two
+    it first chains frame-to-frame estimates through them (without masks), then
+    refines the direct estimate from that start.
+    """
     from reconstruction.odometry import OdometryConfig, frame_to_frame
 
     measured = source.depth[source.depth > 0]
     if measured.size == 0:
         raise BarnlabError(f"frame {source.index} has no depth measurements; odometry needs depth")
-    depth_max = float(np.percentile(measured, 99)) / depth_scale + 0.5
-    estimate = frame_to_frame(source, target, intrinsics, depth_scale, source_dynamic, target_dynamic,
-                              OdometryConfig(method="hybrid", depth_max=depth_max))
+    config = OdometryConfig(method="hybrid", depth_max=float(np.percentile(measured, 99)) / run.depth_scale + 0.5)
+    step = 1 if target.index > source.index else -1
+    chained, previous = np.eye(4), source
+    for index in range(source.index + step, target.index, step):
+        frame = run.load(index)
+        if frame.depth is None:
+            continue
+        estimate = frame_to_frame(previous, frame, run.intrinsics, run.depth_scale, config=config)
+        if estimate.ok:
+            chained, previous = estimate.transform @ chained, frame
+    if previous is not source:
+        estimate = frame_to_frame(previous, target, run.intrinsics, run.depth_scale, None, target_dynamic, config)
+        if estimate.ok:
+            chained = estimate.transform @ chained
+    estimate = frame_to_frame(source, target, run.intrinsics, run.depth_scale, source_dynamic, target_dynamic,
+                              config, init=chained)
     if not estimate.ok:
-        raise BarnlabError(f"odometry from frame {source.index} to frame {target.index} failed "
+        raise BarnlabError(f"odometry from frame {source.index} to frame {target.index} of run {run.name!r} failed "
                            "(too little depth structure); static masks cannot be warped")
     return estimate.transform
 
@@ -321,8 +339,7 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
             for annotation in on_source:
                 if motion[annotation.class_name] == "moving":
                     source_dynamic |= annotation.mask()
-            pose = relative_pose(source, target, the_run.intrinsics, the_run.depth_scale,
-                                 source_dynamic, target_dynamic)
+            pose = relative_pose(the_run, source, target, source_dynamic, target_dynamic)
         k, scale = the_run.intrinsics, the_run.depth_scale
         unseen = unseen_in_source(target.depth, source.depth, k, scale, pose, warp)
         for annotation in static:

@@ -63,12 +63,14 @@ def test_propagate_static_with_known_pose_reaches_high_iou(demo):
         demo.project.delete_annotation(annotation.id)
 
 
-def test_propagate_static_with_odometry_pose(demo):
-    made = propagate(demo.project, "demo", 0, 1, classes=["silage"])
+@pytest.mark.parametrize("target", [1, 2])
+def test_propagate_static_with_odometry_pose(demo, target):
+    """One labeled step, and two (38 cm: odometry chains through the frame between, else it fails to converge)."""
+    made = propagate(demo.project, "demo", 0, target, classes=["silage"])
     pose = np.array(made[0].prompts["target_from_source"])
-    truth = relative(demo.poses, 0, 1)
-    assert np.linalg.norm(pose[:3, 3] - truth[:3, 3]) < 0.03
-    assert iou(made[0].mask(), exact_masks(demo.run, 1)["silage"][0]) > 0.93
+    truth = relative(demo.poses, 0, target)
+    assert np.linalg.norm(pose[:3, 3] - truth[:3, 3]) < 0.02
+    assert iou(made[0].mask(), exact_masks(demo.run, target)["silage"][0]) > 0.93
     for annotation in made:
         demo.project.delete_annotation(annotation.id)
 

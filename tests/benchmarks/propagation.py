@@ -107,7 +107,12 @@ def main() -> int:
             print("rendering the demo project ...", file=sys.stderr)
             project = create_demo_project(Path(temp) / "demo")
         with project:
-            labeled = [f.index for f in project.run("demo").labeling_frames()]
+            run = project.run("demo")
+            labeled = [f.index for f in run.labeling_frames()]
+            trajectory = read_tum(run.groundtruth)
+            moves = [np.linalg.norm(groundtruth_pose(run, trajectory, a, b)[:3, 3])
+                     for a, b in zip(labeled, labeled[1:])]
+            spacing = (labeled[1] - labeled[0], float(np.mean(moves)))
             if project.annotations("demo"):
                 raise SystemExit(f"{project.folder} already holds annotations; use a fresh demo project")
             last_start = len(labeled) - 1 - STEPS
@@ -117,16 +122,17 @@ def main() -> int:
                 frames = labeled[labeled.index(start):labeled.index(start) + STEPS + 1]
                 chains["odometry"].append(run_chain(project, frames, ["cow", "silage"], "odometry", args))
                 chains["groundtruth"].append(run_chain(project, frames, ["silage"], "groundtruth", args))
-    print_table(chains, starts, args.model)
+    print_table(chains, starts, args.model, spacing)
     return 0
 
 
-def print_table(chains: dict, starts: list[int], model: str) -> None:
+def print_table(chains: dict, starts: list[int], model: str, spacing: tuple[int, float]) -> None:
     def mean(pose: str, key: str, step: int) -> float:
         return float(np.mean(np.hstack([c["steps"][step][key] for c in chains[pose]])))
 
     print(f"\nPropagation on the demo run, segmenter {model!r}: {len(starts)} chains of {STEPS} labeled-frame steps "
-          f"(8 frames, ~19 cm apart) starting at frames {', '.join(map(str, starts))}; mean IoU vs exact masks\n")
+          f"({spacing[0]} frames, {100 * spacing[1]:.0f} cm apart) starting at frames {', '.join(map(str, starts))}; "
+          "mean IoU vs exact masks\n")
     print(f"{'class':22} {'pose':12} " + " ".join(f"{'step ' + str(s + 1):>7}" for s in range(STEPS)))
     rows = [("silage", "odometry", "odometry", "silage"), ("silage", "groundtruth", "groundtruth", "silage"),
             ("cow (per instance)", "-", "odometry", "cow_instances"),
