@@ -168,6 +168,8 @@ def test_windrow_volume_matches_numeric_integration(demo_run):
     numeric = heights.sum() * cell * cell
     assert demo_run.meta["windrow_volume_m3"] == pytest.approx(numeric, rel=2e-3)
     assert 0.3 < numeric < 1.5
+    middle = (x > 0.5) & (x < 2.0)  # a stretch of the alley
+    assert windrow.volume(0.5, 2.0) == pytest.approx(heights[middle].sum() * cell * cell, rel=2e-3)
     assert demo_run.meta["alley_length_m"] == pytest.approx(windrow.length)
 
 

@@ -73,9 +73,11 @@ class Windrow:
         u = min(-self.center / self.half_width, 1.0)
         return self.half_width * (u - u ** 3 / 3 + 2 / 3)
 
-    def volume(self) -> float:
-        """Exact volume in m^3: cross-section area times the integral of H(x) over the windrow's length."""
+    def volume(self, x_from: float | None = None, x_to: float | None = None) -> float:
+        """Exact feed volume in m^3 between world ``x_from`` and ``x_to`` (default: the whole windrow):
+        cross-section area times the integral of the sine series H(x)."""
+        s0 = np.clip(((self.x0 if x_from is None else x_from) - self.x0) / self.length, 0.0, 1.0)
+        s1 = np.clip(((self.x1 if x_to is None else x_to) - self.x0) / self.length, 0.0, 1.0)
         k = np.arange(1, len(self.coefficients) + 1)
-        ridge_integral = self.length * self.h0 * float(np.sum(np.asarray(self.coefficients) * (1 - np.cos(k * np.pi))
-                                                              / (k * np.pi)))
-        return self.cross_section_area() * ridge_integral
+        terms = np.asarray(self.coefficients) * (np.cos(k * np.pi * s0) - np.cos(k * np.pi * s1)) / (k * np.pi)
+        return self.cross_section_area() * self.length * self.h0 * float(terms.sum())
