@@ -197,6 +197,7 @@ class MainWindow(QMainWindow):
         self.radius.setSuffix(" px")
         self.radius.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
         self.radius.valueChanged.connect(self._radius_changed)
+        self.radius.editingFinished.connect(self.canvas.setFocus)  # back to the keyboard shortcuts
         bar.addWidget(self.radius)
         bar.addSeparator()
         for name, text in (("edit.accept", "Accept"), ("edit.clear", "Clear"), ("edit.propagate", "Propagate"),
@@ -411,27 +412,24 @@ class MainWindow(QMainWindow):
             self._show_segmenter()
 
     def _fill_segmenter_menu(self) -> None:
-        from labeling.segmenters.catalog import find_models
+        """Built-in plus every ``NAME.encoder.onnx`` in the models folder (checked when chosen, not here)."""
+        from labeling.segmenters.catalog import ENCODER_SUFFIX
 
         menu = self.menus["segmenter"]
         menu.clear()
         group = QActionGroup(menu)
-        try:
-            models = find_models(self.editor.models_dir)
-        except BarnlabError as exc:
-            show_error(self, exc)
-            models = []
-        entries = [("builtin", "Built-in (colour + depth GrabCut)", None)]
-        entries += [(m.name, f"{m.name} ({m.contract})" if m.contract else f"{m.name}: {m.problem}", m.problem)
-                    for m in models]
-        for name, text, problem in entries:
+        folder = self.editor.models_dir
+        names = sorted(p.name[:-len(ENCODER_SUFFIX)] for p in folder.glob("*" + ENCODER_SUFFIX)) \
+            if folder is not None and folder.is_dir() else []
+        for name in ["builtin", *names]:
+            text = "Built-in (colour + depth GrabCut, no model file)" if name == "builtin" else f"SAM model {name}"
             action = menu.addAction(text, lambda n=name: self.load_segmenter(n))
             action.setCheckable(True)
             action.setChecked(name == self.editor.segmenter_name and self.editor.segmenter is not None)
-            action.setEnabled(problem is None)
             group.addAction(action)
         menu.addSeparator()
-        menu.addAction("Models folder…", self._choose_models_dir)
+        where = menu.addAction(f"Models folder: {folder or 'none'}…", self._choose_models_dir)
+        where.setToolTip("a folder with NAME.encoder.onnx and NAME.decoder.onnx pairs")
 
     def _choose_models_dir(self) -> None:
         folder = QFileDialog.getExistingDirectory(self, "Folder with NAME.encoder.onnx and NAME.decoder.onnx")
@@ -446,8 +444,11 @@ class MainWindow(QMainWindow):
             self.segmenter_label.setText("Segmenter: none")
             return
         model = getattr(segmenter, "encoder_path", None)
-        self.segmenter_label.setText(f"Segmenter: {segmenter.name} · {execution_provider(segmenter)}")
-        self.segmenter_label.setToolTip(f"model file: {model}" if model else "built-in, needs no model file")
+        provider = execution_provider(segmenter).removeprefix(f"{segmenter.name} ")
+        self.segmenter_label.setText(f"Segmenter: {segmenter.name} · {model.name if model else 'no model file'}"
+                                     f" · {provider}")
+        self.segmenter_label.setToolTip(f"model files: {model}, {segmenter.decoder_path}" if model
+                                        else "the built-in segmenter needs no model file")
 
     # ----- classes -------------------------------------------------------
 

@@ -202,3 +202,23 @@ def test_run_app_opens_the_project_and_returns_on_close(qtbot, labeled, monkeypa
     QTimer.singleShot(300, check_and_close)
     assert app.main_window.run_app(str(labeled)) == 0
     assert seen == ["demo"]
+
+
+def test_segmenter_menu_switches_to_an_onnx_model(qtbot, labeled, tmp_path):
+    from tests.sam_onnx_doubles import write_pair
+
+    write_pair(tmp_path / "models", "tiny", "sam2")
+    window = make_window(qtbot, models_dir=tmp_path / "models")
+    assert window.editor.segmenter.name == "builtin"
+    window.open_project(labeled)
+    menu = window.menu("segmenter")
+    menu.aboutToShow.emit()
+    [tiny] = [a for a in menu.actions() if "tiny" in a.text()]
+    tiny.trigger()
+    qtbot.waitUntil(lambda: window.editor.segmenter.name == "tiny", timeout=20000)
+    text = window.segmenter_label.text()
+    assert "tiny.encoder.onnx" in text and text.endswith("CPU")
+    window.editor.add_point(160, 120, True)
+    qtbot.waitUntil(lambda: window.editor.proposal is not None, timeout=20000)
+    assert window.editor.proposal.mask[120, 160]  # the double's disk around the click
+    window.close()
