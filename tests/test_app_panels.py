@@ -222,3 +222,33 @@ def test_segmenter_menu_switches_to_an_onnx_model(qtbot, labeled, tmp_path):
     qtbot.waitUntil(lambda: window.editor.proposal is not None, timeout=20000)
     assert window.editor.proposal.mask[120, 160]  # the double's disk around the click
     window.close()
+
+
+def test_wheel_zooms_and_middle_or_ctrl_drag_pans(qtbot, labeled):
+    from PySide6.QtCore import QPoint, QPointF
+    from PySide6.QtGui import QWheelEvent
+
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    window.open_project(labeled)
+    canvas = window.canvas
+    fitted = canvas.transform().m11()
+    centre = QPointF(canvas.viewport().width() / 2, canvas.viewport().height() / 2)
+    for _ in range(3):
+        wheel = QWheelEvent(centre, canvas.viewport().mapToGlobal(centre), QPoint(), QPoint(0, 120),
+                            Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier, Qt.ScrollPhase.NoScrollPhase,
+                            False)
+        QApplication.sendEvent(canvas.viewport(), wheel)
+    assert canvas.transform().m11() == pytest.approx(fitted * 1.25 ** 3)
+    for button, modifier in ((Qt.MouseButton.MiddleButton, Qt.KeyboardModifier.NoModifier),
+                             (Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ControlModifier)):
+        before = (canvas.horizontalScrollBar().value(), canvas.verticalScrollBar().value())
+        start = centre.toPoint()
+        qtbot.mousePress(canvas.viewport(), button, modifier, start)
+        qtbot.mouseMove(canvas.viewport(), start + QPoint(-40, -30))
+        qtbot.mouseRelease(canvas.viewport(), button, modifier, start + QPoint(-40, -30))
+        after = (canvas.horizontalScrollBar().value(), canvas.verticalScrollBar().value())
+        assert after[0] - before[0] == 40 and after[1] - before[1] == 30
+    assert window.editor.prompts.is_empty()  # panning adds no prompts
+    key(qtbot, window, Qt.Key.Key_0, Qt.KeyboardModifier.ControlModifier)
+    assert canvas.transform().m11() == pytest.approx(fitted)
+    window.close()
