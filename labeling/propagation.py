@@ -258,18 +258,20 @@ def relative_pose(run: Run, source: Frame, target: Frame, source_dynamic: np.nda
     measured = source.depth[source.depth > 0]
     if measured.size == 0:
         raise BarnlabError(f"frame {source.index} has no depth measurements; odometry needs depth")
-    config = OdometryConfig(method="hybrid", depth_max=float(np.percentile(measured, 99)) / run.depth_scale + 0.5)
+    depth_max = float(np.percentile(measured, 99)) / run.depth_scale + 0.5
+    config = OdometryConfig(method="hybrid", depth_max=depth_max)
+    quick = OdometryConfig(method="p2p", iterations=(6, 4, 2), depth_max=depth_max)  # small steps converge fast
     step = 1 if target.index > source.index else -1
     chained, previous = np.eye(4), source
     for index in range(source.index + step, target.index, step):
         frame = run.load(index)
         if frame.depth is None:
             continue
-        estimate = frame_to_frame(previous, frame, run.intrinsics, run.depth_scale, config=config)
+        estimate = frame_to_frame(previous, frame, run.intrinsics, run.depth_scale, config=quick)
         if estimate.ok:
             chained, previous = estimate.transform @ chained, frame
     if previous is not source:
-        estimate = frame_to_frame(previous, target, run.intrinsics, run.depth_scale, None, target_dynamic, config)
+        estimate = frame_to_frame(previous, target, run.intrinsics, run.depth_scale, None, target_dynamic, quick)
         if estimate.ok:
             chained = estimate.transform @ chained
     estimate = frame_to_frame(source, target, run.intrinsics, run.depth_scale, source_dynamic, target_dynamic,
