@@ -125,6 +125,13 @@ class ClassesPanel(QWidget):
                 self.masks.setCurrentItem(item)
         self._filling = False
 
+    def set_hidden(self, name: str, hidden: bool) -> None:
+        """Show or hide class ``name`` (its checkbox follows)."""
+        for row in range(self.classes.count()):
+            item = self.classes.item(row)
+            if item.data(Qt.ItemDataRole.UserRole) == name:
+                item.setCheckState(Qt.CheckState.Unchecked if hidden else Qt.CheckState.Checked)
+
     def _current_changed(self, item, _previous) -> None:
         if item is not None and not self._filling:
             self.classChosen.emit(item.data(Qt.ItemDataRole.UserRole))

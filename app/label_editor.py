@@ -223,6 +223,14 @@ class LabelEditor(QObject):
         self.selected_id = annotation_id
         self.annotationsChanged.emit()
 
+    def select_next_annotation(self) -> None:
+        """Select the frame's masks in turn, topmost first (for the brush, eraser and Del by keyboard)."""
+        if not self.annotations:
+            return
+        ids = [a.id for a in reversed(self.annotations)]
+        position = ids.index(self.selected_id) + 1 if self.selected_id in ids else 0
+        self.select_annotation(ids[position % len(ids)])
+
     def delete(self, annotation: Annotation | None) -> None:
         if annotation is None:
             self.message.emit("No annotation selected or under the cursor")

@@ -120,6 +120,7 @@ class MainWindow(QMainWindow):
             "tool.smaller": lambda: self.radius.setValue(max(1, round(self.radius.value() / 1.25))),
             "tool.larger": lambda: self.radius.setValue(max(self.radius.value() + 1, round(self.radius.value() * 1.25))),
             "edit.accept": e.accept, "edit.clear": e.clear_prompts, "edit.delete": self.delete_annotation,
+            "edit.select_next": e.select_next_annotation,
             "edit.propagate": e.propagate, "edit.undo": e.undo_stack.undo, "edit.redo": e.undo_stack.redo,
             "view.depth": self.toggle_depth, "view.masks": self.toggle_masks,
             "view.less_opaque": lambda: self.opacity_slider.setValue(self.opacity_slider.value() - 10),
@@ -158,8 +159,8 @@ class MainWindow(QMainWindow):
         a = self.actions_by_name
         groups = {
             "Project": ["project.new", "project.open", None, "project.import", None, "project.quit"],
-            "Edit": ["edit.undo", "edit.redo", None, "edit.accept", "edit.clear", "edit.delete", None,
-                     "edit.propagate"],
+            "Edit": ["edit.undo", "edit.redo", None, "edit.accept", "edit.clear", "edit.select_next", "edit.delete",
+                     None, "edit.propagate"],
             "Frame": ["frame.prev", "frame.next", "frame.next_unlabeled", None, "frame.done", "frame.skip"],
             "Tools": ["tool.points", "tool.box", "tool.brush", "tool.eraser", None, "tool.smaller", "tool.larger"],
             "Classes": [],
@@ -468,8 +469,16 @@ class MainWindow(QMainWindow):
                 action.setShortcut(QKeySequence(str(number)))
                 action.setShortcutContext(Qt.ShortcutContext.WidgetShortcut)  # the window's actions own the keys
         menu.addSeparator()
+        for info in self.editor.classes():
+            shown = menu.addAction(f"Show {info.name}", lambda n=info.name: self.toggle_class_visibility(n))
+            shown.setCheckable(True)
+            shown.setChecked(info.name not in self.classes_panel.hidden)
+        menu.addSeparator()
         menu.addAction("Edit current class…", lambda: self.edit_class(self.editor.class_name))
         menu.addAction("Add class…", self.add_class)
+
+    def toggle_class_visibility(self, name: str) -> None:
+        self.classes_panel.set_hidden(name, name not in self.classes_panel.hidden)
 
     def edit_class(self, name: str | None) -> None:
         if self.editor.project is None or name is None:

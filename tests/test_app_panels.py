@@ -252,3 +252,26 @@ def test_wheel_zooms_and_middle_or_ctrl_drag_pans(qtbot, labeled):
     key(qtbot, window, Qt.Key.Key_0, Qt.KeyboardModifier.ControlModifier)
     assert canvas.transform().m11() == pytest.approx(fitted)
     window.close()
+
+
+def test_keyboard_selects_masks_and_the_classes_menu_hides_classes(qtbot, labeled):
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    window.open_project(labeled)
+    editor = window.editor
+    editor.go_to(0)
+    topmost_first = [a.id for a in reversed(editor.annotations)]
+    picked = []
+    for _ in range(len(topmost_first) + 1):
+        key(qtbot, window, Qt.Key.Key_N)
+        picked.append(editor.selected_id)
+    assert picked == topmost_first + topmost_first[:1]
+    assert window.classes_panel.masks.currentItem().data(Qt.ItemDataRole.UserRole) == picked[-1]
+    menu = window.menu("classes")
+    menu.aboutToShow.emit()
+    [show_cow] = [a for a in menu.actions() if a.text() == "Show cow"]
+    assert show_cow.isChecked()
+    show_cow.trigger()
+    assert window.classes_panel.hidden == {"cow"}
+    menu.aboutToShow.emit()
+    assert not next(a for a in menu.actions() if a.text() == "Show cow").isChecked()
+    window.close()
