@@ -115,6 +115,18 @@ class ModelMasks:
         return np.isin(labels, self._indices)
 
 
+class FixedMasks:
+    """Masks known in advance, by frame index (exact masks of a synthetic run, masks computed elsewhere)."""
+
+    needs_raycast = False
+
+    def __init__(self, masks: dict[int, np.ndarray], name: str = "fixed"):
+        self.masks, self.name = masks, name
+
+    def mask(self, context: MaskContext) -> np.ndarray | None:
+        return self.masks.get(context.frame.index)
+
+
 class ResidualMasks:
     """Pixels whose depth disagrees with the model's raycast by more than ``threshold`` metres (ReFusion style).
 

@@ -10,7 +10,7 @@ import synthetic_room as room
 from labeling.errors import BarnlabError
 from labeling.run import FrameRef, Run
 from reconstruction.evaluation import evaluate
-from reconstruction.mask_sources import MaskContext, ResidualMasks
+from reconstruction.mask_sources import FixedMasks, MaskContext, ResidualMasks
 from reconstruction.odometry import OdometryConfig, frame_to_frame
 from reconstruction.tracker import Tracker, TrackerConfig, extract_points
 from reconstruction.trajectory import Trajectory
@@ -40,19 +40,6 @@ def _box_mask(run, world_from_camera, index) -> np.ndarray:
     return np.all((world > BOX_LOW - 0.01) & (world < BOX_HIGH + 0.01), axis=-1)
 
 
-class ExactBoxMasks:
-    """Test double of an image mask source: the exact pixels of the box in view."""
-
-    name = "exact-box"
-    needs_raycast = False
-
-    def __init__(self, run, poses):
-        self.masks = {i: _box_mask(run, poses[i], i) for i in range(len(run.frames))}
-
-    def mask(self, context: MaskContext) -> np.ndarray:
-        return self.masks[context.frame.index]
-
-
 def _points_in_box(result, poses) -> int:
     points = extract_points(result, weight_threshold=1.0).point.positions.numpy()
     world = points @ poses[0][:3, :3].T + poses[0][:3, 3]  # model frame = first camera
@@ -63,7 +50,7 @@ def _points_in_box(result, poses) -> int:
 def test_masked_pixels_are_not_integrated(room_run):
     run, poses = room_run
     frames = [0, 1, 2]
-    source = ExactBoxMasks(run, poses)
+    source = FixedMasks({i: _box_mask(run, poses[i], i) for i in frames}, "exact-box")
     assert all(source.masks[i].sum() > 200 for i in frames)
     plain = Tracker(CONFIG).run(run, frames=frames)
     masked = Tracker(CONFIG).run(run, source, frames=frames)
