@@ -60,10 +60,11 @@ class Box(Primitive):
 
     def normals(self, points):
         lo, hi = self.bounds()
-        distances = np.concatenate([np.abs(points - lo), np.abs(points - hi)], axis=1)
+        axes = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))  # a point never lies on an infinite face
+        distances = np.concatenate([np.abs(points[:, axes] - lo[axes]), np.abs(points[:, axes] - hi[axes])], axis=1)
         face = np.argmin(distances, axis=1)
         n = np.zeros_like(points)
-        n[np.arange(len(points)), face % 3] = np.where(face < 3, -1.0, 1.0)
+        n[np.arange(len(points)), axes[face % len(axes)]] = np.where(face < len(axes), -1.0, 1.0)
         return n
 
 
@@ -138,12 +139,17 @@ class Ellipsoid(Primitive):
 
 @dataclass
 class HeightField(Primitive):
-    """Surface ``z = height(x, y)`` in the box ``lo``..``hi`` (0 outside), found by ray marching and regula falsi."""
+    """Surface ``z = height(x, y)`` in the box ``lo``..``hi`` (0 outside), found by ray marching and regula falsi.
+
+    ``envelope(origin, dirs) -> (t_enter, t_exit)``, when given, bounds the stretch of each ray that can be
+    under the surface more tightly than the box, so the march samples it more densely.
+    """
 
     height: Callable[[np.ndarray, np.ndarray], np.ndarray] = lambda x, y: np.zeros_like(x)
     lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
     hi: np.ndarray = field(default_factory=lambda: np.ones(3))
-    steps: int = 12
+    envelope: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    steps: int = 10
     refine: int = 4
 
     def bounds(self):
@@ -152,14 +158,16 @@ class HeightField(Primitive):
     def intersect(self, origin, dirs):
         t_in, t_out = _slabs(self.lo, self.hi, origin, dirs)
         t_in = np.maximum(t_in, NEAR)
+        if self.envelope is not None:
+            t_enter, t_exit = self.envelope(origin, dirs)
+            t_in, t_out = np.maximum(t_in, t_enter), np.minimum(t_out, t_exit)
         result = np.full(len(dirs), np.inf)
         rays = np.flatnonzero(t_out > t_in)
         if rays.size == 0:
             return result
         d = dirs[rays]
         ts = t_in[rays, None] + (t_out[rays] - t_in[rays])[:, None] * np.linspace(0.0, 1.0, self.steps + 1)
-        points = origin + ts[..., None] * d[:, None, :]
-        gap = points[..., 2] - self.height(points[..., 0], points[..., 1])  # > 0 above the surface
+        gap = self._gap(origin, d, ts)  # > 0 above the surface
         first = np.argmax(gap <= 0, axis=1)
         rows = np.arange(len(rays))
         found = (gap[rows, first] <= 0) & (first > 0)
@@ -168,13 +176,18 @@ class HeightField(Primitive):
         fa, fb = gap[rows, first - 1], gap[rows, first]
         for _ in range(self.refine):  # regula falsi on the bracketing samples
             c = a - fa * (b - a) / (fb - fa)
-            p = origin + c[:, None] * d
-            fc = p[:, 2] - self.height(p[:, 0], p[:, 1])
+            fc = self._gap(origin, d, c[:, None])[:, 0]
             above = fc > 0
             a, fa = np.where(above, c, a), np.where(above, fc, fa)
             b, fb = np.where(above, b, c), np.where(above, fb, fc)
         result[rays] = np.where(fa < -fb, a, b)
         return result
+
+    def _gap(self, origin: np.ndarray, dirs: np.ndarray, ts: np.ndarray) -> np.ndarray:
+        """Height of the ray points ``origin + ts * dirs`` (ts is (N, K)) above the surface."""
+        x = origin[0] + ts * dirs[:, 0:1]
+        y = origin[1] + ts * dirs[:, 1:2]
+        return origin[2] + ts * dirs[:, 2:3] - self.height(x, y)
 
     def normals(self, points):
         eps = 1e-3

@@ -57,7 +57,7 @@ class DemoScene:
                 hi=np.array([np.inf, BACK_WALL_Y + 0.3, 4.0])),
             HeightField(_silage(fibres, stains), SILAGE, windrow.height,
                         lo=np.array([windrow.x0, windrow.y_front, 0.0]),
-                        hi=np.array([windrow.x1, 0.0, windrow.max_height() + 1e-3])),
+                        hi=np.array([windrow.x1, 0.0, windrow.max_height() + 1e-3]), envelope=windrow.envelope),
             Cylinder(_steel(), center=np.array([0.0, RAIL_Y, RAIL_Z]), radius=RAIL_RADIUS, axis=0,
                      extent=(-np.inf, np.inf)),
         ]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-TILE = 256
+TILE = 256  # a power of two
 
 
 class NoiseTile:
@@ -24,6 +24,7 @@ class NoiseTile:
         spectrum[0, 0] = 0.0
         tile = np.fft.irfft2(spectrum, s=(TILE, TILE))
         self.tile = ((tile - tile.mean()) / tile.std()).astype(np.float32)
+        self._flat = self.tile.ravel()
         self.cells_per_m = cells_per_m
 
     def sample(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -34,11 +35,12 @@ class NoiseTile:
         y0 = np.floor(y)
         fx = (x - x0).astype(np.float32)
         fy = (y - y0).astype(np.float32)
-        i0 = x0.astype(np.int64) % TILE
-        j0 = y0.astype(np.int64) % TILE
-        i1 = (i0 + 1) % TILE
-        j1 = (j0 + 1) % TILE
-        t = self.tile
-        top = t[j0, i0] * (1 - fx) + t[j0, i1] * fx
-        bottom = t[j1, i0] * (1 - fx) + t[j1, i1] * fx
+        mask = TILE - 1  # TILE is a power of two: & wraps negative indices too
+        i0 = x0.astype(np.intp) & mask
+        i1 = (i0 + 1) & mask
+        row0 = (y0.astype(np.intp) & mask) * TILE
+        row1 = (row0 + TILE) & (TILE * TILE - 1)
+        t = self._flat
+        top = t[row0 + i0] * (1 - fx) + t[row0 + i1] * fx
+        bottom = t[row1 + i0] * (1 - fx) + t[row1 + i1] * fx
         return top * (1 - fy) + bottom * fy

@@ -43,6 +43,7 @@ class Windrow:
     def __post_init__(self):
         # the ridge sampled every ~0.2 mm for fast rendering; a sample is within 0.1 mm of the exact height
         object.__setattr__(self, "_ridge", self.along(np.linspace(0.0, 1.0, 32769)))
+        object.__setattr__(self, "_max_height", float(self._ridge.max()))
 
     @property
     def x1(self) -> float:
@@ -65,8 +66,24 @@ class Windrow:
         ridge = self._ridge[np.rint(np.clip(s, 0.0, 1.0) * (len(self._ridge) - 1)).astype(np.intp)]
         return np.where(inside, ridge * profile, 0.0)
 
+    def envelope(self, origin: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ray parameters between which each ray is inside ``z <= max_height * P(y)``, a parabolic cylinder
+        that holds the whole windrow (enter > exit where the ray misses it)."""
+        hb, w2 = self.max_height(), self.half_width ** 2
+        oy = origin[1] - self.center
+        dy, dz = dirs[:, 1], dirs[:, 2]
+        a = hb * dy * dy / w2
+        b = 2 * hb * oy * dy / w2 + dz
+        c = hb * oy * oy / w2 + origin[2] - hb
+        disc = b * b - 4 * a * c
+        root = np.sqrt(np.maximum(disc, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            enter, leave = (-b - root) / (2 * a), (-b + root) / (2 * a)
+        inside = (disc >= 0) & (a > 0)
+        return np.where(inside, enter, np.inf), np.where(inside, leave, -np.inf)
+
     def max_height(self) -> float:
-        return float(self.along(np.linspace(0.0, 1.0, 2001)).max())
+        return self._max_height
 
     def cross_section_area(self) -> float:
         """Integral of the unit-height profile P(y) over y up to the curb face (square metres)."""
