@@ -69,6 +69,10 @@ class BalanceChart(QWidget):
                 height = plot.height() * row.fraction.get(name, 0.0)
                 bar = QRectF(left + c * bar_width + 1, plot.bottom() - height, bar_width - 2, height)
                 painter.fillRect(bar, QColor(color))
+                if height == 0 and row.frames:
+                    painter.setPen(QColor(color))
+                    painter.drawText(QRectF(bar.left() - 4, plot.bottom() - 16, bar.width() + 8, 14),
+                                     Qt.AlignmentFlag.AlignHCenter | Qt.AlignmentFlag.AlignBottom, "0")
                 hover = QRectF(bar.left(), plot.top(), bar.width(), plot.height())
                 self._bars.append((hover, f"{row.role}: {name} in {row.fraction.get(name, 0.0):.0%} of "
                                           f"{row.frames} frames, {row.pixels.get(name, 0):,} pixels"))

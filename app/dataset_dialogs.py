@@ -7,7 +7,7 @@ from typing import Any, Callable
 
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, QDoubleSpinBox, QFileDialog,
-                               QFormLayout, QHBoxLayout, QLabel, QLineEdit, QListWidget, QListWidgetItem,
+                               QFormLayout, QHBoxLayout, QLabel, QLineEdit,
                                QProgressBar, QPushButton, QSpinBox, QVBoxLayout, QWidget)
 
 from app.error_dialog import show_error
@@ -18,8 +18,12 @@ from labeling.import_coco import ImportReport, import_coco
 from labeling.project import Project
 from labeling.splits import MODES, SplitPlan, plan_split, save_split
 
-FORMAT_TEXT = {"coco": "COCO instances JSON (RLE masks), one file per fold and role",
-               "semantic": "semantic PNG masks + fold lists (DeepLabV3+ layout)"}
+FORMAT_TEXT = {"coco": "COCO instances JSON, RLE masks", "semantic": "class-index PNG masks + fold lists"}
+MODE_TEXT = {
+    "blocks": "Each run's annotated frames are cut into contiguous temporal blocks; in every fold one block per run "
+              "is validation, and frames within the buffer of it are left out of training.",
+    "leave-one-run-out": "Each run is the validation set of one fold and trains the others.",
+}
 
 
 def _path_row(edit: QLineEdit, browse: Callable[[], None]) -> QWidget:
@@ -63,24 +67,30 @@ class NewSplitDialog(QDialog):
         row.addWidget(self.buffer, 1)
         row.addWidget(self.buffer_unit)
         buffer_row.setToolTip("frames this close to a validation block are left out of training in that fold")
-        self.test_runs = QListWidget()
-        self.test_runs.setToolTip("checked runs are held out as test runs: never in any fold's train or val")
-        for info in project.runs():
-            item = QListWidgetItem(f"{info.name}  ({info.frame_count} frames)")
-            item.setData(Qt.ItemDataRole.UserRole, info.name)
-            item.setCheckState(Qt.CheckState.Unchecked)
-            self.test_runs.addItem(item)
-        self.test_runs.setMaximumHeight(110)
+        self.test_runs = {info.name: QCheckBox(f"{info.name}  ({info.frame_count} frames)") for info in project.runs()}
+        runs_box = QWidget()
+        runs_layout = QVBoxLayout(runs_box)
+        runs_layout.setContentsMargins(0, 0, 0, 0)
+        for box in self.test_runs.values():
+            box.setToolTip("hold this run out as a test run: never in any fold's train or val")
+            runs_layout.addWidget(box)
+        if not self.test_runs:
+            runs_layout.addWidget(QLabel("no runs"))
+        self.hint = QLabel()
+        self.hint.setWordWrap(True)
+        self.hint.setStyleSheet("color: #9aa0a8;")
         self.seed = QSpinBox()
         self.seed.setRange(0, 2**31 - 1)
         self.replace = QCheckBox("replace a split of the same name")
         self.mode.currentIndexChanged.connect(self._mode_changed)
+        self._mode_changed()
         form = QFormLayout(self)
+        form.addRow(self.hint)
         form.addRow("&Name", self.name)
         form.addRow("&Mode", self.mode)
         form.addRow("&Folds", self.folds)
         form.addRow("&Buffer", buffer_row)
-        form.addRow("&Test runs", self.test_runs)
+        form.addRow("Test runs", runs_box)
         form.addRow("&Seed", self.seed)
         form.addRow("", self.replace)
         buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
@@ -100,14 +110,14 @@ class NewSplitDialog(QDialog):
 
     def _mode_changed(self) -> None:
         blocks = self.mode.currentData() == "blocks"
+        self.hint.setText(MODE_TEXT[self.mode.currentData()])
         self.folds.setEnabled(blocks)
         self.buffer.setEnabled(blocks)
         self.buffer_unit.setEnabled(blocks)
 
     def plan(self) -> SplitPlan:
         seconds = self.buffer_unit.currentData() == "seconds"
-        tests = tuple(self.test_runs.item(i).data(Qt.ItemDataRole.UserRole) for i in range(self.test_runs.count())
-                      if self.test_runs.item(i).checkState() == Qt.CheckState.Checked)
+        tests = tuple(name for name, box in self.test_runs.items() if box.isChecked())
         return SplitPlan(self.mode.currentData(), self.folds.value(),
                          0 if seconds else int(self.buffer.value()),
                          self.buffer.value() if seconds and self.buffer.value() > 0 else None,
@@ -265,7 +275,8 @@ class ExportDialog(TaskDialog):
         out = self.out.text().strip()
         if not out:
             raise BarnlabError("choose an output folder for the export")
-        folder, fmt, split, force = self.folder, self.format.currentData(), self.split.currentData(), self.force.isChecked()
+        folder, fmt, split = self.folder, self.format.currentData(), self.split.currentData()
+        force = self.force.isChecked()
 
         def run(progress):
             with Project.open(folder) as project:

@@ -95,9 +95,9 @@ class SplitsPanel(QWidget):
         self.warnings.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         self.warnings.setStyleSheet("QLabel#splitWarnings { background: #2b2d31; border-radius: 6px; padding: 10px; }")
         bottom = QHBoxLayout()
-        bottom.addWidget(self.chart, 3)
+        bottom.addWidget(self.chart, 2)
         bottom.addSpacing(12)
-        bottom.addWidget(self.warnings, 2)
+        bottom.addWidget(self.warnings, 1)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(12, 10, 12, 10)
         layout.addLayout(top)
@@ -105,9 +105,10 @@ class SplitsPanel(QWidget):
         layout.addSpacing(4)
         layout.addWidget(self.folds)
         layout.addWidget(_heading("Timeline: each run's annotated frames by role in the selected fold"))
-        layout.addWidget(scroll, 3)
+        layout.addWidget(scroll)
         layout.addWidget(_heading("Class balance"))
-        layout.addLayout(bottom, 2)
+        layout.addLayout(bottom, 1)
+        self.scroll = scroll
         self.set_project(None)
 
     # ----- state -----------------------------------------------------------
@@ -198,6 +199,7 @@ class SplitsPanel(QWidget):
     def _show_fold(self, fold: int) -> None:
         if self.result is None or fold < 0:
             self.timeline.set_tracks([])
+            self.scroll.setMinimumHeight(self.timeline.sizeHint().height())
             self.chart.set_rows([], [])
             return
         spans = self.result.timeline(fold)
@@ -205,6 +207,7 @@ class SplitsPanel(QWidget):
         tracks = [RunTrack(run, counts[run], spans[run]) for run in self.result.runs()]
         rows = [r for r in self.report.rows if r.fold in (fold, None)]
         self.timeline.set_tracks(tracks, {r.role: r.frames for r in rows})
+        self.scroll.setMinimumHeight(min(self.timeline.sizeHint().height(), 320))
         classes = [(c.name, c.color) for c in self.project.classes()]
         self.chart.set_rows(rows, classes, f"Fold {fold}: share of frames showing each class")
 

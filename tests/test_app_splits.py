@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
-from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QMessageBox
 
 import app.dataset_dialogs as dataset_dialogs
@@ -20,9 +23,10 @@ from labeling import masks
 from labeling.export import export
 from labeling.project import Project
 from labeling.splits import load_split
+from tests.conftest import REPO
+from tests.doubles.segmenters import DiscSegmenterDouble
 from tests.labeled_project import make_project
 from tests.test_app_window import double_loader, isolated_settings, make_window  # noqa: F401
-from tests.doubles.segmenters import DiscSegmenterDouble
 
 RUNS = {"morning": 90, "noon": 60, "evening": 40}
 
@@ -55,10 +59,8 @@ def create_split(project: Project, **fields) -> NewSplitDialog:
     dialog.name.setText(fields.get("name", "blocks3"))
     dialog.folds.setValue(fields.get("folds", 3))
     dialog.buffer.setValue(fields.get("buffer", 4))
-    for i in range(dialog.test_runs.count()):
-        item = dialog.test_runs.item(i)
-        if item.data(Qt.ItemDataRole.UserRole) in fields.get("test_runs", ("evening",)):
-            item.setCheckState(Qt.CheckState.Checked)
+    for name in fields.get("test_runs", ("evening",)):
+        dialog.test_runs[name].setChecked(True)
     dialog.accept()
     return dialog
 
@@ -215,3 +217,18 @@ def test_main_window_has_the_splits_tab_and_dataset_menu(qtbot, project, monkeyp
     window.actions_by_name["dataset.new_split"].trigger()
     assert panel.current() == "second" and window.tabs.currentWidget() is panel
     window.close()
+
+
+def test_screenshot_of_the_splits_panel(artifacts):
+    out = artifacts / "splits_panel.png"
+    out.unlink(missing_ok=True)
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
+    result = subprocess.run([sys.executable, "-m", "tests.splits_screenshot", str(out)], cwd=REPO, env=env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert out.stat().st_size < 200_000
+    image = cv2.imread(str(out), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
+    assert image.shape[:2] == (640, 1100)
+    for colour in [*ROLE_COLORS.values(), "#e6194b", "#3cb44b", "#ffe119"]:  # roles and class bars
+        rgb = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
+        assert (np.abs(image - rgb).sum(axis=2) < 10).sum() > 300, colour
