@@ -43,10 +43,10 @@ def _heading(text: str) -> QLabel:
 
 
 class SplitsPanel(QWidget):
-    """Shows the project's splits; the buttons ask the window (through signals) for the dataset dialogs."""
+    """Shows the project's splits; New, Export and Import ask the window for the dataset dialogs (signals)."""
 
     newRequested = Signal()
-    exportRequested = Signal(str)  # the selected split ("" for none)
+    exportRequested = Signal()
     importRequested = Signal()
 
     def __init__(self, parent: QWidget | None = None):
@@ -63,7 +63,7 @@ class SplitsPanel(QWidget):
             buttons[key] = QPushButton(text)
         buttons["new"].clicked.connect(self.newRequested)
         buttons["delete"].clicked.connect(self.delete_selected)
-        buttons["export"].clicked.connect(lambda: self.exportRequested.emit(self.current() or ""))
+        buttons["export"].clicked.connect(self.exportRequested)
         buttons["import"].clicked.connect(self.importRequested)
         self.buttons = buttons
         top = QHBoxLayout()
@@ -233,9 +233,9 @@ def install(window) -> SplitsPanel:
                 panel.set_project(editor.project, dialog.created)
                 window.tabs.setCurrentWidget(panel)
 
-    def export_set(split: str | None = None) -> None:
+    def export_set() -> None:
         if project() is not None:
-            ExportDialog(editor.project, split if split is not None else panel.current(), window).exec()
+            ExportDialog(editor.project, panel.current(), window).exec()
 
     def import_annotations() -> None:
         if project() is not None:
@@ -249,7 +249,7 @@ def install(window) -> SplitsPanel:
         panel.refresh()
 
     panel.newRequested.connect(new_split)
-    panel.exportRequested.connect(lambda name: export_set(name or None))
+    panel.exportRequested.connect(export_set)
     panel.importRequested.connect(import_annotations)
     editor.projectChanged.connect(lambda: panel.set_project(editor.project))
     window.tabs.currentChanged.connect(lambda _i: window.tabs.currentWidget() is panel and panel.refresh())
@@ -257,7 +257,7 @@ def install(window) -> SplitsPanel:
     window.menuBar().insertMenu(window.menu("help").menuAction(), menu)
     window.menus["dataset"] = menu
     window.actions_by_name["dataset.new_split"] = menu.addAction("&New split…", new_split)
-    window.actions_by_name["dataset.export"] = menu.addAction("&Export…", lambda: export_set())
+    window.actions_by_name["dataset.export"] = menu.addAction("&Export…", export_set)
     window.actions_by_name["dataset.import_coco"] = menu.addAction("&Import COCO…", import_annotations)
     panel.set_project(editor.project)
     return panel

@@ -102,6 +102,27 @@ def test_new_split_dialog_stores_a_split_and_the_timeline_paints_its_roles(qtbot
         assert outside and pixel(image, panel.timeline.frame_point("noon", outside[0])) == GAP_COLOR
 
 
+def test_leave_one_run_out_validates_each_run_in_its_fold_and_a_split_can_be_deleted(qtbot, project, monkeypatch):
+    dialog = NewSplitDialog(project)
+    dialog.name.setText("loro")
+    dialog.mode.setCurrentIndex(dialog.mode.findData("leave-one-run-out"))
+    assert not dialog.folds.isEnabled() and not dialog.buffer.isEnabled()
+    dialog.accept()
+    panel = show_panel(qtbot, project)
+    assert panel.folds.count() == 3 and "leave-one-run-out" in panel.params.text()
+    for fold, val_run in enumerate(RUNS):
+        panel.folds.setCurrentIndex(fold)
+        image = panel.timeline.grab().toImage()
+        for run in RUNS:
+            colour = ROLE_COLORS["val" if run == val_run else "train"]
+            frames = project.labeled_frames(run)
+            assert {pixel(image, panel.timeline.frame_point(run, i)) for i in frames} == {colour}, (fold, run)
+    monkeypatch.setattr(QMessageBox, "question", lambda *_a: QMessageBox.StandardButton.Yes)
+    panel.buttons["delete"].click()
+    assert project.splits() == [] and panel.current() is None and not panel.buttons["delete"].isEnabled()
+    assert "No split yet" in panel.params.text() and panel.folds.isHidden()
+
+
 def test_balance_chart_and_warnings_show_a_class_missing_from_validation(qtbot, project):
     project.add_class("calf", "#ffe119", 3)
     mask = np.zeros((48, 64), bool)
@@ -212,7 +233,8 @@ def test_main_window_has_the_splits_tab_and_dataset_menu(qtbot, project, monkeyp
     opened = []
     monkeypatch.setattr(ExportDialog, "exec", lambda dialog: opened.append(dialog.split.currentData()) or 0)
     panel.buttons["export"].click()
-    assert opened == ["blocks3"]
+    window.actions_by_name["dataset.export"].trigger()
+    assert opened == ["blocks3", "blocks3"]
     monkeypatch.setattr(NewSplitDialog, "exec", lambda dialog: dialog.name.setText("second") or dialog.accept() or 1)
     window.actions_by_name["dataset.new_split"].trigger()
     assert panel.current() == "second" and window.tabs.currentWidget() is panel
