@@ -33,7 +33,8 @@ class LabelEditor(QObject):
     projectChanged = Signal()
     runChanged = Signal()
     frameChanged = Signal()
-    annotationsChanged = Signal()
+    annotationsChanged = Signal()  # the current frame's masks (or the selection) changed
+    countsChanged = Signal()  # annotations were added or removed: labeled counts changed
     proposalChanged = Signal()
     statesChanged = Signal()
     classChanged = Signal()
@@ -198,6 +199,7 @@ class LabelEditor(QObject):
         self.selected_id = select
         self._load_annotations()
         self.annotationsChanged.emit()
+        self.countsChanged.emit()
         self.states_changed()
 
     def overlay(self, opacity: float, hidden: set[str]) -> np.ndarray | None:

@@ -265,6 +265,7 @@ class MainWindow(QMainWindow):
         e.runChanged.connect(self._show_run)
         e.frameChanged.connect(self._show_frame)
         e.annotationsChanged.connect(self._show_annotations)
+        e.countsChanged.connect(self._show_counts)
         e.proposalChanged.connect(self._show_proposal)
         e.statesChanged.connect(self._show_states)
         e.classChanged.connect(self._show_classes)
@@ -533,6 +534,8 @@ class MainWindow(QMainWindow):
     def toggle_depth(self) -> None:
         self.depth_view = not self.depth_view
         self.actions_by_name["view.depth"].setChecked(self.depth_view)
+        if self.depth_view and self.editor.frame is not None and self.editor.frame.depth is None:
+            self.statusBar().showMessage("This frame has no depth image", 5000)
         self._show_image()
 
     def toggle_masks(self) -> None:
@@ -618,9 +621,10 @@ class MainWindow(QMainWindow):
         self._show_overlay()
         colors = {c.name: c.color for c in self.editor.classes()}
         self.classes_panel.set_annotations(self.editor.annotations, colors, self.editor.selected_id)
-        if self.editor.run is not None:
-            self._show_classes()
-            self._show_project_runs()
+
+    def _show_counts(self) -> None:
+        self._show_classes()
+        self._show_project_runs()
 
     def _show_proposal(self) -> None:
         colors = {c.name: c.color for c in self.editor.classes()}

@@ -31,15 +31,20 @@ def compose_overlay(shape: tuple[int, int], layers: list[tuple[np.ndarray, Rgb]]
 
     Fills get ``opacity`` (0..1), borders are opaque; layer ``highlight`` gets a wider white border.
     """
-    h, w = shape
-    rgba = np.zeros((h, w, 4), np.uint8)
     fill_alpha = int(round(np.clip(opacity, 0.0, 1.0) * 255))
+    n = len(layers)
+    # palette: 0 transparent, 1..n fills, n+1..2n borders, 2n+1 the highlight border
+    palette = np.zeros((2 * n + 2, 4), np.uint8)
+    index = np.zeros(shape, np.uint16 if n > 127 else np.uint8)
     for i, (mask, rgb) in enumerate(layers):
-        rgba[mask] = (*rgb, fill_alpha)
+        palette[1 + i] = (*rgb, fill_alpha)
+        palette[1 + n + i] = (*rgb, 255)
+        index[mask] = 1 + i
         if i == highlight:
-            rgba[mask_edge(mask, 3)] = (255, 255, 255, 255)
-        rgba[mask_edge(mask, 1)] = (*rgb, 255)
-    return rgba
+            index[mask_edge(mask, 3)] = 2 * n + 1
+        index[mask_edge(mask, 1)] = 1 + n + i
+    palette[2 * n + 1] = (255, 255, 255, 255)
+    return palette[index]
 
 
 def mask_outline(mask: np.ndarray) -> list[np.ndarray]:
