@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "propagation",
     "dataset",
     "reconstruct",
+    "volume",
 )
 
 

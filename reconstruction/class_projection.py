@@ -27,6 +27,20 @@ def point_classes(points: np.ndarray, views: Iterable[LabeledView], intrinsics: 
     inside the image, and within ``depth_tolerance`` metres of the view's
     measured depth there, so occluded points get no vote.
     """
+    return classes_from_votes(point_votes(points, views, intrinsics, class_count, depth_tolerance))
+
+
+def classes_from_votes(votes: np.ndarray) -> np.ndarray:
+    """Majority class of each row of :func:`point_votes` (0 unless the class votes outnumber background)."""
+    labeled = votes[:, 1:].sum(axis=1) > votes[:, 0]
+    result = np.zeros(len(votes), dtype=np.uint8)
+    result[labeled] = 1 + np.argmax(votes[labeled, 1:], axis=1)
+    return result
+
+
+def point_votes(points: np.ndarray, views: Iterable[LabeledView], intrinsics: Intrinsics,
+                class_count: int, depth_tolerance: float = 0.03) -> np.ndarray:
+    """N×(class_count + 1) vote counts: how many views saw each point with label 0, 1, ... (see point_classes)."""
     votes = np.zeros((len(points), class_count + 1), dtype=np.int32)
     homogeneous = np.c_[points, np.ones(len(points))]
     for view in views:
@@ -43,8 +57,6 @@ def point_classes(points: np.ndarray, views: Iterable[LabeledView], intrinsics: 
         index = np.flatnonzero(inside)
         measured = view.depth_m[v[index], u[index]]
         visible = index[(measured > 0) & (np.abs(measured - z[index]) < depth_tolerance)]
-        np.add.at(votes, (visible, view.labels[v[visible], u[visible]].astype(np.int64)), 1)
-    labeled = votes[:, 1:].sum(axis=1) > votes[:, 0]
-    result = np.zeros(len(points), dtype=np.uint8)
-    result[labeled] = 1 + np.argmax(votes[labeled, 1:], axis=1)
-    return result
+        cells = visible * votes.shape[1] + view.labels[v[visible], u[visible]].astype(np.int64)
+        votes += np.bincount(cells, minlength=votes.size).reshape(votes.shape).astype(np.int32)
+    return votes

@@ -44,39 +44,68 @@ class VolumeResult:
         return image
 
 
-def fit_floor(points: np.ndarray, distance: float, seed: int = 0) -> np.ndarray:
-    """RANSAC plane ``(a, b, c, d)`` with unit normal through the most points."""
+def fit_floor(points: np.ndarray, distance: float, seed: int = 0, up: np.ndarray | None = None,
+              max_tilt: float = 30.0, candidates: int = 4) -> np.ndarray:
+    """RANSAC plane ``(a, b, c, d)`` with unit normal through the most points.
+
+    With ``up`` (the direction away from the floor, e.g. the cameras' mean up
+    axis) the ``candidates`` largest planes are found one after the other and
+    the largest whose normal is within ``max_tilt`` degrees of ``up`` wins, so a
+    wall or curb face that outnumbers the visible floor is not taken for it;
+    the normal then points along ``up``.
+    """
     import open3d as o3d
 
     if len(points) < 3:
         raise BarnlabError("too few non-silage points to fit the floor plane")
     o3d.utility.random.seed(seed)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
-    plane, _ = cloud.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=2000)
-    plane = np.asarray(plane, dtype=np.float64)
-    return plane / np.linalg.norm(plane[:3])
+    for _ in range(candidates if up is not None else 1):
+        if len(cloud.points) < 3:
+            break
+        plane, inliers = cloud.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=2000)
+        plane = np.asarray(plane, dtype=np.float64)
+        plane /= np.linalg.norm(plane[:3])
+        if up is None:
+            return plane
+        alignment = float(plane[:3] @ up) / float(np.linalg.norm(up))
+        if abs(alignment) >= np.cos(np.radians(max_tilt)):
+            return plane if alignment > 0 else -plane
+        cloud = cloud.select_by_index(inliers, invert=True)
+    raise BarnlabError(f"no plane within {max_tilt:g} degrees of the up direction among the {candidates} largest "
+                       "planes of the non-silage surface: the floor is not in view")
 
 
 def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
-                  floor_distance: float | None = None) -> VolumeResult:
-    """Volume of the silage points above the floor fitted to the other points."""
+                  floor_distance: float | None = None, up: np.ndarray | None = None,
+                  wall_reach: float = 0.3, wall_min_height: float = 0.05) -> VolumeResult:
+    """Volume of the silage points above the floor fitted to the other points (see :func:`fit_floor` for ``up``).
+
+    Feed piled against a curb or wall hides its back slope from a camera in
+    front: in each row across the alley, the cells between the last seen silage
+    cell and a wall found within ``wall_reach`` metres beyond it (a cell whose
+    other points all stand more than ``wall_min_height`` above the floor) are
+    filled by a straight line from the last seen height to the wall's lowest
+    visible point, where the feed can be no higher.
+    """
     import cv2
 
     silage = points[is_silage]
     if len(silage) < 10:
         raise BarnlabError("the reconstruction has no silage surface (no points labeled silage)")
-    plane = fit_floor(points[~is_silage], floor_distance or 2.0 * cell_size)
+    plane = fit_floor(points[~is_silage], floor_distance or 2.0 * cell_size, up=up)
+    if up is None and np.median(silage @ plane[:3] + plane[3]) < 0:
+        plane = -plane
     normal = plane[:3]
     heights = silage @ normal + plane[3]
-    if np.median(heights) < 0:
-        plane, normal, heights = -plane, -normal, -heights
-    in_plane = silage - np.outer(heights, normal)
-    centred = in_plane - in_plane.mean(axis=0)
-    _, _, axes = np.linalg.svd(centred, full_matrices=False)
-    along, across = axes[0], np.cross(normal, axes[0])
-    coords = np.c_[centred @ along, centred @ across]
-    cells = np.floor((coords - coords.min(axis=0)) / cell_size).astype(np.int64)
-    shape = tuple(cells.max(axis=0) + 1)
+    origin = (silage - np.outer(heights, normal)).mean(axis=0)
+    _, _, axes = np.linalg.svd(silage - np.outer(heights, normal) - origin, full_matrices=False)
+    frame = np.stack([axes[0], np.cross(normal, axes[0])])  # along, across the alley
+    coords = (silage - origin) @ frame.T
+    margin = int(np.ceil(wall_reach / cell_size))
+    low = coords.min(axis=0) - np.array([0.0, margin * cell_size])
+    cells = np.floor((coords - low) / cell_size).astype(np.int64)
+    shape = tuple(cells.max(axis=0) + np.array([1, 1 + margin]))
     height_map = np.zeros(shape, dtype=np.float32)
     np.maximum.at(height_map, (cells[:, 0], cells[:, 1]), np.clip(heights, 0, None).astype(np.float32))
     seen = np.zeros(shape, dtype=np.uint8)
@@ -89,6 +118,40 @@ def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
         mean = cv2.blur(height_map, kernel, borderType=cv2.BORDER_CONSTANT) / np.maximum(weight, 1e-6)
         height_map[gaps] = mean[gaps]
     height_map[footprint == 0] = 0
+    others = points[~is_silage]
+    wall_low = _wall_heights(np.floor(((others - origin) @ frame.T - low) / cell_size).astype(np.int64),
+                             others @ normal + plane[3], shape, wall_min_height)
+    footprint |= _fill_to_walls(height_map, footprint > 0, wall_low, margin).astype(np.uint8)
+    columns = np.flatnonzero(footprint.any(axis=0))
+    height_map = height_map[:, columns[0]:columns[-1] + 1]
     length = float(np.count_nonzero(footprint.any(axis=1)) * cell_size)
     volume = float(height_map.sum() * cell_size * cell_size)
     return VolumeResult(volume, length, cell_size, tuple(float(v) for v in plane), height_map)
+
+
+def _wall_heights(cells: np.ndarray, heights: np.ndarray, shape: tuple[int, int], min_height: float) -> np.ndarray:
+    """Per cell, the lowest of its points when all stand above ``min_height`` (a wall), else inf."""
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < shape[1])
+    cells, heights = cells[inside], heights[inside]
+    lowest = np.full(shape, np.inf, dtype=np.float32)
+    np.minimum.at(lowest, (cells[:, 0], cells[:, 1]), heights.astype(np.float32))
+    lowest[lowest <= min_height] = np.inf
+    return lowest
+
+
+def _fill_to_walls(height_map: np.ndarray, footprint: np.ndarray, wall_low: np.ndarray, reach: int) -> np.ndarray:
+    """Fill, in place, each row's hidden cells between its silage and a wall within ``reach`` cells; return them."""
+    filled = np.zeros_like(footprint)
+    for row in np.flatnonzero(footprint.any(axis=1)):
+        seen = np.flatnonzero(footprint[row])
+        for edge, step in ((seen[-1], 1), (seen[0], -1)):
+            beyond = np.arange(edge + step, edge + step * (reach + 1), step)
+            beyond = beyond[(beyond >= 0) & (beyond < footprint.shape[1])]
+            walls = np.flatnonzero(np.isfinite(wall_low[row, beyond]))
+            if not len(walls) or walls[0] == 0:
+                continue
+            hidden = beyond[:walls[0]]
+            top, bottom = height_map[row, edge], min(float(wall_low[row, beyond[walls[0]]]), height_map[row, edge])
+            height_map[row, hidden] = top + (bottom - top) * np.arange(1, len(hidden) + 1) / (len(hidden) + 1)
+            filled[row, hidden] = True
+    return filled

@@ -7,7 +7,7 @@ import pytest
 
 from labeling.run import Intrinsics
 from reconstruction.class_projection import LabeledView, point_classes
-from reconstruction.volume import silage_volume
+from reconstruction.volume import fit_floor, silage_volume
 
 
 def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -72,3 +72,39 @@ def test_point_classes_vote_only_where_visible():
                        [0.0, 0.0, -1.0]])   # behind the camera -> no vote
     classes = point_classes(points, [LabeledView(pose, depth, labels)], intrinsics, class_count=2)
     assert classes.tolist() == [2, 0, 0, 0]
+
+
+def _windrow_against_wall(cell: float, hidden_from: float):
+    """Floor, a wall face at y = 0, and a parabolic windrow cut off by it whose back (y > hidden_from) is unseen."""
+    height, centre, half, length = 0.3, -0.3, 0.45, 3.0
+    xs, ys = np.arange(0.0, length, cell / 2), np.arange(-1.5, 0.0, cell / 2)
+    gx, gy = (g.ravel() for g in np.meshgrid(xs, ys, indexing="ij"))
+    gz = np.clip(height * (1 - ((gy - centre) / half) ** 2), 0.0, None)
+    is_silage = gz > 0
+    keep = ~is_silage | (gy < hidden_from)
+    at_wall = height * (1 - (centre / half) ** 2)
+    wz = np.arange(at_wall + 0.02, 0.5, cell / 2)
+    wx, wz = (g.ravel() for g in np.meshgrid(xs, wz, indexing="ij"))
+    points = np.r_[np.c_[gx, gy, gz][keep], np.c_[wx, np.zeros_like(wx), wz]]
+    labels = np.r_[is_silage[keep], np.zeros(len(wx), bool)]
+    u = -centre / half
+    return points, labels, length * height * half * (u - u ** 3 / 3 + 2 / 3)
+
+
+def test_volume_fills_the_hidden_back_slope_up_to_the_wall():
+    points, labels, true_volume = _windrow_against_wall(0.01, hidden_from=-0.15)
+    up = np.array([0.0, 0.0, 1.0])
+    filled = silage_volume(points, labels, 0.01, up=up)
+    unfilled = silage_volume(points, labels, 0.01, up=up, wall_reach=0.0)
+    assert filled.volume_m3 == pytest.approx(true_volume, rel=0.03)
+    assert unfilled.volume_m3 < 0.9 * true_volume
+
+
+def test_floor_with_up_direction_ignores_a_larger_wall():
+    rng = np.random.default_rng(5)
+    floor = np.c_[rng.uniform(0, 4, 3000), rng.uniform(-0.5, 0, 3000), np.zeros(3000)]
+    wall = np.c_[rng.uniform(0, 4, 9000), np.zeros(9000), rng.uniform(0, 1.5, 9000)]
+    points = np.r_[floor, wall]
+    assert abs(fit_floor(points, 0.01)[1]) > 0.99  # the dominant plane is the wall
+    plane = fit_floor(points, 0.01, up=np.array([0.1, 0.0, 1.0]))
+    assert plane[2] > 0.99 and abs(plane[3]) < 0.01

@@ -1,0 +1,53 @@
+"""`barnlab volume`: silage volume of a run from its reconstruction and silage annotations."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("volume", help="silage volume (m^3 and m^3 per metre of feed alley) of a reconstructed run")
+    p.add_argument("dir", help="project folder")
+    p.add_argument("--run", dest="run_name", required=True, metavar="R", help="run to measure")
+    p.add_argument("--reconstruction", metavar="OUT_DIR",
+                   help="result folder of `barnlab reconstruct --out` (default: the newest masked one in the "
+                        "project's cache; one is built with the default settings when there is none)")
+    p.add_argument("--classes", default="silage", help="comma list of classes that count as feed (default silage)")
+    p.add_argument("--voxel", type=float, metavar="M", help="grid cell in metres (default: the reconstruction's voxel)")
+    p.add_argument("--height-map", metavar="OUT.png", help="also save the height map as a colour image")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(run=_volume)
+
+
+def _volume(args) -> int:
+    from app.progress_bar import ProgressBar
+    from labeling.project import Project
+    from reconstruction.cache import latest_result
+    from reconstruction.pipeline import reconstruct
+    from reconstruction.results import load_result
+    from reconstruction.silage import measure_silage, write_height_map
+
+    classes = [c.strip() for c in args.classes.split(",") if c.strip()]
+    with Project.open(args.dir) as project:
+        project.run_info(args.run_name)
+        if args.reconstruction:
+            result = load_result(args.reconstruction)
+        else:
+            result = latest_result(project, args.run_name)
+            if result is None:
+                done = reconstruct(project, args.run_name, progress=ProgressBar(f"reconstruct {args.run_name}"))
+                result = load_result(done.folder)
+        volume = measure_silage(project, args.run_name, result, classes, args.voxel)
+    if args.height_map:
+        write_height_map(volume, args.height_map)
+    if args.json:
+        print(json.dumps({"run": args.run_name, "reconstruction": str(result.folder), "classes": classes,
+                          **volume.summary()}, indent=2))
+        return 0
+    print(f"{'+'.join(classes)} volume: {volume.volume_m3:.3f} m^3 over {volume.length_m:.2f} m of feed alley "
+          f"= {volume.volume_per_m:.3f} m^3/m (highest {volume.summary()['max_height_m']:.2f} m, "
+          f"{volume.cell_size * 100:g} cm grid)")
+    print(f"reconstruction: {result.folder}")
+    if args.height_map:
+        print(f"height map: {args.height_map}")
+    return 0

@@ -1,0 +1,154 @@
+"""Silage volume of a reconstruction, and the class of each model point, from the run's annotations.
+
+The annotated frames' label maps (classes composited by priority,
+:mod:`labeling.compositing`) are projected into the model with the
+reconstruction's own estimated poses (:func:`reconstruction.class_projection.point_classes`);
+the points labeled silage are then integrated above the floor fitted to the
+rest (:func:`reconstruction.volume.silage_volume`). Class indices follow
+:func:`labeling.compositing.class_indices`: 0 = no class, k = ``project.classes()[k - 1]``.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from labeling.compositing import class_indices, label_map
+from labeling.errors import BarnlabError
+from reconstruction.class_projection import LabeledView, classes_from_votes, point_votes
+from reconstruction.volume import VolumeResult, silage_volume
+
+
+def frame_poses(result) -> dict[int, np.ndarray]:
+    """Frame index -> world_from_camera of every frame the result did not lose.
+
+    ``result`` is a :class:`reconstruction.tracker.TrackingResult` or a stored
+    result (:class:`reconstruction.results.StoredResult`).
+    """
+    if hasattr(result, "status") and isinstance(result.status, dict):
+        reports = [(f["index"], f["status"]) for f in result.status["frames"]]
+        poses = result.trajectory.poses
+    else:
+        reports = [(f.index, f.status) for f in result.frames]
+        poses = result.poses
+    return {index: pose for (index, status), pose in zip(reports, poses) if status != "lost"}
+
+
+def result_voxel(result) -> float:
+    """The voxel size the result was built with."""
+    if isinstance(getattr(result, "status", None), dict):
+        return float(result.status["config"]["voxel_size"])
+    return float(result.config.voxel_size)
+
+
+def labeled_views(project, run_name: str, poses: dict[int, np.ndarray]) -> list[LabeledView]:
+    """One view per annotated frame that has a pose: pose, depth in metres, composited label map.
+
+    Images are undistorted like the tracker's input, so they match the model's
+    pinhole projection.
+    """
+    from reconstruction.rgbd import undistorter_for
+
+    run = project.run(run_name)
+    undistorter = undistorter_for(run.intrinsics)
+    classes = project.classes()
+    shape = (run.intrinsics.height, run.intrinsics.width)
+    views = []
+    for index in project.labeled_frames(run_name):
+        if index not in poses:
+            continue
+        frame = run.load(index)
+        if frame.depth is None:
+            continue
+        labels = label_map(project.iter_annotations(run=run_name, frame_index=index), classes, shape)
+        depth = frame.depth
+        if undistorter is not None:  # nearest-neighbour resampling, as for depth
+            depth, labels = undistorter.depth(depth), undistorter.depth(labels)
+        views.append(LabeledView(poses[index], depth.astype(np.float32) / run.depth_scale, labels))
+    return views
+
+
+def model_classes(project, run_name: str, result, points: np.ndarray, depth_tolerance: float = 0.05,
+                  spread: float | None = None) -> np.ndarray:
+    """Class index of each of ``points`` (N×3, model frame), voted by the annotated frames that see it.
+
+    A view votes where the point lies within ``depth_tolerance`` metres of its
+    measured depth (sensor noise plus pose error; occluders are further off).
+    Points no view voted for (seen only between labeled frames, or at grazing
+    angles) take the class of the nearest voted point within ``spread`` metres
+    (default three voxels).
+    """
+    views = labeled_views(project, run_name, frame_poses(result))
+    if not views:
+        raise BarnlabError(f"run {run_name!r} has no annotated frame with a reconstructed pose; "
+                           "label some frames of the reconstructed part first")
+    votes = point_votes(points, views, project.run(run_name).intrinsics, len(project.classes()), depth_tolerance)
+    classes = classes_from_votes(votes)
+    voted = votes.sum(axis=1) > 0
+    if voted.any() and not voted.all():
+        radius = spread if spread is not None else 3.0 * result_voxel(result)
+        nearest, distance = _nearest(points[voted], points[~voted])
+        classes[np.flatnonzero(~voted)[distance <= radius]] = classes[voted][nearest[distance <= radius]]
+    return classes
+
+
+def _nearest(dataset: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index into ``dataset`` of each query's nearest point, and the distance to it."""
+    import open3d.core as o3c
+
+    search = o3c.nns.NearestNeighborSearch(o3c.Tensor(dataset.astype(np.float32)))
+    search.knn_index()
+    index, squared = search.knn_search(o3c.Tensor(queries.astype(np.float32)), 1)
+    return index.numpy()[:, 0].astype(np.int64), np.sqrt(squared.numpy()[:, 0])
+
+
+def up_direction(result) -> np.ndarray:
+    """Mean up axis (-y of the camera frames) of the result's poses, in the model frame."""
+    poses = np.array(list(frame_poses(result).values()))
+    up = -poses[:, :3, 1].mean(axis=0)
+    return up / np.linalg.norm(up)
+
+
+def measure_silage(project, run_name: str, result, classes: Sequence[str] = ("silage",),
+                   voxel: float | None = None, points: np.ndarray | None = None) -> VolumeResult:
+    """Volume of ``classes`` in the reconstruction ``result`` of ``run_name``, gridded at ``voxel`` metres.
+
+    ``points`` defaults to the result's surface point cloud (``points.ply`` or
+    the live model); ``voxel`` to the result's voxel size.
+    """
+    index = class_indices(project.classes())
+    unknown = [c for c in classes if c not in index]
+    if unknown:
+        raise BarnlabError(f"{project.folder}: no class named {', '.join(unknown)} (classes: {', '.join(index)})")
+    if points is None:
+        points = model_points(result)
+    labels = model_classes(project, run_name, result, points)
+    is_silage = np.isin(labels, [index[c] for c in classes])
+    return silage_volume(points, is_silage, voxel or result_voxel(result), up=up_direction(result))
+
+
+def model_points(result) -> np.ndarray:
+    """N×3 float64 surface points of a stored result's ``points.ply`` or a live result's model."""
+    if isinstance(getattr(result, "status", None), dict):
+        cloud = result.points()
+        return np.asarray(cloud.points, dtype=np.float64)
+    from reconstruction.tracker import extract_points
+
+    return extract_points(result).point.positions.numpy().astype(np.float64)
+
+
+def write_height_map(volume: VolumeResult, path) -> None:
+    """Save the height map image as PNG (rows along the alley), atomically."""
+    import os
+    from pathlib import Path
+
+    import cv2
+
+    from labeling.errors import InputError
+
+    path = Path(path)
+    temp = path.with_name(f".{path.stem}.writing-{os.getpid()}.png")
+    if not cv2.imwrite(str(temp), volume.height_image()[..., ::-1]):
+        raise InputError(path, "cannot write the height map image here")
+    os.replace(temp, path)
