@@ -85,6 +85,9 @@ class ClassesPanel(QWidget):
         self.masks = QListWidget()
         self.masks.setToolTip("Masks on this frame; brush and eraser edit the selected one, Del deletes it")
         self.masks.currentItemChanged.connect(self._mask_changed)
+        for view in (self.classes, self.masks):
+            view.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+            view.setTextElideMode(Qt.TextElideMode.ElideRight)
         buttons = QHBoxLayout()
         buttons.addWidget(edit)
         buttons.addWidget(add)

@@ -602,7 +602,7 @@ class MainWindow(QMainWindow):
         state = STATE_TEXT[e.states.get(e.index, "todo")]
         labeled = sum(1 for s in e.states.values() if s != "todo")
         self.frame_label.setText(f"  {e.run.name}  ·  frame {e.index}  ({position} / {len(e.order)})  ·  "
-                                 f"t = {ref.timestamp:.3f} s  ·  {state}  ·  {labeled} of {len(e.order)} frames "
+                                 f"t = {ref.timestamp - e.run.frames[0].timestamp:.3f} s  ·  {state}  ·  {labeled} of {len(e.order)} frames "
                                  f"labeled, done or skipped")
 
     def _show_image(self) -> None:
