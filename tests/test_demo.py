@@ -18,7 +18,7 @@ from labeling.demo import (FPS, FRAME_COUNT, LABEL_STRIDE, RUN_NAME, DemoScene, 
 from labeling.demo.raycast import cast
 from labeling.demo.render import camera_rays, intrinsics
 from labeling.demo.sensor import axial_sigma
-from labeling.errors import Cancelled
+from labeling.errors import BarnlabError, Cancelled
 from labeling.project import Project
 
 
@@ -58,13 +58,20 @@ def test_cli_creates_labeled_project_and_info_shows_it(demo_dir):
 
 
 def test_cli_reuses_an_existing_project(demo_dir):
-    before = (demo_dir / "barnlab.sqlite").stat().st_mtime_ns
+    first_frame = demo_dir / "runs" / RUN_NAME / "color" / "000000.png"
+    written = first_frame.stat().st_mtime_ns
     result = barnlab("demo", str(demo_dir), "--no-open")
     assert result.returncode == 0, result.stderr
     assert "reusing" in result.stdout
     with Project.open(demo_dir) as project:
         assert [r.name for r in project.runs()] == [RUN_NAME]
-    assert (demo_dir / "barnlab.sqlite").stat().st_mtime_ns >= before
+    assert first_frame.stat().st_mtime_ns == written, "the run was not rendered again"
+
+
+def test_exact_masks_only_for_demo_runs(demo_run):
+    other = replace(demo_run, source_format="tum")
+    with pytest.raises(BarnlabError, match="not a demo run"):
+        exact_masks(other, 0)
 
 
 def test_groundtruth_annotations_are_the_exact_masks(demo_dir, demo_run):
