@@ -26,22 +26,29 @@ def fr3_frame(fr3_walking):
     return Frame(0, 0.0, color, depth), objects
 
 
-def test_one_box_per_person_beats_the_box_itself(fr3_frame):
+def test_one_box_per_person_on_real_kinect_data(fr3_frame):
+    """The Mask R-CNN reference is dilated by about 12 px: our tight mask lies inside it, covers its core,
+    and dilated like it scores well above the box itself."""
     frame, objects = fr3_frame
     segmenter = BuiltinSegmenter()
     embedding = segmenter.embed(frame)
-    scores, box_scores, times = [], [], []
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (25, 25))
+    dilated_scores, box_scores, times = [], [], []
     for truth, box in objects:
         start = time.perf_counter()
         proposal = segmenter.propose(embedding, Prompts(box=box))
         times.append(time.perf_counter() - start)
-        assert proposal.mask.shape == truth.shape and proposal.mask.dtype == bool
+        mask = proposal.mask
+        assert mask.shape == truth.shape and mask.dtype == bool
+        assert np.count_nonzero(mask & truth) / np.count_nonzero(mask) > 0.97
+        core = cv2.erode(truth.astype(np.uint8), kernel) > 0
+        assert np.count_nonzero(mask & core) / np.count_nonzero(core) > 0.7
         box_mask = np.zeros_like(truth)
         box_mask[box[1]:box[3], box[0]:box[2]] = True
-        scores.append(iou(proposal.mask, truth))
+        dilated_scores.append(iou(cv2.dilate(mask.astype(np.uint8), kernel) > 0, truth))
         box_scores.append(iou(box_mask, truth))
-    assert np.mean(scores) >= 0.74
-    assert np.mean(scores) > np.mean(box_scores) + 0.05
+    assert np.mean(dilated_scores) >= 0.8
+    assert np.mean(dilated_scores) > np.mean(box_scores) + 0.1
     assert np.median(times) < 0.5
 
 
@@ -82,3 +89,24 @@ def test_works_without_depth_and_with_empty_prompts():
     truth[30:90, 50:120] = True
     assert iou(proposal.mask, truth) > 0.9
     assert not segmenter.propose(embedding, Prompts()).mask.any()
+
+
+def test_one_box_per_object_on_demo_frames():
+    from labeling.demo import DemoScene, render_frame
+    from labeling.demo.scene import FIRST_COW, SILAGE
+    from labeling.segmenters.evaluation import box_of
+
+    scene, segmenter = DemoScene.build(0), BuiltinSegmenter()
+    scores = {"cow": [], "silage": []}
+    for index in (0, 24, 48):
+        rendered = render_frame(scene, index, "large")
+        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
+        for value in np.unique(rendered.labels):
+            truth = rendered.labels == value
+            if value == 0 or np.count_nonzero(truth) < 0.005 * truth.size:
+                continue
+            proposal = segmenter.propose(embedding, Prompts(box=box_of(truth)))
+            scores["silage" if value == SILAGE else "cow"].append(iou(proposal.mask, truth))
+            assert value == SILAGE or value >= FIRST_COW
+    assert len(scores["cow"]) >= 5 and np.mean(scores["cow"]) >= 0.4
+    assert np.mean(scores["silage"]) >= 0.95

@@ -1,14 +1,15 @@
 """The built-in segmenter: GrabCut on colour plus depth, seeded by the prompts; needs no model file.
 
-``embed`` downsizes the frame once (Lab colour, hole-filled depth). ``propose``
-cuts a region of interest around the prompts and runs OpenCV's GrabCut on a
-three-channel feature image: the two main colour axes of the region and its
-depth, so a depth step is as strong an edge as a colour edge and the colour
-models see how far each pixel is. The prompts seed GrabCut's trimap: outside
-the box is background; inside, pixels at the object's depth are probably
-foreground; each click marks a small disk as certain and the region around it
-that looks like it (flood fill in feature space) as probable. ``previous``
-seeds the trimap with the last mask so extra clicks refine it.
+``embed`` downsizes the frame once (Lab colour, log depth without holes).
+``propose`` first finds where the object probably is from depth alone: the
+depth surfaces (regions without depth steps) that fill the box, or the surface
+under a click. It then runs OpenCV's GrabCut in a region around the prompts on
+a three-channel feature image (the region's two main colour axes and its
+depth), so a depth step is as strong an edge as a colour edge and the colour
+models also see how far each pixel is. The trimap: outside the box certain
+background, the depth seed probable foreground, a disk at each click certain
+and the similar-looking area around it probable. ``previous`` replaces the
+depth seed with the last mask, so extra clicks refine it.
 """
 
 from __future__ import annotations
@@ -19,6 +20,16 @@ from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Prompts, Proposal
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive) in working pixels
+FAR = 1.5  # wide unmeasured areas (out of range) are placed this many times beyond the farthest measurement
+DEPTH_STEP = 0.02  # largest depth change between neighbouring pixels of one surface, in log depth (2 %)
+DEPTH_LEVELS = 12.0  # grey levels of the depth feature per DEPTH_STEP
+SPILL = 0.15  # an object's surface has at most this much of its area in the margin around its box
+MIN_FILL = 0.15  # the kept surfaces must fill this much of the box
+BIG_SURFACE = 0.3  # a surface under a click larger than this share of the frame is more than the object
+COLOUR_STEP = 3  # largest step of smoothed Lab colour between neighbouring pixels of one colour region
+EDGE = 2  # width of the region's edge that is background when there is no box
+LOST_SEED = 0.3  # when GrabCut keeps less of the seed than this, it failed and the seed is taken
+LOGIT = 4.0  # magnitude of the low-res logits handed back as ``previous``
 
 
 class BuiltinSegmenter:
@@ -30,8 +41,6 @@ class BuiltinSegmenter:
         self.work_side = work_side
         self.iterations = iterations
 
-    # ----- embed ---------------------------------------------------------
-
     def embed(self, frame: Frame) -> Embedding:
         import cv2
 
@@ -41,68 +50,78 @@ class BuiltinSegmenter:
         lab = cv2.cvtColor(cv2.resize(frame.color, size, interpolation=cv2.INTER_AREA), cv2.COLOR_RGB2LAB)
         arrays = {"lab": lab}
         if frame.depth is not None and np.any(frame.depth):
-            arrays["depth"] = _filled_depth(cv2.resize(frame.depth, size, interpolation=cv2.INTER_NEAREST))
+            depth = _filled_depth(cv2.resize(frame.depth, size, interpolation=cv2.INTER_NEAREST))
+            arrays["log_depth"] = np.log(depth).astype(np.float32)
         return Embedding(self.name, (h, w), arrays)
-
-    # ----- propose -------------------------------------------------------
 
     def propose(self, embedding: Embedding, prompts: Prompts, previous: Proposal | None = None) -> Proposal:
         import cv2
 
         h, w = embedding.image_size
         lab = embedding.arrays["lab"]
-        depth = embedding.arrays.get("depth")
+        log_depth = embedding.arrays.get("log_depth")
         wh, ww = lab.shape[:2]
         sx, sy = ww / w, wh / h
         positive = [(x * sx, y * sy) for x, y in prompts.positive]
         negative = [(x * sx, y * sy) for x, y in prompts.negative]
         box = None if prompts.box is None else _clip_box(
             (prompts.box[0] * sx, prompts.box[1] * sy, prompts.box[2] * sx, prompts.box[3] * sy), ww, wh)
-        prev = None
+        seed, occluders = None, np.zeros((wh, ww), bool)
         if previous is not None and previous.low_res_logits is not None:
-            prev = cv2.resize(previous.low_res_logits.astype(np.float32), (ww, wh)) > 0
-        if box is None and not positive and (prev is None or not prev.any()):
-            return Proposal(np.zeros((h, w), bool), 0.0, np.full((wh, ww), -1.0, np.float32))
+            seed = cv2.resize(previous.low_res_logits.astype(np.float32), (ww, wh)) > 0
+        if seed is None or not seed.any():
+            if box is None and not positive:
+                return Proposal(np.zeros((h, w), bool), 0.0, np.full((wh, ww), -LOGIT, np.float32))
+            seed, occluders = _seed_region(log_depth, lab, box, positive, ww, wh)
+        else:
+            seed = _corrected(seed, log_depth, lab, box, positive, negative)
 
-        grown = None
-        if box is None and prev is None:
-            grown = np.zeros((wh, ww), bool)
-            for x, y in positive:
-                grown |= _grown_region(x, y, depth, ww, wh)
-        x0, y0, x1, y1 = _roi(box, positive, negative, prev, grown, ww, wh)
-        feat = _features(lab[y0:y1, x0:x1], None if depth is None else depth[y0:y1, x0:x1])
+        x0, y0, x1, y1 = _roi(box, positive, negative, seed, ww, wh)
         local = lambda pts: [(x - x0, y - y0) for x, y in pts]  # noqa: E731
         lbox = None if box is None else (box[0] - x0, box[1] - y0, box[2] - x0, box[3] - y0)
-        seed = prev if prev is not None else grown
-        trimap = _trimap(feat, lbox, local(positive), local(negative),
-                         None if seed is None else seed[y0:y1, x0:x1],
-                         None if depth is None else depth[y0:y1, x0:x1])
+        seed = seed[y0:y1, x0:x1]
+        feat = _features(lab[y0:y1, x0:x1], None if log_depth is None else log_depth[y0:y1, x0:x1], seed)
+        trimap = _trimap(feat, lbox, local(positive), local(negative), seed, occluders[y0:y1, x0:x1])
+        if box is None:  # without a box the object ends inside the region: its edges inside the frame are background
+            for inner, edge in ((y0 > 0, np.s_[:EDGE]), (y1 < wh, np.s_[-EDGE:]),
+                                (x0 > 0, np.s_[:, :EDGE]), (x1 < ww, np.s_[:, -EDGE:])):
+                if inner:
+                    trimap[edge] = cv2.GC_BGD
         initial = np.isin(trimap, (cv2.GC_FGD, cv2.GC_PR_FGD))
         fg = initial
-        if np.any(trimap == cv2.GC_BGD) | np.any(trimap == cv2.GC_PR_BGD) and initial.any():
+        if initial.any() and not initial.all():
             bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
             try:
                 cv2.grabCut(feat, trimap, None, bgd, fgd, self.iterations, cv2.GC_INIT_WITH_MASK)
                 fg = np.isin(trimap, (cv2.GC_FGD, cv2.GC_PR_FGD))
             except cv2.error:  # a colour model with too few samples: keep the seed
                 pass
-        fg = _keep_prompted(fg, local(positive), lbox)
+        if np.count_nonzero(fg & seed) < LOST_SEED * np.count_nonzero(seed):  # colour models collapsed
+            fg = initial
+        fg = _keep_prompted(fg, local(positive))
 
         work = np.zeros((wh, ww), np.float32)
         work[y0:y1, x0:x1] = fg
-        logits = cv2.GaussianBlur(work, (0, 0), 0.7) * 8.0 - 4.0
+        logits = (cv2.GaussianBlur(work, (0, 0), 0.7) * 2.0 - 1.0) * LOGIT
         mask = cv2.resize(logits, (w, h), interpolation=cv2.INTER_LINEAR) > 0
-        union = np.count_nonzero(fg | initial)
-        score = float(np.count_nonzero(fg & initial) / union) if union else 0.0
-        return Proposal(mask, score, logits)
+        return Proposal(mask, _agreement(fg, initial), logits)
+
+
+def _agreement(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.count_nonzero(a | b)
+    return float(np.count_nonzero(a & b) / union) if union else 0.0
 
 
 def _filled_depth(depth: np.ndarray) -> np.ndarray:
-    """Depth as float32 with each hole (0) set to the nearest measured depth."""
+    """Depth as float32 without holes: wide unmeasured areas become far, specks take the nearest depth."""
     import cv2
 
     depth = depth.astype(np.float32)
     holes = depth == 0
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+    wide = cv2.morphologyEx(holes.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
+    depth[wide] = FAR * depth.max()
+    holes &= ~wide
     if not holes.any():
         return depth
     _, labels = cv2.distanceTransformWithLabels(holes.astype(np.uint8), cv2.DIST_L2, 3,
@@ -117,17 +136,16 @@ def _clip_box(box: tuple[float, float, float, float], w: int, h: int) -> Box:
     return x0, y0, int(np.clip(np.ceil(x1), x0 + 1, w)), int(np.clip(np.ceil(y1), y0 + 1, h))
 
 
-def _roi(box: Box | None, positive, negative, prev, grown, w: int, h: int) -> Box:
-    """The working region: the box, the previous or grown mask and the clicks, with a margin for background."""
+def _roi(box: Box | None, positive, negative, seed: np.ndarray, w: int, h: int) -> Box:
+    """The working region: the box, the seed and the clicks, with a margin of background."""
     xs, ys = [], []
     if box is not None:
         xs += [box[0], box[2]]
         ys += [box[1], box[3]]
-    for region in (prev, grown):
-        if region is not None and region.any():
-            rows, cols = np.nonzero(region)
-            xs += [cols.min(), cols.max() + 1]
-            ys += [rows.min(), rows.max() + 1]
+    if seed.any():
+        rows, cols = np.nonzero(seed)
+        xs += [cols.min(), cols.max() + 1]
+        ys += [rows.min(), rows.max() + 1]
     for x, y in (*positive, *negative):
         xs += [x, x + 1]
         ys += [y, y + 1]
@@ -136,57 +154,171 @@ def _roi(box: Box | None, positive, negative, prev, grown, w: int, h: int) -> Bo
     return _clip_box((x0 - margin, y0 - margin, x1 + margin, y1 + margin), w, h)
 
 
-def _grown_region(x: float, y: float, depth: np.ndarray | None, w: int, h: int) -> np.ndarray:
-    """The depth-connected surface around a click (a window around it when there is no depth)."""
+def _corrected(seed: np.ndarray, log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None,
+               positive, negative) -> np.ndarray:
+    """The previous mask with the surface under each new positive click added and the
+    similar-looking part around each negative click removed."""
+    h, w = seed.shape
+    seed = seed.copy()
+    for x, y in positive:
+        if not seed[int(np.clip(y, 0, h - 1)), int(np.clip(x, 0, w - 1))]:
+            seed |= _click_surface(log_depth, lab, x, y, box, w, h)
+    for x, y in negative:
+        if seed[int(np.clip(y, 0, h - 1)), int(np.clip(x, 0, w - 1))]:
+            seed &= ~_colour_region(lab, x, y, seed)
+    return seed
+
+
+def _seed_region(log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None, positive, w: int, h: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Where the object probably is, from depth alone (the surfaces filling the box and those under
+    clicks), and what is in front of it."""
+    seed, occluders = np.zeros((h, w), bool), np.zeros((h, w), bool)
+    if box is not None:
+        if log_depth is None:
+            seed[box[1]:box[3], box[0]:box[2]] = True
+        else:
+            seed, occluders = _box_surface(log_depth, box)
+    for x, y in positive:
+        if not seed[int(np.clip(y, 0, h - 1)), int(np.clip(x, 0, w - 1))]:
+            seed |= _click_surface(log_depth, lab, x, y, box, w, h)
+    return seed, occluders & ~seed
+
+
+def _surface(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
+    """Pixels connected to (x, y) with no depth step above DEPTH_STEP between neighbours."""
     import cv2
 
-    half = 0.15 * max(w, h)
-    x0, y0, x1, y1 = _clip_box((x - half, y - half, x + half, y + half), w, h)
-    window = np.zeros((h, w), bool)
-    window[y0:y1, x0:x1] = True
-    if depth is None:
-        return window
-    seed = (int(np.clip(x, 0, w - 1)), int(np.clip(y, 0, h - 1)))
-    tolerance = 0.02 * float(depth[seed[1], seed[0]]) + 1e-3
+    h, w = log_depth.shape
     flood = np.zeros((h + 2, w + 2), np.uint8)
-    cv2.floodFill(depth.copy(), flood, seed, 0, tolerance, tolerance,
-                  4 | cv2.FLOODFILL_MASK_ONLY | (255 << 8))
-    grown = flood[1:-1, 1:-1].astype(bool)
-    return grown if 9 <= np.count_nonzero(grown) <= 0.5 * w * h else window
+    cv2.floodFill(log_depth, flood, (x, y), 0, DEPTH_STEP, DEPTH_STEP, 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+    return flood[1:-1, 1:-1].astype(bool)
 
 
-def _features(lab: np.ndarray, depth: np.ndarray | None) -> np.ndarray:
-    """uint8 H×W×3: the two main Lab axes of the region and its depth, each stretched to 0-255."""
+def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: float, box: Box | None,
+                   w: int, h: int) -> np.ndarray:
+    """The depth surface under a click, within the box if any. A surface too large to be one object (silage
+    lying on the floor) is cut down to the part that looks like the click; a window around the click without depth."""
+    bx0, by0, bx1, by1 = box if box is not None else (0, 0, w, h)
+    cx, cy = int(np.clip(x, bx0, bx1 - 1)), int(np.clip(y, by0, by1 - 1))
+    out = np.zeros((h, w), bool)
+    if log_depth is not None:
+        out[by0:by1, bx0:bx1] = _surface(np.ascontiguousarray(log_depth[by0:by1, bx0:bx1]), cx - bx0, cy - by0)
+        if np.count_nonzero(out) > BIG_SURFACE * w * h:
+            out &= _colour_region(lab, cx, cy, out)
+        if 9 <= np.count_nonzero(out) <= BIG_SURFACE * w * h:
+            return out
+        out[:] = False
+    half = 0.1 * max(w, h)
+    x0, y0, x1, y1 = _clip_box((cx - half, cy - half, cx + half, cy + half), w, h)
+    out[y0:y1, x0:x1] = True
+    return out
+
+
+def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:
+    """The depth surfaces that make up the object in a tight box, and those in front of it.
+
+    Surfaces are grown without crossing depth steps from a grid of seeds over
+    the box, within the box and a margin around it. The object's surfaces lie in the box; background, floor and
+    things in front of the object (a rail) continue into the margin. Surfaces
+    with little of themselves in the margin are the object. When they fill too
+    little of the box (the object stands on the floor without a depth step),
+    the surface touching most box sides is taken, the larger one on a tie, and
+    colour has to tell object from floor. Surfaces in front of the object that
+    cross the box (into the margin on opposite sides) are occluders, such as
+    rails and posts: certain background.
+    """
+    import cv2
+
+    h, w = log_depth.shape
+    x0, y0, x1, y1 = box
+    rx0, ry0, rx1, ry1 = _roi(box, (), (), np.zeros((1, 1), bool), w, h)
+    roi = log_depth[ry0:ry1, rx0:rx1]
+    inside = np.zeros(roi.shape, bool)
+    inside[y0 - ry0:y1 - ry0, x0 - rx0:x1 - rx0] = True
+    claimed = np.zeros(roi.shape, bool)
+    kept, fallback, best = np.zeros(roi.shape, bool), inside, (-1, -1)
+    for fy in np.linspace(0.1, 0.9, 5):
+        for fx in np.linspace(0.1, 0.9, 5):
+            x, y = int(x0 - rx0 + fx * (x1 - x0 - 1)), int(y0 - ry0 + fy * (y1 - y0 - 1))
+            if claimed[y, x]:
+                continue
+            region = _surface(np.ascontiguousarray(roi), x, y)
+            claimed |= region
+            part = region & inside
+            part_area = np.count_nonzero(part)
+            if np.count_nonzero(region) - part_area <= SPILL * part_area:
+                kept |= part
+            sides = int(part[y0 - ry0].any()) + int(part[y1 - ry0 - 1].any()) + \
+                int(part[:, x0 - rx0].any()) + int(part[:, x1 - rx0 - 1].any())
+            if (sides, part_area) > best:
+                fallback, best = part, (sides, part_area)
+    seed = kept if np.count_nonzero(kept) >= MIN_FILL * np.count_nonzero(inside) else fallback
+    count, labels = cv2.connectedComponents((~_far_side_of_steps(roi)).astype(np.uint8), connectivity=4)
+    size = np.maximum(np.bincount(labels.ravel(), minlength=count), 1)
+    level = np.bincount(labels.ravel(), roi.ravel(), minlength=count) / size
+    object_level = float(np.median(roi[seed])) if seed.any() else float(np.median(roi[inside]))
+    strips = [labels[:, :x0 - rx0], labels[:, x1 - rx0:], labels[:y0 - ry0], labels[y1 - ry0:]]
+    reach = [np.bincount(np.unique(strip), minlength=count) > 0 for strip in strips]
+    crossing = (reach[0] & reach[1]) | (reach[2] & reach[3])
+    front = crossing & (level < object_level - 2 * DEPTH_STEP)
+    front[0] = False  # label 0: the far side of depth steps, no surface
+    occluders = np.isin(labels, np.flatnonzero(front)) & inside
+    out_seed, out_occluders = np.zeros((h, w), bool), np.zeros((h, w), bool)
+    out_seed[ry0:ry1, rx0:rx1], out_occluders[ry0:ry1, rx0:rx1] = seed, occluders
+    return out_seed, out_occluders
+
+
+def _far_side_of_steps(log_depth: np.ndarray) -> np.ndarray:
+    """Pixels on the far side of a depth step to a 4-neighbour (near, thin things keep their pixels)."""
+    far = np.zeros(log_depth.shape, bool)
+    for axis in (0, 1):
+        a = log_depth[:-1] if axis == 0 else log_depth[:, :-1]
+        b = log_depth[1:] if axis == 0 else log_depth[:, 1:]
+        step = np.abs(a - b) > DEPTH_STEP
+        if axis == 0:
+            far[:-1] |= step & (a > b)
+            far[1:] |= step & (b > a)
+        else:
+            far[:, :-1] |= step & (a > b)
+            far[:, 1:] |= step & (b > a)
+    return far
+
+
+def _features(lab: np.ndarray, log_depth: np.ndarray | None, seed: np.ndarray) -> np.ndarray:
+    """uint8 H×W×3: the region's two main Lab axes stretched to 0-255, and its depth around the seed's.
+
+    DEPTH_STEP of depth spans DEPTH_LEVELS grey levels, so a depth step is as strong an edge as a colour edge.
+    """
     pixels = lab.reshape(-1, 3).astype(np.float32)
     centred = pixels - pixels.mean(axis=0)
     _, vectors = np.linalg.eigh(np.cov(centred.T) + 1e-3 * np.eye(3))
     axes = centred @ vectors[:, ::-1][:, :2]
-    channels = [axes[:, 0], axes[:, 1], depth.reshape(-1) if depth is not None else axes[:, 0]]
-    out = np.empty((lab.shape[0] * lab.shape[1], 3), np.uint8)
-    for i, channel in enumerate(channels):
-        lo, hi = np.percentile(channel, (1, 99))
-        out[:, i] = np.clip((channel - lo) * (255.0 / max(hi - lo, 1e-6)), 0, 255)
+    out = np.empty((pixels.shape[0], 3), np.uint8)
+    for i in range(2):
+        lo, hi = np.percentile(axes[:, i], (1, 99))
+        out[:, i] = np.clip((axes[:, i] - lo) * (255.0 / max(hi - lo, 1e-6)), 0, 255)
+    if log_depth is None:
+        out[:, 2] = out[:, 0]
+    else:
+        level = float(np.median(log_depth[seed] if seed.any() else log_depth))
+        out[:, 2] = np.clip(128 + (log_depth.reshape(-1) - level) * (DEPTH_LEVELS / DEPTH_STEP), 0, 255)
     return out.reshape(lab.shape[0], lab.shape[1], 3)
 
 
-def _trimap(feat: np.ndarray, box: Box | None, positive, negative, seed, depth) -> np.ndarray:
-    """GrabCut's seed mask for the region."""
+def _trimap(feat: np.ndarray, box: Box | None, positive, negative, seed: np.ndarray,
+            occluders: np.ndarray) -> np.ndarray:
+    """GrabCut's seed mask: outside the box and occluders certain background, the seed probable
+    foreground, clicks on top."""
     import cv2
 
-    h, w = feat.shape[:2]
-    trimap = np.full((h, w), cv2.GC_PR_BGD, np.uint8)
+    trimap = np.full(feat.shape[:2], cv2.GC_PR_BGD, np.uint8)
     if box is not None:
         trimap[:] = cv2.GC_BGD
-        inside = np.zeros((h, w), bool)
-        inside[box[1]:box[3], box[0]:box[2]] = True
-        likely = inside & _at_object_depth(depth, box, positive) if depth is not None else inside
-        trimap[inside] = cv2.GC_PR_BGD
-        trimap[likely] = cv2.GC_PR_FGD
-    if seed is not None:
-        allowed = trimap != cv2.GC_BGD
-        trimap[allowed & seed] = cv2.GC_PR_FGD
-        trimap[allowed & ~seed] = cv2.GC_PR_BGD
-    radius = max(1, round(0.01 * max(h, w)))
+        trimap[box[1]:box[3], box[0]:box[2]] = cv2.GC_PR_BGD
+    trimap[(trimap != cv2.GC_BGD) & seed] = cv2.GC_PR_FGD
+    trimap[occluders] = cv2.GC_BGD
+    radius = max(1, round(0.01 * max(feat.shape[:2])))
     for points, probable, certain in ((positive, cv2.GC_PR_FGD, cv2.GC_FGD), (negative, cv2.GC_PR_BGD, cv2.GC_BGD)):
         for x, y in points:
             trimap[_similar_region(feat, x, y)] = probable
@@ -195,18 +327,18 @@ def _trimap(feat: np.ndarray, box: Box | None, positive, negative, seed, depth) 
     return trimap
 
 
-def _at_object_depth(depth: np.ndarray, box: Box, positive) -> np.ndarray:
-    """Pixels whose depth is near the object's: the clicks' depth, else the depth of the box's central part."""
-    if positive:
-        ref = np.array([depth[int(np.clip(y, 0, depth.shape[0] - 1)), int(np.clip(x, 0, depth.shape[1] - 1))]
-                        for x, y in positive])
-    else:
-        x0, y0, x1, y1 = box
-        cx, cy, qx, qy = (x0 + x1) // 2, (y0 + y1) // 2, max(1, (x1 - x0) // 4), max(1, (y1 - y0) // 4)
-        ref = np.array([np.median(depth[cy - qy:cy + qy + 1, cx - qx:cx + qx + 1])])
-    inside = depth[box[1]:box[3], box[0]:box[2]]
-    spread = max(0.15 * float(np.median(ref)), float(np.percentile(np.abs(inside - np.median(ref)), 50)))
-    return np.min(np.abs(depth[..., None] - ref[None, None, :]), axis=2) < spread
+def _colour_region(lab: np.ndarray, x: float, y: float, within: np.ndarray) -> np.ndarray:
+    """Pixels of ``within`` connected to the click through small steps of the smoothed colour."""
+    import cv2
+
+    h, w = lab.shape[:2]
+    smooth = cv2.GaussianBlur(lab, (0, 0), 1.5)
+    flood = (~within).astype(np.uint8)
+    flood = np.pad(flood, 1, constant_values=1)
+    seed = (int(np.clip(x, 0, w - 1)), int(np.clip(y, 0, h - 1)))
+    step = (COLOUR_STEP,) * 3
+    cv2.floodFill(smooth, flood, seed, (0, 0, 0), step, step, 4 | cv2.FLOODFILL_MASK_ONLY | (2 << 8))
+    return flood[1:-1, 1:-1] == 2
 
 
 def _similar_region(feat: np.ndarray, x: float, y: float) -> np.ndarray:
@@ -216,13 +348,12 @@ def _similar_region(feat: np.ndarray, x: float, y: float) -> np.ndarray:
     h, w = feat.shape[:2]
     seed = (int(np.clip(x, 0, w - 1)), int(np.clip(y, 0, h - 1)))
     flood = np.zeros((h + 2, w + 2), np.uint8)
-    cv2.floodFill(feat.copy(), flood, seed, (0, 0, 0), (6, 6, 6), (6, 6, 6),
-                  4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+    cv2.floodFill(feat.copy(), flood, seed, (0, 0, 0), (6, 6, 6), (6, 6, 6), 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
     return flood[1:-1, 1:-1].astype(bool)
 
 
-def _keep_prompted(fg: np.ndarray, positive, box: Box | None) -> np.ndarray:
-    """Keep the connected parts that hold a positive click, else the largest part inside the box."""
+def _keep_prompted(fg: np.ndarray, positive) -> np.ndarray:
+    """Keep the connected parts holding a positive click or the largest, and parts at least a fifth its size."""
     import cv2
 
     count, labels, stats, _ = cv2.connectedComponentsWithStats(fg.astype(np.uint8), connectivity=8)

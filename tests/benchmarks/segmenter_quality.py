@@ -1,0 +1,124 @@
+"""Segmenter quality: IoU from one box, proposal time, and clicks needed (NoC), on the demo run and real TUM data.
+
+    .venv/bin/python tests/benchmarks/segmenter_quality.py                      # the built-in segmenter
+    .venv/bin/python tests/benchmarks/segmenter_quality.py --model NAME --models DIR   # a SAM ONNX model
+
+Demo: the labeling frames of the large (640x480) demo run, rendered in memory
+(or read from ``--demo PROJECT``), each cow and the silage prompted by the tight
+box of its exact mask (objects under 0.5 % of the frame are left out). Real:
+the TUM fr3 walking frame, each person prompted by the box of its Mask R-CNN
+mask. That reference is dilated by some 12 px around the person, so the table
+also gives the IoU of our mask dilated by 12 px. NoC follows the standard
+protocol (labeling.segmenters.evaluation): clicks at the centre of the largest
+error region, each refining the last proposal, 20 at most.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
+
+from labeling.run import Frame, read_color, read_depth  # noqa: E402
+from labeling.segmenters.base import Prompts  # noqa: E402
+from labeling.segmenters.catalog import execution_provider, load_segmenter  # noqa: E402
+from labeling.segmenters.evaluation import box_of, click_ious, clicks_needed, iou  # noqa: E402
+
+MIN_FRACTION = 0.005  # objects smaller than this share of the frame are not scored
+REFERENCE_DILATION = 12  # px the fr3 Mask R-CNN reference extends beyond the person
+MAX_CLICKS = 20
+
+
+def demo_objects(project: str | None, noc_stride: int):
+    """Yield (frame, {class: [masks]}, with_noc) for the demo run's labeling frames."""
+    from labeling.demo import FRAME_COUNT, LABEL_STRIDE, DemoScene, exact_masks, render_frame
+    from labeling.demo.scene import FIRST_COW, SILAGE
+
+    indices = range(0, FRAME_COUNT, LABEL_STRIDE)
+    if project:
+        from labeling.project import Project
+
+        with Project.open(project) as opened:
+            run = opened.run("demo")
+            for n, index in enumerate(indices):
+                yield run.load(index), exact_masks(run, index), n % noc_stride == 0
+        return
+    scene = DemoScene.build(0)
+    for n, index in enumerate(indices):
+        rendered = render_frame(scene, index, "large")
+        labels = rendered.labels
+        masks = {"cow": [labels == v for v in np.unique(labels) if v >= FIRST_COW],
+                 "silage": [labels == SILAGE] if (labels == SILAGE).any() else []}
+        yield Frame(index, 0.0, rendered.color, rendered.depth), masks, n % noc_stride == 0
+
+
+def fr3_objects(folder: Path):
+    color = read_color(next((folder / "rgb").glob("*.png")))
+    depth = read_depth(next((folder / "depth").glob("*.png")))
+    people = cv2.imread(str(next((folder / "mask").glob("*.png"))), cv2.IMREAD_UNCHANGED) == 0
+    count, labels = cv2.connectedComponents(people.astype(np.uint8))
+    return Frame(0, 0.0, color, depth), [labels == i for i in range(1, count)]
+
+
+def measure(segmenter, frame: Frame, masks: list[np.ndarray], with_noc: bool, rows: dict, key: str) -> None:
+    embedding = segmenter.embed(frame)
+    for truth in masks:
+        if np.count_nonzero(truth) < MIN_FRACTION * truth.size:
+            continue
+        start = time.perf_counter()
+        proposal = segmenter.propose(embedding, Prompts(box=box_of(truth)))
+        rows.setdefault("time", []).append(time.perf_counter() - start)
+        rows.setdefault(f"{key} iou", []).append(iou(proposal.mask, truth))
+        if key == "fr3":
+            kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * REFERENCE_DILATION + 1,) * 2)
+            dilated = cv2.dilate(proposal.mask.astype(np.uint8), kernel) > 0
+            rows.setdefault(f"{key} iou dilated", []).append(iou(dilated, truth))
+        if with_noc:
+            ious = click_ious(segmenter, embedding, truth, MAX_CLICKS, stop_at=0.9)
+            rows.setdefault(f"{key} noc", []).append((clicks_needed(ious, 0.85), clicks_needed(ious, 0.9)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default="builtin", help="segmenter name (default: builtin)")
+    parser.add_argument("--models", help="models folder for a SAM ONNX model")
+    parser.add_argument("--demo", metavar="PROJECT", help="a large demo project to read instead of rendering")
+    parser.add_argument("--fr3", type=Path, default=REPO.parent / "shared" / "data" / "tum_fr3_walking_xyz_1")
+    parser.add_argument("--noc-stride", type=int, default=3, help="NoC on every Nth demo labeling frame")
+    args = parser.parse_args(argv)
+
+    segmenter = load_segmenter(args.model, args.models)
+    rows: dict[str, list] = {}
+    for frame, masks, with_noc in demo_objects(args.demo, args.noc_stride):
+        for name, found in masks.items():
+            measure(segmenter, frame, found, with_noc, rows, f"demo {name}")
+    if args.fr3.is_dir():
+        frame, people = fr3_objects(args.fr3)
+        measure(segmenter, frame, people, True, rows, "fr3")
+
+    print(f"segmenter {segmenter.name} on {execution_provider(segmenter)}")
+    print(f"{'measure':34} {'n':>4} {'value':>12}")
+    for key, label in (("demo cow", "demo cows"), ("demo silage", "demo silage"), ("fr3", "fr3 persons (real)")):
+        if f"{key} iou" in rows:
+            values = rows[f"{key} iou"]
+            print(f"{label + ', IoU from one box':34} {len(values):4d} {np.mean(values):12.3f}")
+        if f"{key} iou dilated" in rows:
+            values = rows[f"{key} iou dilated"]
+            print(f"{label + f', IoU dilated {REFERENCE_DILATION}px':34} {len(values):4d} {np.mean(values):12.3f}")
+        if f"{key} noc" in rows:
+            nocs = np.array(rows[f"{key} noc"])
+            print(f"{label + ', NoC@85 / NoC@90':34} {len(nocs):4d} {nocs[:, 0].mean():5.2f} / {nocs[:, 1].mean():4.2f}")
+    times = np.array(rows["time"]) * 1000
+    print(f"{'box proposal time, median / p95':34} {len(times):4d} {np.median(times):4.0f} / {np.percentile(times, 95):3.0f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
