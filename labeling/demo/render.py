@@ -56,6 +56,7 @@ def render_frame(scene: DemoScene, index: int, size: str = "small") -> RenderedF
     rng = np.random.default_rng([scene.seed, index, k.width])
     incidence = np.abs(np.einsum("hwc,hwc->hw", hits.normals, hits.rays)) / np.linalg.norm(hits.rays, axis=-1)
     hit = np.isfinite(hits.depth)
-    color = sensor.expose(hits.albedo, hits.normals, hit, LIGHT, rng)
+    albedo = hits.albedo * scene.shadowing(hits.points, t)[..., None]
+    color = sensor.expose(albedo, hits.normals, hit, LIGHT, rng)
     depth = sensor.measure_depth(hits.depth, incidence, rng)
     return RenderedFrame(color, depth, hits.depth.astype(np.float32), hits.labels, pose)

@@ -94,6 +94,17 @@ class DemoScene:
         """Everything in the scene at time ``t``."""
         return [*self.static, *(part for cow in self.cows for part in cow.parts(t))]
 
+    def shadowing(self, points: np.ndarray, t: float) -> np.ndarray:
+        """Light factor (0.55..1) per world point (..., 3): the soft shadow each cow casts on the platform."""
+        factor = np.ones(points.shape[:-1])
+        on_platform = np.abs(points[..., 2] - PLATFORM_Z) < 0.02
+        for cow in self.cows:
+            origin, (c, s) = cow.origin(t), (np.cos(cow.heading), np.sin(cow.heading))
+            dx, dy = points[..., 0] - origin[0], points[..., 1] - origin[1]
+            along, across = (c * dx + s * dy) / 0.95, (c * dy - s * dx) / 0.45
+            factor *= 1 - 0.45 * on_platform * np.exp(-(along * along + across * across) ** 2)
+        return factor
+
 
 def _herd(rng: np.random.Generator, patches: NoiseTile, travel: float) -> list[Cow]:
     """Two cows eating at the start, one walking against the robot's direction, one eating at the far end.
