@@ -40,7 +40,7 @@ class LabelEditor(QObject):
     classChanged = Signal()
     segmenterChanged = Signal()
     embeddingProgress = Signal(int, int)  # frames of the run with a cached embedding, labeling frames
-    busy = Signal(str, int, int)  # background job text, done, total (total 0: finished)
+    busy = Signal(str, int, int)  # background job text, done, total (0: finished, -1: no progress known yet)
     error = Signal(object)
     message = Signal(str)
 
@@ -417,7 +417,7 @@ class LabelEditor(QObject):
         task.signals.progress.connect(lambda done, total, _t: self.busy.emit(text, done, max(total, 1)))
         task.signals.finished.connect(lambda result: self.stopped or (self.busy.emit(text, 0, 0), on_done(result)))
         task.signals.failed.connect(lambda exc: self.stopped or (self.busy.emit(text, 0, 0), self.error.emit(exc)))
-        self.busy.emit(text, 0, 1)
+        self.busy.emit(text, 0, -1)
         return self.jobs.start(task)
 
     def cancel_background(self) -> None:

@@ -643,12 +643,12 @@ class MainWindow(QMainWindow):
         self.embedding_bar.setToolTip(f"{done} of {total} labeling frames of the run have a cached embedding")
 
     def _show_busy(self, text: str, done: int, total: int) -> None:
-        working = total > 0
+        working = total != 0
         for widget in (self.busy_label, self.busy_bar, self.cancel_button):
             widget.setVisible(working)
         if working:
             self.busy_label.setText(text)
-            self.busy_bar.setMaximum(total)
+            self.busy_bar.setRange(0, max(total, 0))  # (0, 0): a busy indicator until progress arrives
             self.busy_bar.setValue(done)
 
     def _hover(self, x: float, y: float) -> None:
