@@ -98,3 +98,21 @@ def test_models_lists_builtin_and_onnx_pairs(tmp_path, capsys, monkeypatch):
     line = next(l for l in out.splitlines() if l.startswith("tiny-sam2"))
     assert "sam2" in line and ("CPU" in line or "CUDA" in line)
     assert "half.encoder.onnx is missing" in out
+
+
+def test_embed_and_label_with_a_sam_onnx_double(fr3_project, tmp_path, capsys):
+    models = tmp_path / "models"
+    doubles.write_pair(models, "tiny-sam1", "sam1")
+    assert main(["embed", str(fr3_project), "--model", "tiny-sam1", "--models", str(models)]) == 0
+    assert "1 embedded, 0 already cached" in capsys.readouterr().out
+    assert (fr3_project / "cache" / "embeddings" / "tiny-sam1" / "fr3" / "000000.npz").is_file()
+    out = tmp_path / "disk.png"
+    assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow", "--point", "400,300,1",
+                 "--model", "tiny-sam1", "--models", str(models), "--write-mask", str(out)]) == 0
+    mask = cv2.imread(str(out), cv2.IMREAD_UNCHANGED) == 255
+    ys, xs = np.nonzero(mask)  # the double's disk: radius 40 in SAM's frame, 25 px in this 640x480 frame
+    assert mask[300, 400] and abs(xs.mean() - 400) < 1.5 and abs(ys.mean() - 300) < 1.5
+    assert 20 < (xs.max() - xs.min()) / 2 < 30
+    with Project.open(fr3_project) as project:
+        (annotation,) = project.annotations("fr3", 0, "cow")
+        assert annotation.prompts["segmenter"] == "tiny-sam1"
