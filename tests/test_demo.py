@@ -17,7 +17,7 @@ from labeling.demo import (FPS, FRAME_COUNT, LABEL_STRIDE, RUN_NAME, DemoScene, 
                            read_labels, render_frame)
 from labeling.demo.raycast import cast
 from labeling.demo.render import camera_rays, intrinsics
-from labeling.demo.sensor import axial_sigma
+from labeling.demo.sensor import axial_sigma, projector_shadow
 from labeling.errors import BarnlabError, Cancelled
 from labeling.project import Project
 
@@ -127,6 +127,14 @@ def test_depth_follows_the_kinect_noise_model():
     assert (np.abs(measured[valid] - z) < 5 * axial_sigma(z) + 0.004 * z ** 2 + 0.001).all()
     assert 0.05 < 1 - valid[np.isfinite(frame.true_depth) & (frame.true_depth < 4.5)].mean() < 0.25
     assert not valid[frame.true_depth > 5.0].any()
+
+
+def test_projector_shadow_lies_left_of_nearer_objects():
+    depth = np.full((4, 100), 3.0)
+    depth[:, 50:60] = 2.0  # a post 1 m in front of a wall
+    shadow = projector_shadow(depth, focal_px=525.0)
+    width = 525.0 * 0.075 * (1 / 2.0 - 1 / 3.0)  # 6.6 px of wall the projector cannot reach
+    assert np.flatnonzero(shadow[0]).tolist() == list(range(50 - int(width), 50))
 
 
 def test_rendering_is_deterministic():

@@ -58,5 +58,5 @@ def render_frame(scene: DemoScene, index: int, size: str = "small") -> RenderedF
     hit = np.isfinite(hits.depth)
     albedo = hits.albedo * scene.shadowing(hits.points, t)[..., None]
     color = sensor.expose(albedo, hits.normals, hit, LIGHT, rng)
-    depth = sensor.measure_depth(hits.depth, incidence, rng)
+    depth = sensor.measure_depth(hits.depth, incidence, rng, focal_px=k.fx)
     return RenderedFrame(color, depth, hits.depth.astype(np.float32), hits.labels, pose)
