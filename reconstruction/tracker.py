@@ -5,7 +5,7 @@ at the pose predicted by a constant-velocity motion prior, track the masked inpu
 against that raycast, check the result, integrate the masked frame. When the
 check fails (low fitness on the valid pixels, high inlier RMSE, a jump away from
 the prior, or too little raycast coverage) the frame is tracked frame-to-frame
-against the last good frame instead ("recovered"), or extrapolated by the prior
+against the last good frame instead ("recovered"), or left at the predicted pose
 ("lost"); integration pauses until ``confirm_frames`` frames in a row track
 against the model again. The same code runs on CPU:0 and CUDA:0.
 
@@ -210,6 +210,7 @@ class _Loop:
         self.integrated_last = False
         self.streak = 0
         self.was_lost = False
+        self.lost_last = False
 
     # ----- one frame -----------------------------------------------------
 
@@ -253,7 +254,10 @@ class _Loop:
         self._integrate(report, frame, prepared, pose)
         timings["integrate"] = time.perf_counter() - clock
 
-        if report.status != "lost":
+        self.lost_last = report.status == "lost"
+        if self.lost_last:  # the motion is unknown: predict no motion rather than extrapolate a guess
+            self.velocity = np.eye(4)
+        else:
             self.keyframe = _Keyframe(plain, pose, prepared.valid_pixels)
             if self.poses:
                 self.velocity = np.linalg.inv(self.poses[-1]) @ pose
@@ -358,7 +362,8 @@ class _Loop:
             "singular system": estimate.ok,
             "low fitness": estimate.fitness_valid >= cfg.min_fitness,
             "high rmse": estimate.inlier_rmse <= cfg.max_rmse,
-            "pose jump": jump_t <= cfg.max_jump_translation and jump_r <= cfg.max_jump_rotation,
+            # After a lost frame the prediction is a guess, so a jump away from it proves nothing.
+            "pose jump": self.lost_last or (jump_t <= cfg.max_jump_translation and jump_r <= cfg.max_jump_rotation),
             "low raycast coverage": coverage_ok,
         }
         failed = [name for name, ok in checks.items() if not ok]
@@ -384,6 +389,7 @@ class _Loop:
         confirmed = report.status == "tracked" and (not self.was_lost or self.streak >= cfg.confirm_frames)
         if confirmed:
             self.was_lost = False
+        self.lost_last = False
         self.integrated_last = False
         if not cfg.integrate or not confirmed or prepared.valid_pixels == 0:
             return
