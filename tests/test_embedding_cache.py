@@ -11,6 +11,7 @@ class CountingSegmenter:
     """Test double: an 'embedding' that is the frame's mean colour, counting how often it is computed."""
 
     name = "counting/double"
+    cache_key = "counting/double-v1"
 
     def __init__(self):
         self.calls = 0
@@ -35,7 +36,7 @@ def test_memory_hit_disk_hit_and_miss(tmp_path):
     assert segmenter.calls == 1 and cache.has("run a", 0)
     assert cache.get("run a", _frame(0, 10)) is first
     path = cache.path("run a", 0)
-    assert path.is_file() and path.parent.parent.name == "counting_double"
+    assert path.is_file() and path.parent.parent.name == "counting_double-v1"
     assert not list(path.parent.glob("*.tmp"))
     cache.get("run a", _frame(1, 20))
     cache.get("run a", _frame(2, 30))  # evicts frame 0 from memory

@@ -105,7 +105,8 @@ def test_embed_and_label_with_a_sam_onnx_double(fr3_project, tmp_path, capsys):
     doubles.write_pair(models, "tiny-sam1", "sam1")
     assert main(["embed", str(fr3_project), "--model", "tiny-sam1", "--models", str(models)]) == 0
     assert "1 embedded, 0 already cached" in capsys.readouterr().out
-    assert (fr3_project / "cache" / "embeddings" / "tiny-sam1" / "fr3" / "000000.npz").is_file()
+    size = (models / "tiny-sam1.encoder.onnx").stat().st_size  # the cache folder names the model and its size
+    assert (fr3_project / "cache" / "embeddings" / f"tiny-sam1-{size}" / "fr3" / "000000.npz").is_file()
     out = tmp_path / "disk.png"
     assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow", "--point", "400,300,1",
                  "--model", "tiny-sam1", "--models", str(models), "--write-mask", str(out)]) == 0

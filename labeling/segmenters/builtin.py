@@ -36,6 +36,7 @@ class BuiltinSegmenter:
     """Colour- and depth-aware GrabCut. ``work_side`` is the longest side of the working image."""
 
     name = "builtin"
+    cache_key = "builtin-1"  # bump when ``embed`` changes what it stores
 
     def __init__(self, work_side: int = 320, iterations: int = 3):
         self.work_side = work_side

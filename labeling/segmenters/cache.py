@@ -17,14 +17,15 @@ from labeling.segmenters.base import Embedding, Segmenter
 class EmbeddingCache:
     """``get`` returns a frame's embedding from memory, else from disk, else computes and stores it.
 
-    Files live at ``cache_dir/embeddings/<model>/<run>/<frame>.npz`` and are written
+    Files live at ``cache_dir/embeddings/<model>/<run>/<frame>.npz`` (``<model>`` is the
+    segmenter's ``cache_key`` where it has one, so a changed model gets fresh files) and are written
     atomically (temporary file, then rename), so a cancelled or crashed process
     never leaves a half-written embedding. One lock guards memory and disk, so a
     background worker may fill the cache while another thread reads it.
     """
 
     def __init__(self, cache_dir: Path, segmenter: Segmenter, memory_items: int = 8):
-        self.folder = Path(cache_dir) / "embeddings" / _safe(segmenter.name)
+        self.folder = Path(cache_dir) / "embeddings" / _safe(getattr(segmenter, "cache_key", segmenter.name))
         self.segmenter = segmenter
         self.memory_items = memory_items
         self._memory: OrderedDict[tuple[str, int], Embedding] = OrderedDict()

@@ -101,6 +101,7 @@ class OnnxSamSegmenter:
     def __init__(self, name: str, encoder_path: Path, decoder_path: Path):
         self.name = name
         self.encoder_path, self.decoder_path = Path(encoder_path), Path(decoder_path)
+        self.cache_key = f"{name}-{self.encoder_path.stat().st_size}" if self.encoder_path.is_file() else name
         wanted = providers()
         self._encoder = open_session(self.encoder_path, wanted)
         self._decoder = open_session(self.decoder_path, wanted)
