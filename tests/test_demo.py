@@ -205,5 +205,8 @@ def test_cancelled_demo_leaves_nothing(tmp_path):
     folder = tmp_path / "cancelled"
     with pytest.raises(Cancelled):
         create_demo_project(folder, progress=cancel_at_third_frame)
-    assert not folder.exists()
     assert list(tmp_path.iterdir()) == []
+    folder.mkdir()  # a folder the user picked stays, empty
+    with pytest.raises(Cancelled):
+        create_demo_project(folder, progress=cancel_at_third_frame)
+    assert list(tmp_path.iterdir()) == [folder] and list(folder.iterdir()) == []

@@ -80,12 +80,12 @@ def create_demo_project(folder: str | Path, size: str = "small", with_labels: bo
     folder = Path(folder).expanduser().resolve()
     if (folder / DB_NAME).exists():
         raise InputError(folder, "already holds a barnlab project")
-    created = not folder.exists()
+    made = [path for path in (folder, folder / "runs") if not path.exists()]
     try:
         run = write_demo_run(folder / "runs" / RUN_NAME, size, seed, progress)
     except BaseException:
-        if created:
-            shutil.rmtree(folder, ignore_errors=True)
+        if made:
+            shutil.rmtree(made[0], ignore_errors=True)
         raise
     project = Project.create(folder)
     project.add_run(run)
