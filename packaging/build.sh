@@ -1,24 +1,38 @@
 #!/usr/bin/env bash
 # Builds the one-folder desktop program into dist/barnlab and smoke-tests it.
 # Needs the development install first: bash packaging/install.sh
+# BARNLAB_BUILD_CLEAN=1 drops PyInstaller's cache (build/pyinstaller) first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
-.venv/bin/python -m pip install -q "pyinstaller>=6.5"
-.venv/bin/pyinstaller --noconfirm --clean --log-level WARN --distpath dist --workpath build/pyinstaller \
+.venv/bin/python -c "import PyInstaller" 2>/dev/null || .venv/bin/python -m pip install -q "pyinstaller>=6.5"
+clean=()
+[ "${BARNLAB_BUILD_CLEAN:-0}" = 1 ] && clean=(--clean)
+.venv/bin/pyinstaller --noconfirm "${clean[@]}" --log-level WARN --distpath dist --workpath build/pyinstaller \
   packaging/barnlab.spec
-cp packaging/barnlab.desktop assets/barnlab.png dist/barnlab/
+cp packaging/barnlab.desktop assets/barnlab.png packaging/install_desktop.sh dist/barnlab/
 built=$(date +%s)
 
 echo "smoke test of dist/barnlab/barnlab"
 smoke=$(mktemp -d)
-export QT_QPA_PLATFORM=offscreen XDG_DATA_HOME="$smoke/data" XDG_CONFIG_HOME="$smoke/config"
+trap 'rm -rf "$smoke"' EXIT
+# No display, and user data in a throw-away place.
+export QT_QPA_PLATFORM=offscreen XDG_DATA_HOME="$smoke/data" XDG_CONFIG_HOME="$smoke/config" XDG_CACHE_HOME="$smoke/cache"
 bin=dist/barnlab/barnlab
-"$bin" --version
-"$bin" demo "$smoke/demo" --no-open --with-labels
-"$bin" info "$smoke/demo"
-"$bin" reconstruct "$smoke/demo" --run demo --device cpu --mask-source annotations --out "$smoke/recon"
-test -s "$smoke/recon/mesh.ply" && test -s "$smoke/recon/trajectory.tum"
-rm -rf "$smoke"
+step() {  # step NAME COMMAND...: runs one smoke-test step and prints its time
+  local t0=$(date +%s%N)
+  "${@:2}"
+  echo "smoke $1: ok in $(( ($(date +%s%N) - t0) / 1000000 )) ms"
+}
+step version "$bin" --version
+step help "$bin" --help >/dev/null
+step demo "$bin" demo "$smoke/demo" --no-open --with-labels
+step info "$bin" info "$smoke/demo"
+step reconstruct "$bin" reconstruct "$smoke/demo" --run demo --device cpu --mask-source annotations \
+  --out "$smoke/recon"
+for file in mesh.ply points.ply trajectory.tum status.json; do
+  test -s "$smoke/recon/$file" || { echo "smoke test: reconstruct wrote no $file" >&2; exit 1; }
+done
 
-echo "build: $(du -sh dist/barnlab | cut -f1) in dist/barnlab, built in $((built - start)) s, smoke test $(( $(date +%s) - built )) s"
+echo "build: $(du -sh dist/barnlab | cut -f1) in dist/barnlab, built in $((built - start)) s," \
+  "smoke test $(( $(date +%s) - built )) s"
