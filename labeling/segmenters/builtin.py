@@ -22,8 +22,8 @@ from labeling.segmenters.base import Embedding, Prompts, Proposal
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive) in working pixels
 FAR = 1.5  # wide unmeasured areas (out of range) are placed this many times beyond the farthest measurement
 DEPTH_STEP = 0.02  # largest depth change between neighbouring pixels of one surface, in log depth (2 %)
-DEPTH_LEVELS = 12.0  # grey levels of the depth feature per DEPTH_STEP
-SPILL = 0.15  # an object's surface has at most this much of its area in the margin around its box
+DEPTH_LEVELS = 6.0  # grey levels of the depth feature per DEPTH_STEP
+SPILL = 0.5  # an object's surface has at most this much of its area in the margin around its box
 MIN_FILL = 0.25  # the kept surfaces must fill this much of the box
 BIG_SURFACE = 0.3  # a surface under a click larger than this share of the frame is more than the object
 COLOUR_STEP = 3  # largest step of smoothed Lab colour between neighbouring pixels of one colour region
