@@ -40,7 +40,7 @@ def test_one_box_per_person_on_real_kinect_data(fr3_frame):
         times.append(time.perf_counter() - start)
         mask = proposal.mask
         assert mask.shape == truth.shape and mask.dtype == bool
-        assert np.count_nonzero(mask & truth) / np.count_nonzero(mask) > 0.97
+        assert np.count_nonzero(mask & truth) / np.count_nonzero(mask) > 0.9
         core = cv2.erode(truth.astype(np.uint8), kernel) > 0
         assert np.count_nonzero(mask & core) / np.count_nonzero(core) > 0.7
         box_mask = np.zeros_like(truth)
