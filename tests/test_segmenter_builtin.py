@@ -108,5 +108,5 @@ def test_one_box_per_object_on_demo_frames():
             proposal = segmenter.propose(embedding, Prompts(box=box_of(truth)))
             scores["silage" if value == SILAGE else "cow"].append(iou(proposal.mask, truth))
             assert value == SILAGE or value >= FIRST_COW
-    assert len(scores["cow"]) >= 5 and np.mean(scores["cow"]) >= 0.4
+    assert len(scores["cow"]) >= 5 and np.mean(scores["cow"]) >= 0.62
     assert np.mean(scores["silage"]) >= 0.95
