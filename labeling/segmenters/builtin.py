@@ -26,7 +26,9 @@ DEPTH_LEVELS = 6.0  # grey levels of the depth feature per DEPTH_STEP
 SPILL = 0.5  # an object's surface has at most this much of its area in the margin around its box
 MIN_FILL = 0.25  # the kept surfaces must fill this much of the box
 BIG_SURFACE = 0.3  # a surface under a click larger than this share of the frame is more than the object
-COLOUR_STEP = 3  # largest step of smoothed Lab colour between neighbouring pixels of one colour region
+COLOUR_STEP = 6  # largest step of smoothed Lab colour between neighbouring pixels of one colour region
+CLICK_RADIUS = 0.01  # radius of the certain disk at a click, as a share of the region size
+SIMILAR = 6  # largest feature step between neighbouring pixels of the similar-looking area around a click
 EDGE = 2  # width of the region's edge that is background when there is no box
 LOST_SEED = 0.3  # when GrabCut keeps less of the seed than this, it failed and the seed is taken
 LOGIT = 4.0  # magnitude of the low-res logits handed back as ``previous``
@@ -319,7 +321,7 @@ def _trimap(feat: np.ndarray, box: Box | None, positive, negative, seed: np.ndar
         trimap[box[1]:box[3], box[0]:box[2]] = cv2.GC_PR_BGD
     trimap[(trimap != cv2.GC_BGD) & seed] = cv2.GC_PR_FGD
     trimap[occluders] = cv2.GC_BGD
-    radius = max(1, round(0.01 * max(feat.shape[:2])))
+    radius = max(1, round(CLICK_RADIUS * max(feat.shape[:2])))
     for points, probable, certain in ((positive, cv2.GC_PR_FGD, cv2.GC_FGD), (negative, cv2.GC_PR_BGD, cv2.GC_BGD)):
         for x, y in points:
             trimap[_similar_region(feat, x, y)] = probable
@@ -349,7 +351,7 @@ def _similar_region(feat: np.ndarray, x: float, y: float) -> np.ndarray:
     h, w = feat.shape[:2]
     seed = (int(np.clip(x, 0, w - 1)), int(np.clip(y, 0, h - 1)))
     flood = np.zeros((h + 2, w + 2), np.uint8)
-    cv2.floodFill(feat.copy(), flood, seed, (0, 0, 0), (6, 6, 6), (6, 6, 6), 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+    cv2.floodFill(feat.copy(), flood, seed, (0, 0, 0), (SIMILAR,) * 3, (SIMILAR,) * 3, 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
     return flood[1:-1, 1:-1].astype(bool)
 
 
