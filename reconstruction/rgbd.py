@@ -98,6 +98,16 @@ class PreparedFrame:
     mask: np.ndarray | None
     valid_pixels: int
 
+    def masked(self, mask: np.ndarray | None, radius: int, depth_max: float, depth_scale: float) -> "PreparedFrame":
+        """This frame with ``mask`` (dilated by ``radius``) also removed from the depth."""
+        if mask is None or not mask.any():
+            return self
+        grown = dilate(mask, radius)
+        depth = self.depth.copy()
+        depth[grown] = 0
+        valid = int(np.count_nonzero((depth > 0) & (depth < depth_max * depth_scale)))
+        return PreparedFrame(self.color, depth, grown if self.mask is None else grown | self.mask, valid)
+
     def rgbd(self, device, float_color: bool = False):
         """``open3d.t.geometry.RGBDImage`` on ``device``; ``float_color`` gives colour as float32 in [0, 1]."""
         import open3d as o3d
@@ -113,12 +123,8 @@ def prepare(color: np.ndarray, depth: np.ndarray, mask: np.ndarray | None, mask_
     """Undistort, then zero the dilated ``mask`` in the depth; count the valid depth pixels left."""
     if undistorter is not None:
         color, depth, mask = undistorter.color(color), undistorter.depth(depth), undistorter.mask(mask)
-    grown = dilate(mask, mask_dilation) if mask is not None and mask.any() else None
-    if grown is not None:
-        depth = depth.copy()
-        depth[grown] = 0
     valid = int(np.count_nonzero((depth > 0) & (depth < depth_max * depth_scale)))
-    return PreparedFrame(color, depth, grown, valid)
+    return PreparedFrame(color, depth, None, valid).masked(mask, mask_dilation, depth_max, depth_scale)
 
 
 def intrinsic_tensor(intrinsics: Intrinsics):

@@ -34,7 +34,7 @@ from labeling.progress import Progress, silent
 from labeling.run import Frame, Run
 from reconstruction.mask_sources import MaskContext, MaskSource, union
 from reconstruction.odometry import OdometryConfig, OdometryEstimate, register
-from reconstruction.rgbd import PreparedFrame, dilate, intrinsic_tensor, prepare, resolve_device, undistorter_for
+from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
 
 MODES = ("frame-to-model", "frame-to-frame")
 STATUSES = ("tracked", "recovered", "lost")
@@ -45,7 +45,11 @@ STAGES = ("load", "mask", "raycast", "track", "integrate")
 class TrackerConfig:
     """Tracking settings. Lengths in metres, ``trunc`` in voxels, rotations in degrees.
 
-    ``iterations`` per pyramid level coarse to fine; ``mask_dilation`` in pixels;
+    ``iterations`` per pyramid level, coarse to fine, for frame-to-model tracking
+    (Open3D's dense SLAM default; the thesis's 10/10/10 costs three times the
+    tracking time for the same ATE on fr1_rpy), ``frame_iterations`` for
+    frame-to-frame odometry (mode and fallback; the thesis's 10/10/10, which a
+    model-less alignment needs); ``mask_dilation`` in pixels;
     ``device`` "cpu", "cuda" or None for CUDA:0 when available else CPU:0.
     ``block_count`` (voxel blocks to reserve) defaults to 40000 on CUDA, whose hash
     map cannot grow, and 2000 on the CPU, whose hash map grows on demand.
@@ -61,7 +65,8 @@ class TrackerConfig:
     depth_max: float = 3.0
     trunc: float = 8.0
     depth_diff: float = 0.07
-    iterations: tuple[int, ...] = (10, 10, 10)
+    iterations: tuple[int, ...] = (6, 3, 1)
+    frame_iterations: tuple[int, ...] = (10, 10, 10)
     mask_dilation: int = 4
     undistort: bool = True
     device: str | None = None
@@ -69,7 +74,6 @@ class TrackerConfig:
     motion_prior: bool = True
     raycast_correction: bool = True
     raycast_min_weight: float = 0.0
-    view_blocks: bool = False
     min_fitness: float = 0.3
     max_rmse: float = 0.05
     max_jump_translation: float = 0.1
@@ -82,13 +86,14 @@ class TrackerConfig:
             raise BarnlabError(f"unknown tracking mode {self.mode!r}; use one of {', '.join(MODES)}")
         self.odometry()  # validates the method
 
-    def odometry(self) -> OdometryConfig:
-        return OdometryConfig(self.method, tuple(self.iterations), self.depth_max, self.depth_diff,
+    def odometry(self, frame_to_frame: bool = False) -> OdometryConfig:
+        iterations = self.frame_iterations if frame_to_frame else self.iterations
+        return OdometryConfig(self.method, tuple(iterations), self.depth_max, self.depth_diff,
                               self.mask_dilation, self.undistort, self.device)
 
     def as_dict(self) -> dict:
         data = asdict(self)
-        data["iterations"] = list(self.iterations)
+        data["iterations"], data["frame_iterations"] = list(self.iterations), list(self.frame_iterations)
         return data
 
 
@@ -163,6 +168,7 @@ class Tracker:
         self.config = config
         self.device = resolve_device(config.device)
         self.odometry = config.odometry()
+        self.frame_odometry = config.odometry(frame_to_frame=True)
 
     def run(self, run: Run, masks: MaskSource | Sequence[MaskSource] = (), frames: Sequence[int] | None = None,
             progress: Progress = silent) -> TrackingResult:
@@ -193,6 +199,7 @@ class _Loop:
         from open3d.t.pipelines import slam
 
         self.cfg, self.odo, self.device, self.run = tracker.config, tracker.odometry, tracker.device, run
+        self.frame_odo = tracker.frame_odometry
         self.image_sources = [s for s in sources if not s.needs_raycast]
         self.model_sources = [s for s in sources if s.needs_raycast]
         self.intrinsics = run.intrinsics
@@ -274,14 +281,7 @@ class _Loop:
             return prepared
         context = MaskContext(frame, prepared.depth / self.scale, raycast["depth_m"])
         extra = union([s.mask(context) for s in self.model_sources])
-        if extra is None:
-            return prepared
-        extra = dilate(extra, self.cfg.mask_dilation)
-        depth = prepared.depth.copy()
-        depth[extra] = 0
-        mask = extra if prepared.mask is None else (extra | prepared.mask)
-        valid = int(np.count_nonzero((depth > 0) & (depth < self.cfg.depth_max * self.scale)))
-        return PreparedFrame(prepared.color, depth, mask, valid)
+        return prepared.masked(extra, self.cfg.mask_dilation, self.cfg.depth_max, self.scale)
 
     # ----- raycast, track, integrate --------------------------------------
 
@@ -301,9 +301,9 @@ class _Loop:
         cfg = self.cfg
         extrinsic = o3c.Tensor(np.linalg.inv(self._raycast_pose(pose)), o3c.float64)
         grid = self.model.voxel_grid
-        if self.integrated_last and not cfg.view_blocks:
+        if self.integrated_last:
             blocks = self.model.frustum_block_coords
-        else:  # the blocks the input depth touches at the predicted pose
+        else:  # the last integrated frustum may be far away: take the blocks this view touches
             blocks = grid.compute_unique_block_coordinates(
                 o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)), self.K, extrinsic,
                 self.scale, cfg.depth_max, cfg.trunc)
@@ -339,7 +339,7 @@ class _Loop:
             rejected = ""
         # Frame-to-frame: against the previous frame in that mode, else the last good frame as fallback.
         key = self.keyframe
-        estimate = register(source, key.rgbd, self.intrinsics, self.scale, prepared.valid_pixels, self.odo,
+        estimate = register(source, key.rgbd, self.intrinsics, self.scale, prepared.valid_pixels, self.frame_odo,
                             np.linalg.inv(key.pose) @ predicted)
         pose = key.pose @ estimate.transform
         if self._accept(report, estimate, pose, predicted, coverage_ok=True):
