@@ -55,16 +55,17 @@ class Row:
     frames: int
     result: EvaluationResult | None = None
     ms: float = float("nan")
+    cpu_ms: float = float("nan")
     stages: dict[str, float] | None = None
     status: str = ""
     check: str = ""
 
 
 def plain_open3d(run: Run, frames: int, device: str, voxel_size: float = 0.01,
-                 weight_threshold: float = -1.0) -> tuple[Trajectory, float]:
+                 weight_threshold: float = -1.0) -> tuple[Trajectory, tuple[float, float]]:
     """Open3D's ``dense_slam`` example loop as it ships (pinhole intrinsics, no undistortion, no motion prior,
     ``synthesize_model_frame``'s default weight threshold -1), poses stamped with the depth timestamps;
-    returns the trajectory and ms per frame."""
+    returns the trajectory and (wall, CPU) ms per frame."""
     import open3d as o3d
     import open3d.core as o3c
     from open3d.t.pipelines import slam
@@ -78,7 +79,7 @@ def plain_open3d(run: Run, frames: int, device: str, voxel_size: float = 0.01,
     input_frame = slam.Frame(k.height, k.width, intrinsic, dev)
     raycast_frame = slam.Frame(k.height, k.width, intrinsic, dev)
     poses, stamps = [], []
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for i, ref in enumerate(run.frames[:frames]):
         input_frame.set_data_from_image("depth", o3d.t.io.read_image(str(ref.depth_path)).to(dev))
         input_frame.set_data_from_image("color", o3d.t.io.read_image(str(ref.color_path)).to(dev))
@@ -91,24 +92,36 @@ def plain_open3d(run: Run, frames: int, device: str, voxel_size: float = 0.01,
         model.integrate(input_frame, depth_scale, depth_max, trunc)
         model.synthesize_model_frame(raycast_frame, depth_scale, depth_min, depth_max, trunc, False,
                                      weight_threshold)
-    ms = 1000.0 * (time.perf_counter() - start) / len(poses)
-    return Trajectory(np.array(stamps), np.array(poses)), ms
+    return Trajectory(np.array(stamps), np.array(poses)), _per_frame(start, cpu, len(poses))
 
 
-def track(run: Run, frames: int, masks=(), **config) -> tuple[object, float]:
-    """E1's tracker on the first ``frames`` frames; returns the TrackingResult and wall ms per frame."""
+def _per_frame(start: float, cpu: float, frames: int) -> tuple[float, float]:
+    """Wall and CPU (all threads) milliseconds per frame since ``start`` / ``cpu``."""
+    return (1000.0 * (time.perf_counter() - start) / frames, 1000.0 * (time.process_time() - cpu) / frames)
+
+
+OVERRIDES: dict = {}  # TrackerConfig fields set with --set, applied to every tracker run
+
+
+def track(run: Run, frames: int, masks=(), **config) -> tuple[object, tuple[float, float]]:
+    """The tracker on the first ``frames`` frames; returns the TrackingResult and (wall, CPU) ms per frame."""
     from reconstruction.tracker import Tracker, TrackerConfig
 
-    start = time.perf_counter()
-    result = Tracker(TrackerConfig(**config)).run(run, masks, frames=range(min(frames, len(run.frames))))
-    return result, 1000.0 * (time.perf_counter() - start) / len(result.frames)
+    tracker = Tracker(TrackerConfig(**{**config, **OVERRIDES}))
+    start, cpu = time.perf_counter(), time.process_time()
+    result = tracker.run(run, masks, frames=range(min(frames, len(run.frames))))
+    return result, _per_frame(start, cpu, len(result.frames))
 
 
-def tracked_row(part: str, case: str, groundtruth: Trajectory, result, ms: float, check: str = "") -> Row:
+def status_text(result) -> str:
     counts = result.status_counts()
-    status = f"{counts['tracked']}/{counts['recovered']}/{counts['lost']}"
-    return Row(part, case, len(result.frames), evaluate(groundtruth, result.trajectory()), ms, result.stage_ms(),
-               status, check)
+    return f"{counts['tracked']}/{counts['recovered']}/{counts['lost']}"
+
+
+def tracked_row(part: str, case: str, groundtruth: Trajectory, result, times: tuple[float, float],
+                check: str = "") -> Row:
+    return Row(part, case, len(result.frames), evaluate(groundtruth, result.trajectory()), *times,
+               result.stage_ms(), status_text(result), check)
 
 
 def verdict(value: float, limit: float) -> str:
@@ -135,35 +148,33 @@ def part_demo(args, rows: list[Row]) -> None:
             groundtruth = read_tum(run.groundtruth)
             frames = min(args.demo_frames, len(run.frames))
             masks = AnnotationMasks(project, RUN_NAME, ("cow",), missing="nearest")
-            masked, masked_ms = track(run, frames, masks, device=args.device)
-            unmasked, unmasked_ms = track(run, frames, (), device=args.device)
+            masked = tracked_row("demo", "F2M P2P, cows masked (annotations)", groundtruth,
+                                 *track(run, frames, masks, device=args.device))
+            unmasked = tracked_row("demo", "F2M P2P, unmasked", groundtruth,
+                                   *track(run, frames, (), device=args.device))
         finally:
             project.close()
-    masked_row = tracked_row("demo", "F2M P2P, cows masked (annotations)", groundtruth, masked, masked_ms)
-    unmasked_row = tracked_row("demo", "F2M P2P, unmasked", groundtruth, unmasked, unmasked_ms)
-    unmasked_row.check = f"unmasked/masked ATE {unmasked_row.result.ate.rmse / masked_row.result.ate.rmse:.2f}x"
-    rows += [masked_row, unmasked_row]
+    unmasked.check = f"unmasked/masked ATE {unmasked.result.ate.rmse / masked.result.ate.rmse:.2f}x"
+    rows += [masked, unmasked]
 
 
 def part_fr1(args, rows: list[Row], cache: dict) -> None:
     run = fr1_run()
     groundtruth = read_tum(run.groundtruth)
-    trajectory, plain_ms = plain_open3d(run, args.frames, args.device.upper() + ":0")
+    trajectory, plain_times = plain_open3d(run, args.frames, args.device.upper() + ":0")
     plain = Row("fr1", "plain Open3D dense_slam loop, P2P", len(trajectory), evaluate(groundtruth, trajectory),
-                plain_ms, check="baseline")
+                *plain_times, check="baseline")
     colour_stamps = Trajectory(np.array([f.timestamp for f in run.frames[:len(trajectory)]]), trajectory.poses)
     plain_colour = Row("fr1", "  same poses, colour timestamps", len(trajectory),
-                       evaluate(groundtruth, colour_stamps), plain_ms)
+                       evaluate(groundtruth, colour_stamps), *plain_times)
     rows += [plain, plain_colour]
     for case, config in (("F2F P2P", dict(mode="frame-to-frame", method="p2p")),
                          ("F2F Hybrid", dict(mode="frame-to-frame", method="hybrid"))):
-        result, ms = track(run, args.frames, (), device=args.device, **config)
-        rows.append(tracked_row("fr1", case, groundtruth, result, ms))
-    result, ms = track(run, args.frames, (), device=args.device)
-    cache["clean"] = (result, ms)
-    row = tracked_row("fr1", "F2M P2P (our tracker)", groundtruth, result, ms)
+        rows.append(tracked_row("fr1", case, groundtruth, *track(run, args.frames, (), device=args.device, **config)))
+    cache["clean"] = track(run, args.frames, (), device=args.device)
+    row = tracked_row("fr1", "F2M P2P (our tracker)", groundtruth, *cache["clean"])
     row.check = (f"ATE {verdict(row.result.ate.rmse, TARGET_ATE)}; "
-                 f"time {verdict(ms / plain_ms, 1.0)}x baseline")
+                 f"CPU time/baseline {verdict(row.cpu_ms / plain.cpu_ms, 1.0)}")
     rows.append(row)
 
 
@@ -205,21 +216,19 @@ def part_objects(args, rows: list[Row], cache: dict) -> None:
 def part_cost(args, rows: list[Row], cache: dict) -> None:
     if "masked" not in cache:
         part_objects(args, [], cache)
-    (masked, masked_ms), (unmasked, unmasked_ms) = cache["masked"], cache["unmasked"]
-    run_ms = {"masked": masked_ms, "unmasked": unmasked_ms}
-    for name, result in (("masked", masked), ("unmasked", unmasked)):
-        counts = result.status_counts()
-        rows.append(Row("cost", f"objects {name}: stage times", len(result.frames), None, run_ms[name],
-                        result.stage_ms(), f"{counts['tracked']}/{counts['recovered']}/{counts['lost']}"))
-    rows[-2].check = f"masked/unmasked time {verdict(masked_ms / unmasked_ms, TARGET_COST_RATIO)}"
+    for name in ("masked", "unmasked"):
+        result, times = cache[name]
+        rows.append(Row("cost", f"objects {name}: stage times", len(result.frames), None, *times, result.stage_ms(),
+                        status_text(result)))
+    rows[-2].check = f"masked/unmasked CPU time {verdict(rows[-2].cpu_ms / rows[-1].cpu_ms, TARGET_COST_RATIO)}"
 
 
 def part_ablation(args, rows: list[Row], cache: dict) -> None:
     run = fr1_run()
     groundtruth = read_tum(run.groundtruth)
-    trajectory, ms = plain_open3d(run, args.frames, args.device.upper() + ":0", weight_threshold=1.0)
+    trajectory, times = plain_open3d(run, args.frames, args.device.upper() + ":0", weight_threshold=1.0)
     rows.append(Row("ablation", "plain Open3D, raycast weight >= 1", len(trajectory),
-                    evaluate(groundtruth, trajectory), ms))
+                    evaluate(groundtruth, trajectory), *times))
     for case, config in (("F2M P2P without undistortion", dict(undistort=False)),
                          ("F2M P2P without motion prior", dict(motion_prior=False)),
                          ("F2M P2P without raycast correction", dict(raycast_correction=False))):
@@ -227,10 +236,33 @@ def part_ablation(args, rows: list[Row], cache: dict) -> None:
                                                                      **config)))
 
 
+def parse_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict:
+    """``FIELD=VALUE`` strings -> TrackerConfig keyword arguments, VALUE converted to the field's default type."""
+    from reconstruction.tracker import TrackerConfig
+
+    defaults = TrackerConfig()
+    overrides = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        if not hasattr(defaults, name) or not value:
+            parser.error(f"--set {item!r}: expected FIELD=VALUE with a TrackerConfig field")
+        default = getattr(defaults, name)
+        if isinstance(default, bool):
+            overrides[name] = value.lower() in ("1", "true", "yes")
+        elif isinstance(default, tuple):
+            overrides[name] = tuple(int(v) for v in value.split(","))
+        elif default is None:
+            overrides[name] = value
+        else:
+            overrides[name] = type(default)(value)
+    return overrides
+
+
 def print_table(rows: list[Row], device: str) -> None:
     header = (f"{'part':8} {'case':38} {'n':>4} {'ATE m':>7} {'RPE/f m':>8} {'RPE/f °':>8} {'RPE/s m':>8} "
-              f"{'RPE/s °':>8} {'ms/fr':>6} {'rayc':>5} {'track':>5} {'integ':>5} {'trk/rec/lost':>12}  check")
-    print(f"reconstruction benchmark on {device.upper()} (ms are wall ms per frame; stage ms from the tracker)")
+              f"{'RPE/s °':>8} {'ms/fr':>6} {'cpu ms':>6} {'rayc':>5} {'track':>5} {'integ':>5} {'trk/rec/lost':>12}  check")
+    print(f"reconstruction benchmark on {device.upper()}: wall and CPU (all threads) ms per frame, the tracker's "
+          f"stage ms; tracker overrides: {OVERRIDES or 'none'}")
     print(header)
     print("-" * len(header))
     for r in rows:
@@ -239,7 +271,7 @@ def print_table(rows: list[Row], device: str) -> None:
                    f"{e.rpe_second_translation.rmse:8.4f} {e.rpe_second_rotation.rmse:8.3f}") if e else " " * 44
         stages = " ".join(f"{r.stages.get(s, 0.0):5.1f}" for s in ("raycast", "track", "integrate")) \
             if r.stages else " " * 17
-        print(f"{r.part:8} {r.case:38} {r.frames:4d} {metrics} {r.ms:6.1f} {stages} {r.status:>12}  {r.check}")
+        print(f"{r.part:8} {r.case:38} {r.frames:4d} {metrics} {r.ms:6.1f} {r.cpu_ms:6.1f} {stages} {r.status:>12}  {r.check}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -253,7 +285,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the composited objects")
     parser.add_argument("--cache", default=str(REPO / "test-artifacts" / "benchmark-objects"),
                         help="folder for the composited frames (reused between runs)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="override a TrackerConfig field in every tracker run, e.g. raycast_min_weight=1.0")
     args = parser.parse_args(argv)
+    OVERRIDES.update(parse_overrides(args.set, parser))
     if args.quick:
         args.frames, args.demo_frames = min(args.frames, 40), min(args.demo_frames, 50)
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
