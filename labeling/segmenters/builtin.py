@@ -94,6 +94,7 @@ class BuiltinSegmenter:
         fg = initial
         if initial.any() and not initial.all():
             bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+            cv2.setRNGSeed(0)  # GrabCut seeds its colour models by k-means on OpenCV's global RNG: be repeatable
             try:
                 cv2.grabCut(feat, trimap, None, bgd, fgd, self.iterations, cv2.GC_INIT_WITH_MASK)
                 fg = np.isin(trimap, (cv2.GC_FGD, cv2.GC_PR_FGD))
