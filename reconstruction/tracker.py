@@ -15,7 +15,14 @@ point ``p`` up in the voxel ``floor(p / voxel_size)`` without interpolating, i.e
 it reads the SDF from up to one voxel below ``p`` on each axis. The rendered
 surface therefore sits on average half a voxel along +x, +y and +z from the
 integrated one. Rendering from a camera moved by the same half voxel cancels it
-(``raycast_correction``); ``tests/test_reconstruction_raycast.py`` measures it.
+(``raycast_correction``).
+
+Integration offset: a voxel that projects to pixel coordinates ``(u, v)`` reads
+the depth of pixel ``(floor(u), floor(v))``, not of the nearest pixel, while the
+odometry and the raycast put pixel ``(i, j)`` at exactly ``(i, j)``; each frame is
+fused half a pixel off. Integrating with the principal point moved by +0.5
+pixel makes Open3D read the nearest pixel (``integration_correction``).
+``tests/test_reconstruction_raycast.py`` measures both offsets and both fixes.
 
 Poses are world_from_camera, world = first tracked camera, stamped with the
 depth image's timestamp (the pose comes from the depth).
@@ -73,6 +80,7 @@ class TrackerConfig:
     integrate: bool = True
     motion_prior: bool = True
     raycast_correction: bool = True
+    integration_correction: bool = True
     raycast_min_weight: float = 0.0
     min_fitness: float = 0.3
     max_rmse: float = 0.05
@@ -206,6 +214,7 @@ class _Loop:
         self.scale = run.depth_scale
         self.undistorter = undistorter_for(run.intrinsics) if self.cfg.undistort else None
         self.K = intrinsic_tensor(run.intrinsics)
+        self.K_integrate = self._integration_intrinsics()
         blocks = self.cfg.block_count or (40000 if self.device.get_type() == o3c.Device.DeviceType.CUDA else 2000)
         self.model = slam.Model(self.cfg.voxel_size, self.cfg.block_resolution, blocks,
                                 o3c.Tensor(np.eye(4)), self.device)
@@ -284,6 +293,16 @@ class _Loop:
         return prepared.masked(extra, self.cfg.mask_dilation, self.cfg.depth_max, self.scale)
 
     # ----- raycast, track, integrate --------------------------------------
+
+    def _integration_intrinsics(self):
+        """Camera matrix for integration: Open3D reads the depth pixel ``floor(u)`` for a voxel projecting to
+        ``u`` (see module doc); half a pixel on the principal point makes that the nearest pixel."""
+        import open3d.core as o3c
+
+        matrix = self.intrinsics.matrix()
+        if self.cfg.integration_correction:
+            matrix[:2, 2] += 0.5
+        return o3c.Tensor(matrix, o3c.float64)
 
     def _raycast_pose(self, pose: np.ndarray) -> np.ndarray:
         """The pose to render from so the raycast matches the integrated surface (see module doc)."""
@@ -394,7 +413,7 @@ class _Loop:
         if not cfg.integrate or not confirmed or prepared.valid_pixels == 0:
             return
         height, width = prepared.depth.shape
-        input_frame = slam.Frame(height, width, self.K, self.device)
+        input_frame = slam.Frame(height, width, self.K_integrate, self.device)
         input_frame.set_data_from_image("depth", o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)))
         input_frame.set_data_from_image("color", o3d.t.geometry.Image(o3c.Tensor(prepared.color, device=self.device)))
         self.model.update_frame_pose(len(self.poses), o3c.Tensor(pose, o3c.float64))
