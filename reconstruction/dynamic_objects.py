@@ -184,6 +184,10 @@ def composite_run(run: Run, out: str | Path, config: CompositeConfig = Composite
     groundtruth = read_tum(run.groundtruth)
     refs = run.frames[:frames] if frames else run.frames
     stamps = np.array([_depth_stamp(f) for f in refs])
+    times = np.concatenate([stamps, [f.timestamp for f in refs]])
+    if times.min() < groundtruth.timestamps[0] or times.max() > groundtruth.timestamps[-1]:
+        raise InputError(run.groundtruth, f"covers {groundtruth.timestamps[0]:.3f}..{groundtruth.timestamps[-1]:.3f} "
+                         f"but the frames span {times.min():.3f}..{times.max():.3f}")
     objects = place_objects(groundtruth, stamps, config)
     k = run.intrinsics
     rays = camera_rays(k)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from reconstruction.dynamic_objects import (CompositeConfig, CompositedMasks, Ob
                                             composite, composite_run, interpolate_pose, open_composite,
                                             place_objects, read_mask)
 from reconstruction.mask_sources import MaskContext
-from reconstruction.trajectory import read_tum
+from reconstruction.trajectory import read_tum, write_tum
 
 FRAMES = 3
 
@@ -122,8 +123,6 @@ def test_reopened_run_and_project_annotations(composited, tmp_path):
 def test_bad_inputs(source_run, composited, tmp_path):
     with pytest.raises(InputError, match="already exists"):
         composite_run(source_run, composited.source, frames=1)
-    import dataclasses
-
     with pytest.raises(InputError, match="no ground-truth"):
         composite_run(dataclasses.replace(source_run, groundtruth=None), tmp_path / "x", frames=1)
     with pytest.raises(InputError, match="not a composited run"):
@@ -146,3 +145,27 @@ def test_cli_writes_the_run_and_adds_it_with_masks(fr1_rpy, tmp_path, capsys):
             read_mask(out, open_composite(out).frames[0]))
     assert main(["composite-objects", str(tmp_path), str(tmp_path / "x")]) == 1
     assert "is not a TUM folder" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_masking_the_composited_cow_keeps_tracking_accurate(source_run, tmp_path):
+    from reconstruction.evaluation import evaluate
+    from reconstruction.tracker import Tracker, TrackerConfig
+
+    # One near, fast calf crossing the view: half the image in every frame.
+    config = CompositeConfig(objects=1, seed=0, scale=0.45, distance=(0.6, 0.7), speed=(1.0, 1.01))
+    run = composite_run(source_run, tmp_path / "cow", config, frames=8)
+    assert min(run.meta["composited_objects"]["coverage"]) > 0.3
+    groundtruth = read_tum(run.groundtruth)
+    tracker = Tracker(TrackerConfig(device="cpu"))
+    masked = evaluate(groundtruth, tracker.run(run, CompositedMasks(run)).trajectory()).ate.rmse
+    unmasked = evaluate(groundtruth, tracker.run(run, ()).trajectory()).ate.rmse
+    assert masked < 0.02 and unmasked > 2 * masked
+
+
+def test_frames_outside_the_groundtruth_are_refused(source_run, tmp_path):
+    groundtruth = read_tum(source_run.groundtruth)
+    late = groundtruth.timestamps > source_run.frames[1].timestamp
+    write_tum(tmp_path / "late.txt", groundtruth.subset(np.flatnonzero(late)))
+    with pytest.raises(InputError, match="late.txt: covers"):
+        composite_run(dataclasses.replace(source_run, groundtruth=tmp_path / "late.txt"), tmp_path / "x", frames=3)
