@@ -34,14 +34,16 @@ hidden = ([f"app.commands.{name}" for name in COMMAND_MODULES]
           + collect_submodules("pyvistaqt") + ["vtkmodules.qt", "vtkmodules.util.data_model"] + vtk_modules())
 datas = ([(str(root / "assets" / name), "assets") for name in ("barnlab.png", "barnlab.svg")]
          + collect_data_files("open3d", subdir="resources") + copy_metadata("barnlab"))
-# Never used by barnlab: Open3D-ML (TensorFlow/PyTorch ops), notebooks, test tools.
-excludes = ["tkinter", "IPython", "ipywidgets", "jupyter_core", "notebook", "trame", "trame_vtk",
-            "open3d.ml.tf", "open3d.ml.torch", "open3d._ml3d", "open3d.visualization.tensorboard_plugin",
-            "torch", "tensorflow", "pytest", "_pytest", "hypothesis", "evo", "onnx"]
+# Never used by barnlab: Open3D-ML (TensorFlow/PyTorch ops), Open3D's Plotly viewer (rthook_open3d.py
+# stands in for it) with Plotly, Dash, pandas and SciPy behind it, all of VTK (pyvista's type-checking
+# import of `vtk`), notebooks, test tools.
+excludes = ["open3d.ml.tf", "open3d.ml.torch", "open3d._ml3d", "open3d.visualization.tensorboard_plugin",
+            "open3d.visualization.draw_plotly", "plotly", "dash", "pandas", "scipy", "vtk", "vtkmodules.all",
+            "torch", "tensorflow", "tkinter", "IPython", "ipywidgets", "jupyter_core", "notebook", "trame",
+            "trame_vtk", "pytest", "_pytest", "hypothesis", "evo", "onnx"]
 
 a = Analysis([str(root / "packaging" / "entry.py")], pathex=[str(root)], datas=datas, hiddenimports=hidden,
-             excludes=excludes, noarchive=False)
+             excludes=excludes, runtime_hooks=[str(root / "packaging" / "rthook_open3d.py")], noarchive=False)
 pyz = PYZ(a.pure)
-exe = EXE(pyz, a.scripts, [], exclude_binaries=True, name="barnlab", console=True,
-          icon=str(root / "assets" / "barnlab.png"))
+exe = EXE(pyz, a.scripts, [], exclude_binaries=True, name="barnlab", console=True)
 coll = COLLECT(exe, a.binaries, a.datas, strip=False, upx=False, name="barnlab")

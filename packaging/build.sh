@@ -22,7 +22,7 @@ bin=dist/barnlab/barnlab
 step() {  # step NAME COMMAND...: runs one smoke-test step and prints its time
   local t0=$(date +%s%N)
   "${@:2}"
-  echo "smoke $1: ok in $(( ($(date +%s%N) - t0) / 1000000 )) ms"
+  echo "smoke $1: ok in $(( ($(date +%s%N) - t0) / 1000000 )) ms" >&2
 }
 step version "$bin" --version
 step help "$bin" --help >/dev/null
@@ -33,6 +33,13 @@ step reconstruct "$bin" reconstruct "$smoke/demo" --run demo --device cpu --mask
 for file in mesh.ply points.ply trajectory.tum status.json; do
   test -s "$smoke/recon/$file" || { echo "smoke test: reconstruct wrote no $file" >&2; exit 1; }
 done
+app_runs() {  # the window opens on the project and keeps running (offscreen) until it is stopped
+  local rc=0
+  timeout 25 "$bin" gui "$1" || rc=$?
+  [ "$rc" = 124 ] || { echo "smoke test: the app exited with $rc instead of running" >&2; return 1; }
+  test -s "$XDG_CONFIG_HOME/barnlab/barnlab.conf" || { echo "smoke test: no settings in $XDG_CONFIG_HOME" >&2; return 1; }
+}
+step app app_runs "$smoke/demo"
 
 echo "build: $(du -sh dist/barnlab | cut -f1) in dist/barnlab, built in $((built - start)) s," \
   "smoke test $(( $(date +%s) - built )) s"
