@@ -15,9 +15,8 @@ bin=$HOME/.local/bin/barnlab
 entry=$data/applications/barnlab.desktop
 icon=$data/icons/hicolor/256x256/apps/barnlab.png
 
-refresh() {  # menus and icon caches, where the desktop has the tools
-  command -v update-desktop-database >/dev/null && update-desktop-database -q "$data/applications" || true
-  command -v gtk-update-icon-cache >/dev/null && gtk-update-icon-cache -q -t "$data/icons/hicolor" || true
+refresh() {  # the menu cache, where the desktop has the tool (the entry names its icon by path: no icon cache)
+  if command -v update-desktop-database >/dev/null; then update-desktop-database -q "$data/applications" || true; fi
 }
 
 if [ "${1:-}" = --uninstall ]; then
