@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import tempfile
 import time
@@ -185,7 +186,7 @@ def composited_run(args) -> Run:
     folder = Path(args.cache) / f"fr1_rpy_objects_seed{args.seed}_{args.frames}"
     if folder.is_dir():
         run = open_composite(folder)
-        if run.meta["composited_objects"]["config"] == dataclasses.asdict(config):
+        if run.meta["composited_objects"]["config"] == json.loads(json.dumps(dataclasses.asdict(config))):
             return run
         raise SystemExit(f"{folder} holds frames composited with other settings; delete it")
     folder.parent.mkdir(parents=True, exist_ok=True)
