@@ -33,6 +33,14 @@ step reconstruct "$bin" reconstruct "$smoke/demo" --run demo --device cpu --mask
 for file in mesh.ply points.ply trajectory.tum status.json; do
   test -s "$smoke/recon/$file" || { echo "smoke test: reconstruct wrote no $file" >&2; exit 1; }
 done
+onnx_segments() {  # a SAM test double (tests/sam_onnx_doubles.py) run by the frozen onnxruntime
+  .venv/bin/python -c "import sys; sys.path.insert(0, 'tests'); from pathlib import Path; \
+from sam_onnx_doubles import write_pair; write_pair(Path(sys.argv[1]), 'double', 'sam2')" "$smoke/models"
+  "$bin" label "$smoke/demo" --run demo --frame 0 --class cow --point 160,120,1 --model double \
+    --models "$smoke/models" --write-mask "$smoke/mask.png"
+  test -s "$smoke/mask.png"
+}
+if .venv/bin/python -c "import onnx" 2>/dev/null; then step onnx onnx_segments; else echo "smoke onnx: skipped (no onnx)" >&2; fi
 app_runs() {  # the window opens on the project and keeps running (offscreen) until it is stopped
   local rc=0
   timeout 25 "$bin" gui "$1" || rc=$?
