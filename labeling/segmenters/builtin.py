@@ -9,7 +9,9 @@ depth), so a depth step is as strong an edge as a colour edge and the colour
 models also see how far each pixel is. The trimap: outside the box certain
 background, the depth seed probable foreground, a disk at each click certain
 and the similar-looking area around it probable. ``previous`` replaces the
-depth seed with the last mask, so extra clicks refine it.
+depth seed with the last mask, so extra clicks refine it: each click the last
+mask disagrees with first changes the region geodesically near it (in colour and
+depth), which GrabCut then keeps.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Prompts, Proposal
+from labeling.segmenters.geodesic import distance, step_costs
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive) in working pixels
 FAR = 1.5  # wide unmeasured areas (out of range) are placed this many times beyond the farthest measurement
@@ -31,6 +34,10 @@ CLICK_RADIUS = 0.01  # radius of the certain disk at a click, as a share of the 
 SIMILAR = 6  # largest feature step between neighbouring pixels of the similar-looking area around a click
 EDGE = 2  # width of the region's edge that is background when there is no box
 LOST_SEED = 0.3  # when GrabCut keeps less of the seed than this, it failed and the seed is taken
+GROW = 3.0  # a positive click adds what lies geodesically within this many times its distance to the mask
+GROW_NEGATIVE = 6.0  # without positive clicks, a negative click competes with the mask beyond this many times its reach
+COLOUR_WEIGHT, COLOUR_FLOOR = 0.5, 3.0  # geodesic cost per Lab unit of colour change above the floor
+DEPTH_WEIGHT, DEPTH_FLOOR = 1000.0, 0.012  # geodesic cost per log-depth unit of depth change above the floor
 LOGIT = 4.0  # magnitude of the low-res logits handed back as ``previous``
 
 
@@ -69,7 +76,7 @@ class BuiltinSegmenter:
         negative = [(x * sx, y * sy) for x, y in prompts.negative]
         box = None if prompts.box is None else _clip_box(
             (prompts.box[0] * sx, prompts.box[1] * sy, prompts.box[2] * sx, prompts.box[3] * sy), ww, wh)
-        seed, occluders = None, np.zeros((wh, ww), bool)
+        seed, occluders, edited = None, np.zeros((wh, ww), bool), None
         if previous is not None and previous.low_res_logits is not None:
             seed = cv2.resize(previous.low_res_logits.astype(np.float32), (ww, wh)) > 0
         if seed is None or not seed.any():
@@ -77,7 +84,9 @@ class BuiltinSegmenter:
                 return Proposal(np.zeros((h, w), bool), 0.0, np.full((wh, ww), -LOGIT, np.float32))
             seed, occluders = _seed_region(log_depth, lab, box, positive, ww, wh)
         else:
-            seed = _corrected(seed, log_depth, lab, box, positive, negative)
+            edited = _edited(seed, lab, log_depth, positive, negative)
+            if edited is not None:
+                seed = edited[0]
 
         x0, y0, x1, y1 = _roi(box, positive, negative, seed, ww, wh)
         local = lambda pts: [(x - x0, y - y0) for x, y in pts]  # noqa: E731
@@ -102,13 +111,70 @@ class BuiltinSegmenter:
                 pass
         if np.count_nonzero(fg & seed) < LOST_SEED * np.count_nonzero(seed):  # colour models collapsed
             fg = initial
+        if edited is not None:  # the regions around the clicks stay as the clicks say
+            fg = (fg | edited[1][y0:y1, x0:x1]) & ~edited[2][y0:y1, x0:x1]
         fg = _keep_prompted(fg, local(positive))
 
-        work = np.zeros((wh, ww), np.float32)
+        work = np.zeros((wh, ww), bool)
         work[y0:y1, x0:x1] = fg
-        logits = (cv2.GaussianBlur(work, (0, 0), 0.7) * 2.0 - 1.0) * LOGIT
-        mask = cv2.resize(logits, (w, h), interpolation=cv2.INTER_LINEAR) > 0
-        return Proposal(mask, _agreement(fg, initial), logits)
+        return _proposal(work, h, w, _agreement(fg, initial))
+
+
+def _proposal(work: np.ndarray, h: int, w: int, score: float) -> Proposal:
+    """The working-size mask as a proposal at the frame's size, with smooth logits to refine from."""
+    import cv2
+
+    logits = (cv2.GaussianBlur(work.astype(np.float32), (0, 0), 0.7) * 2.0 - 1.0) * LOGIT
+    mask = cv2.resize(logits, (w, h), interpolation=cv2.INTER_LINEAR) > 0
+    return Proposal(mask, score, logits)
+
+
+def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, positive, negative
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The previous mask changed around each click it disagrees with, with what was added and what
+    removed, or None when it agrees with all clicks.
+
+    Distances are geodesic on colour and depth (labeling.segmenters.geodesic), so the changed region
+    looks and lies like the click. A positive click adds what is nearer to it than GROW times its
+    distance to the mask, a negative click removes the part of the mask nearer to it than to any
+    positive click: each changes about as much as the error it marks.
+    """
+    import cv2
+
+    h, w = mask.shape
+    pixel = lambda p: (int(np.clip(round(p[1]), 0, h - 1)), int(np.clip(round(p[0]), 0, w - 1)))  # noqa: E731
+    new = [(pixel(p), True) for p in positive if not mask[pixel(p)]] + \
+          [(pixel(p), False) for p in negative if mask[pixel(p)]]
+    if not new:
+        return None
+    right, down = step_costs(lab, log_depth, COLOUR_WEIGHT, COLOUR_FLOOR, DEPTH_WEIGHT, DEPTH_FLOOR)
+    mask, added, removed = mask.copy(), np.zeros_like(mask), np.zeros_like(mask)
+    for (y, x), is_positive in new:
+        same = ~mask if is_positive else mask
+        reach = max(float(cv2.distanceTransform(np.pad(same, 1).astype(np.uint8), cv2.DIST_L2, 5)[1 + y, 1 + x]), 1.0)
+        limit = GROW * reach if is_positive else float(h + w)
+        y0, y1 = max(0, int(y - limit)), min(h, int(y + limit) + 1)
+        x0, x1 = max(0, int(x - limit)), min(w, int(x + limit) + 1)
+        seeds = np.zeros((y1 - y0, x1 - x0), bool)
+        seeds[y - y0, x - x0] = True
+        roi_right, roi_down = right[y0:y1, x0:x1 - 1], down[y0:y1 - 1, x0:x1]
+        near = distance(roi_right, roi_down, seeds)
+        region = (near < limit) & same[y0:y1, x0:x1]
+        others = np.zeros_like(seeds)
+        for px, py in (negative if is_positive else positive):
+            oy, ox = pixel((px, py))
+            if y0 <= oy < y1 and x0 <= ox < x1:
+                others[oy - y0, ox - x0] = True
+        if not is_positive and not positive:  # without positive clicks the mask far from the click competes
+            rows, cols = np.ogrid[y0:y1, x0:x1]
+            others |= mask[y0:y1, x0:x1] & ((rows - y) ** 2 + (cols - x) ** 2 > (GROW_NEGATIVE * reach) ** 2)
+        if others.any():
+            region &= near < distance(roi_right, roi_down, others)
+        (added if is_positive else removed)[y0:y1, x0:x1] |= region
+        (removed if is_positive else added)[y0:y1, x0:x1] &= ~region
+        window = mask[y0:y1, x0:x1]
+        window[:] = (window | region) if is_positive else (window & ~region)
+    return mask, added, removed
 
 
 def _agreement(a: np.ndarray, b: np.ndarray) -> float:
@@ -156,21 +222,6 @@ def _roi(box: Box | None, positive, negative, seed: np.ndarray, w: int, h: int) 
     x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
     margin = max(4.0, 0.1 * max(x1 - x0, y1 - y0))
     return _clip_box((x0 - margin, y0 - margin, x1 + margin, y1 + margin), w, h)
-
-
-def _corrected(seed: np.ndarray, log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None,
-               positive, negative) -> np.ndarray:
-    """The previous mask with the surface under each new positive click added and the
-    similar-looking part around each negative click removed."""
-    h, w = seed.shape
-    seed = seed.copy()
-    for x, y in positive:
-        if not seed[int(np.clip(y, 0, h - 1)), int(np.clip(x, 0, w - 1))]:
-            seed |= _click_surface(log_depth, lab, x, y, box, w, h)
-    for x, y in negative:
-        if seed[int(np.clip(y, 0, h - 1)), int(np.clip(x, 0, w - 1))]:
-            seed &= ~_colour_region(lab, x, y, seed)
-    return seed
 
 
 def _seed_region(log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None, positive, w: int, h: int
