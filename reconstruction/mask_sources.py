@@ -6,10 +6,11 @@ left out of tracking and integration). Two kinds:
 * image sources (``needs_raycast = False``: annotations, a semantic model) see the
   raw frame; their masks are in the recorded image's geometry and the tracker
   undistorts them together with the frame;
-* model sources (``needs_raycast = True``: residual) see the prepared frame's
-  depth (undistorted, image masks already removed) and the model's raycast
-  depth at the predicted pose, both in metres; their masks are in that
-  undistorted geometry.
+* model sources (``needs_raycast = True``: residual) run after the frame is
+  tracked: they see, on the prepared frame's pixel grid (undistorted, image
+  masks already removed), each pixel's depth moved into the camera the model
+  was rendered from and the rendered depth there, both in metres; the tracker
+  drops what they mask and tracks the frame again before integrating it.
 
 Several sources are combined by union (:func:`build_mask_sources` returns a list,
 the tracker ORs their masks).
@@ -31,7 +32,10 @@ MISSING_POLICIES = ("skip", "nearest")
 
 @dataclass
 class MaskContext:
-    """What a source may look at for one frame. ``depth`` and ``raycast_depth`` are metres, 0 = no data."""
+    """What a source may look at for one frame. ``depth`` and ``raycast_depth`` are metres, 0 = no data.
+
+    Both are set for model sources only (see the module doc) and are compared pixel by pixel.
+    """
 
     frame: Frame
     depth: np.ndarray | None = None
@@ -128,10 +132,17 @@ class FixedMasks:
 
 
 class ResidualMasks:
-    """Pixels whose depth disagrees with the model's raycast by more than ``threshold`` metres (ReFusion style).
+    """Pixels in front of the model's raycast by more than ``threshold`` metres (ReFusion style).
 
     Only connected regions of at least ``min_area`` (a fraction of the image)
-    count, so thin slivers along depth edges and sensor noise are ignored.
+    count, so thin slivers along depth edges and sensor noise are ignored. Only
+    the near side counts: something in front of the static model is an object
+    that moved in, while a pixel behind the model mostly means the model holds
+    surfaces this view does not see (the far side of an edge, an unfinished
+    region); masking those would starve tracking on a static scene. Like ReFusion,
+    it also masks surfaces seen for the first time in front of known background
+    (the side of a box the camera starts to see); being masked, they enter the
+    model only from views without known background behind them.
     """
 
     needs_raycast = True
@@ -146,7 +157,7 @@ class ResidualMasks:
         depth, model = context.depth, context.raycast_depth
         if depth is None or model is None:
             return None
-        outlier = ((depth > 0) & (model > 0) & (np.abs(depth - model) > self.threshold)).astype(np.uint8)
+        outlier = ((depth > 0) & (model > 0) & (model - depth > self.threshold)).astype(np.uint8)
         outlier = cv2.morphologyEx(outlier, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(outlier, connectivity=8)
         keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= self.min_area * depth.size) + 1

@@ -252,12 +252,6 @@ class _Loop:
             clock = time.perf_counter()
             raycast = self._raycast(predicted, frame, prepared) if not self.model_empty else None
             timings["raycast"] = time.perf_counter() - clock
-        if self.model_sources:
-            clock = time.perf_counter()
-            prepared = self._model_masks(frame, prepared, raycast)
-            timings["mask"] += time.perf_counter() - clock
-        report.masked_pixels = int(prepared.mask.sum()) if prepared.mask is not None else 0
-
         clock = time.perf_counter()
         plain = prepared.rgbd(self.device)
         if self.keyframe is None or not self.keyframe.valid:
@@ -265,6 +259,22 @@ class _Loop:
         else:
             pose = self._track(report, plain, prepared, predicted, raycast if use_model else None)
         timings["track"] = time.perf_counter() - clock
+        if self.model_sources and raycast is not None and report.status == "tracked":
+            # Residual-style sources compare the frame with the model at the tracked pose; what they
+            # mask is dropped and the frame is tracked again without it.
+            clock = time.perf_counter()
+            masked = self._model_masks(frame, prepared, raycast["depth_m"], np.linalg.inv(predicted) @ pose)
+            timings["mask"] += time.perf_counter() - clock
+            if masked is not prepared:
+                clock = time.perf_counter()
+                prepared, plain = masked, masked.rgbd(self.device)
+                pose = self._track(report, plain, prepared, predicted, raycast)
+                timings["track"] += time.perf_counter() - clock
+        report.masked_pixels = int(prepared.mask.sum()) if prepared.mask is not None else 0
+        if report.status == "tracked":
+            self.streak += 1
+        else:
+            self.streak, self.was_lost = 0, True
 
         clock = time.perf_counter()
         self._integrate(report, frame, prepared, pose)
@@ -285,10 +295,26 @@ class _Loop:
         return prepare(frame.color, frame.depth, mask, self.cfg.mask_dilation, self.cfg.depth_max, self.scale,
                        self.undistorter)
 
-    def _model_masks(self, frame: Frame, prepared: PreparedFrame, raycast) -> PreparedFrame:
-        if raycast is None:
-            return prepared
-        context = MaskContext(frame, prepared.depth / self.scale, raycast["depth_m"])
+    def _model_masks(self, frame: Frame, prepared: PreparedFrame, model_depth: np.ndarray,
+                     model_from_frame: np.ndarray) -> PreparedFrame:
+        """Apply the model sources; ``model_depth`` was rendered from a camera at ``model_from_frame``.
+
+        Each pixel's point is moved into the rendering camera and compared there with the
+        rendered depth, so the sources see both depths on this frame's pixel grid.
+        """
+        k = self.intrinsics
+        depth = prepared.depth / self.scale
+        v, u = np.indices(depth.shape)
+        points = np.stack([(u - k.cx) / k.fx * depth, (v - k.cy) / k.fy * depth, depth], axis=-1)
+        moved = points @ model_from_frame[:3, :3].T + model_from_frame[:3, 3]
+        z = moved[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mu = np.round(moved[..., 0] / z * k.fx + k.cx)
+            mv = np.round(moved[..., 1] / z * k.fy + k.cy)
+        inside = (depth > 0) & (z > 0) & (mu >= 0) & (mv >= 0) & (mu < k.width) & (mv < k.height)
+        rendered = np.zeros_like(depth)
+        rendered[inside] = model_depth[mv[inside].astype(int), mu[inside].astype(int)]
+        context = MaskContext(frame, np.where(inside, z, 0.0), rendered)
         extra = union([s.mask(context) for s in self.model_sources])
         return prepared.masked(extra, self.cfg.mask_dilation, self.cfg.depth_max, self.scale)
 
@@ -351,7 +377,6 @@ class _Loop:
                                 self.odo, np.eye(4))
             pose = predicted @ estimate.transform
             if self._accept(report, estimate, pose, predicted, coverage_ok=report.coverage >= cfg.min_coverage):
-                self._confirm()
                 return pose
             rejected = f"frame-to-model rejected ({report.note})"
         else:
@@ -362,13 +387,9 @@ class _Loop:
                             np.linalg.inv(key.pose) @ predicted)
         pose = key.pose @ estimate.transform
         if self._accept(report, estimate, pose, predicted, coverage_ok=True):
-            if raycast is None and cfg.mode == "frame-to-frame":
-                self._confirm()
-            else:
-                self._lose()
+            if not (raycast is None and cfg.mode == "frame-to-frame"):
                 report.status, report.note = "recovered", rejected
             return pose
-        self._lose()
         report.status = "lost"
         report.note = "; ".join(n for n in (rejected, f"frame-to-frame rejected ({report.note})") if n)
         return predicted
@@ -391,13 +412,6 @@ class _Loop:
             report.fitness, report.inlier_rmse = estimate.fitness_valid, estimate.inlier_rmse
             report.jump_translation, report.jump_rotation = jump_t, jump_r
         return not failed
-
-    def _confirm(self) -> None:
-        self.streak += 1
-
-    def _lose(self) -> None:
-        self.streak = 0
-        self.was_lost = True
 
     def _integrate(self, report: FrameReport, frame: Frame, prepared: PreparedFrame, pose: np.ndarray) -> None:
         from open3d.t.pipelines import slam

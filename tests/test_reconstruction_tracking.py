@@ -161,3 +161,31 @@ def test_residual_source_finds_an_object_the_model_does_not_have(room_run):
     assert found[45:75, 65:95].all()
     assert not found[10, 10]
     assert found.sum() < 1.2 * 40 * 40
+
+
+def test_residual_masks_keep_an_object_that_moves_in_out_of_the_model(tmp_path, room_run):
+    from reconstruction.mask_sources import ResidualMasks
+
+    run, poses = room_run
+    frames = list(run.frames)
+    for i in range(4, 8):  # a flat object 0.9 m in front of the camera from frame 4 on
+        depth = cv2.imread(str(frames[i].depth_path), cv2.IMREAD_UNCHANGED)
+        depth[40:80, 60:100] = int(0.9 * room.DEPTH_SCALE)
+        path = tmp_path / f"object_{i}.png"
+        cv2.imwrite(str(path), depth)
+        frames[i] = FrameRef(i, frames[i].timestamp, frames[i].color_path, path, frames[i].depth_timestamp)
+    moved_in = Run(run.name, run.intrinsics, run.depth_scale, frames[:8])
+    plain = Tracker(CONFIG).run(moved_in)
+    masked = Tracker(CONFIG).run(moved_in, ResidualMasks())
+    # Surfaces a view sees for the first time in front of known background (a box's side) count as
+    # residual too, so the static frames are not free of masks, but they keep most of the image.
+    assert max(f.masked_pixels for f in masked.frames[:4]) < 0.15 * 160 * 120
+    assert all(f.masked_pixels >= 40 * 40 for f in masked.frames[4:])
+    assert masked.status == ["tracked"] * 8
+
+    def near_camera(result) -> int:  # model points less than 1.2 m in front of the first camera
+        points = extract_points(result, weight_threshold=1.0).point.positions.numpy()
+        return int((points[:, 2] < 1.2).sum())
+
+    assert near_camera(plain) > 100
+    assert near_camera(masked) == 0
