@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Builds the one-folder desktop program into dist/barnlab and smoke-tests it.
 # Needs the development install first: bash packaging/install.sh
+# Usage: build.sh [--archive]   --archive also packs dist/barnlab-VERSION-linux-x86_64.tar.zst to hand out.
 # BARNLAB_BUILD_CLEAN=1 drops PyInstaller's cache (build/pyinstaller) first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+archive=0
+[ "${1:-}" = --archive ] && archive=1
 start=$(date +%s)
 .venv/bin/python -c "import PyInstaller" 2>/dev/null || .venv/bin/python -m pip install -q "pyinstaller>=6.5"
 clean=()
@@ -51,3 +54,8 @@ step app app_runs "$smoke/demo"
 
 echo "build: $(du -sh dist/barnlab | cut -f1) in dist/barnlab, built in $((built - start)) s," \
   "smoke test $(( $(date +%s) - built )) s"
+if [ "$archive" = 1 ]; then
+  packed=dist/barnlab-$("$bin" --version | cut -d' ' -f2)-linux-x86_64.tar.zst
+  tar -C dist -I "zstd -q -T0 -6" -cf "$packed" barnlab
+  echo "archive: $packed, $(du -h "$packed" | cut -f1)"
+fi
