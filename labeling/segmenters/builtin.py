@@ -29,7 +29,7 @@ DEPTH_LEVELS = 6.0  # grey levels of the depth feature per DEPTH_STEP
 SPILL = 0.5  # an object's surface has at most this much of its area in the margin around its box
 MIN_FILL = 0.25  # the kept surfaces must fill this much of the box
 BIG_SURFACE = 0.3  # a surface under a click larger than this share of the frame is more than the object
-COLOUR_STEP = 6  # largest step of smoothed Lab colour between neighbouring pixels of one colour region
+COLOUR_SMOOTH, COLOUR_RANGE = 4.0, 12  # a colour region: Lab smoothed over this sigma, within this of the click's
 CLICK_RADIUS = 0.01  # radius of the certain disk at a click, as a share of the region size
 SIMILAR = 6  # largest feature step between neighbouring pixels of the similar-looking area around a click
 EDGE = 2  # width of the region's edge that is background when there is no box
@@ -383,16 +383,20 @@ def _trimap(feat: np.ndarray, box: Box | None, positive, negative, seed: np.ndar
 
 
 def _colour_region(lab: np.ndarray, x: float, y: float, within: np.ndarray) -> np.ndarray:
-    """Pixels of ``within`` connected to the click through small steps of the smoothed colour."""
+    """Pixels of ``within`` connected to the click whose smoothed colour is near the click's.
+
+    Smoothing over COLOUR_SMOOTH pixels evens out texture (silage), so the range can be tight.
+    """
     import cv2
 
     h, w = lab.shape[:2]
-    smooth = cv2.GaussianBlur(lab, (0, 0), 1.5)
+    smooth = cv2.GaussianBlur(lab, (0, 0), COLOUR_SMOOTH)
     flood = (~within).astype(np.uint8)
     flood = np.pad(flood, 1, constant_values=1)
     seed = (int(np.clip(x, 0, w - 1)), int(np.clip(y, 0, h - 1)))
-    step = (COLOUR_STEP,) * 3
-    cv2.floodFill(smooth, flood, seed, (0, 0, 0), step, step, 4 | cv2.FLOODFILL_MASK_ONLY | (2 << 8))
+    step = (COLOUR_RANGE,) * 3
+    cv2.floodFill(smooth, flood, seed, (0, 0, 0), step, step,
+                  4 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (2 << 8))
     return flood[1:-1, 1:-1] == 2
 
 
