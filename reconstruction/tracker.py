@@ -81,7 +81,7 @@ class TrackerConfig:
     motion_prior: bool = True
     raycast_correction: bool = True
     integration_correction: bool = True
-    raycast_min_weight: float = 0.0
+    raycast_min_weight: float = 0.5  # > 0: never-observed (weight 0) voxels are not surfaces
     min_fitness: float = 0.3
     max_rmse: float = 0.05
     max_jump_translation: float = 0.1
