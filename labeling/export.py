@@ -13,7 +13,7 @@ from pathlib import Path
 
 from labeling import export_coco, export_semantic
 from labeling.errors import BarnlabError
-from labeling.export_folder import atomic_folder, write_manifest
+from labeling.export_folder import export_folder, write_manifest
 from labeling.export_set import collect
 from labeling.progress import Progress, silent
 
@@ -34,7 +34,7 @@ def export(project, out_dir: str | Path, format: str = "coco", split: str | None
     export_set = collect(project, split)
     if not export_set.frames:
         raise BarnlabError(f"{project.folder}: nothing to export, no frame has an annotation")
-    with atomic_folder(Path(out_dir), force, protect=project.folder) as folder:
+    with export_folder(Path(out_dir), force, protect=project.folder) as folder:
         files = FORMATS[format](export_set, folder, progress)
         per_class = Counter(a.class_name for f in export_set.frames for a in f.annotations)
         params = export_set.split_params

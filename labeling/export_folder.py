@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import hashlib
-import json
 import os
-import secrets
 import shutil
+import json
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from labeling.atomic import atomic_folder
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 
@@ -19,7 +19,7 @@ MANIFEST = "manifest.json"
 
 
 @contextmanager
-def atomic_folder(out: Path, force: bool = False, protect: Path | None = None) -> Iterator[Path]:
+def export_folder(out: Path, force: bool = False, protect: Path | None = None) -> Iterator[Path]:
     """Yield a temporary sibling of ``out`` to fill; on success it becomes ``out``, on any error it is removed.
 
     An existing non-empty ``out`` is refused unless ``force``; ``protect`` (the
@@ -32,25 +32,8 @@ def atomic_folder(out: Path, force: bool = False, protect: Path | None = None) -
         raise InputError(out, "holds the project; export to another folder")
     if out.is_dir() and any(out.iterdir()) and not force:
         raise InputError(out, "exists and is not empty; pass --force to replace it")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    temp = _sibling(out, "tmp")
-    temp.mkdir()  # not mkdtemp: the export gets the user's usual permissions, not 0700
-    try:
+    with atomic_folder(out) as temp:
         yield temp
-        if out.exists():
-            old = _sibling(out, "old")
-            out.rename(old)
-            temp.rename(out)
-            shutil.rmtree(old)
-        else:
-            temp.rename(out)
-    finally:
-        if temp.exists():
-            shutil.rmtree(temp)
-
-
-def _sibling(out: Path, kind: str) -> Path:
-    return out.parent / f".{out.name}.{os.getpid()}-{secrets.token_hex(4)}.{kind}"
 
 
 def place_file(source: Path, target: Path) -> None:

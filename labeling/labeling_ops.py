@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from labeling.atomic import atomic_file
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.project import Annotation, Project
@@ -72,16 +71,9 @@ def write_mask_png(path: Path, mask: np.ndarray) -> None:
 
     if path.suffix.lower() != ".png":
         raise InputError(path, "mask file must end in .png")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        if not cv2.imwrite(tmp, mask.astype(np.uint8) * 255):
+    with atomic_file(path) as temporary:
+        if not cv2.imwrite(str(temporary), mask.astype(np.uint8) * 255):
             raise InputError(path, "cannot be written")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _check_inside(prompts: Prompts, w: int, h: int) -> None:

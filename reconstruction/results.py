@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from labeling.atomic import atomic_folder
 from labeling.errors import InputError
 from reconstruction.tracker import TrackingResult, extract_mesh, extract_points
 from reconstruction.trajectory import Trajectory, read_tum, write_tum
@@ -50,11 +49,7 @@ def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sour
     import open3d as o3d
 
     folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    staging = folder.with_name(f".{folder.name}.writing-{os.getpid()}")
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir()
-    try:
+    with atomic_folder(folder) as staging:
         write_tum(staging / "trajectory.tum", result.trajectory())
         (staging / "status.json").write_text(json.dumps(status_document(result, run, mask_sources), indent=1))
         # Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all.
@@ -64,14 +59,6 @@ def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sour
             _write_empty_ply(staging / "mesh.ply")
         if not (points.has_points() and o3d.io.write_point_cloud(str(staging / "points.ply"), points)):
             _write_empty_ply(staging / "points.ply")
-        old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
-        if folder.exists():
-            folder.rename(old)
-        staging.rename(folder)
-        shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return folder
 
 

@@ -7,13 +7,12 @@ A TUM trajectory file has one pose per line, ``timestamp tx ty tz qx qy qz qw``
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from labeling.atomic import atomic_file
 from labeling.errors import InputError
 
 
@@ -128,13 +127,5 @@ def format_tum(trajectory: Trajectory) -> str:
 
 def write_tum(path: str | Path, trajectory: Trajectory) -> None:
     """Write ``trajectory`` as a TUM file atomically (a temporary file renamed into place)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
-            handle.write(format_tum(trajectory))
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as temporary:
+        temporary.write_text(format_tum(trajectory), encoding="utf-8")

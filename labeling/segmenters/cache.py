@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 import threading
 from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
 
+from labeling.atomic import atomic_file
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Segmenter
 
@@ -73,15 +72,8 @@ class EmbeddingCache:
         return Embedding(self.segmenter.name, (int(size[0]), int(size[1])), arrays)
 
     def _write(self, path: Path, embedding: Embedding) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez(handle, _image_size=np.array(embedding.image_size), **embedding.arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_file(path) as temporary, open(temporary, "wb") as handle:
+            np.savez(handle, _image_size=np.array(embedding.image_size), **embedding.arrays)
 
 
 def _safe(name: str) -> str:
