@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from labeling.atomic import atomic_folder
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.run import FrameRef, Run, read_color, read_depth
@@ -192,11 +192,9 @@ def composite_run(run: Run, out: str | Path, config: CompositeConfig = Composite
     k = run.intrinsics
     rays = camera_rays(k)
     light = interpolate_pose(groundtruth, stamps[0])[:3, :3] @ LIGHT_CAMERA
-    staging = out.with_name(f".{out.name}.writing-{os.getpid()}")
-    shutil.rmtree(staging, ignore_errors=True)
-    for folder in ("rgb", "depth", MASKS_FOLDER):
-        (staging / folder).mkdir(parents=True)
-    try:
+    with atomic_folder(out) as staging:
+        for folder in ("rgb", "depth", MASKS_FOLDER):
+            (staging / folder).mkdir()
         new_refs, coverage = [], []
         for position, ref in enumerate(refs):
             progress(position, len(refs), f"compositing frame {ref.index}")
@@ -208,10 +206,6 @@ def composite_run(run: Run, out: str | Path, config: CompositeConfig = Composite
         info = {"source": run.source, "name": run.name, "intrinsics": dataclasses.asdict(k),
                 "depth_scale": run.depth_scale, "config": dataclasses.asdict(config), "coverage": coverage}
         (staging / INFO_FILE).write_text(json.dumps(info, indent=1))
-        staging.rename(out)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return _moved_run(run, new_refs, staging, out, info)
 
 

@@ -12,7 +12,6 @@ Layout of a rendered run folder::
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from labeling import masks
 from labeling.demo.render import intrinsics, render_frame
 from labeling.demo.scene import FIRST_COW, FPS, FRAME_COUNT, LABEL_STRIDE, SILAGE, SPEED, DemoScene
 from labeling.demo.sensor import DEPTH_SCALE
+from labeling.atomic import atomic_folder
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.project import DB_NAME, Project
@@ -43,10 +43,9 @@ def write_demo_run(folder: str | Path, size: str = "small", seed: int = 0, progr
         raise InputError(folder, "already exists; choose an empty place for the demo run")
     k = intrinsics(size)
     scene = DemoScene.build(seed)
-    temp = folder.parent / f".{folder.name}.partial-{os.getpid()}"
-    try:
+    with atomic_folder(folder) as temp:
         for sub in ("color", "depth", "labels"):
-            (temp / sub).mkdir(parents=True)
+            (temp / sub).mkdir()
         poses = []
         for index in range(FRAME_COUNT):
             progress(index, FRAME_COUNT, f"rendering frame {index + 1}/{FRAME_COUNT}")
@@ -59,10 +58,6 @@ def write_demo_run(folder: str | Path, size: str = "small", seed: int = 0, progr
         (temp / "groundtruth.txt").write_text(_tum_trajectory(timestamps, poses))
         meta = _meta(scene, size, seed)
         (temp / "meta.json").write_text(json.dumps(meta, indent=2))
-        temp.rename(folder)
-    except BaseException:
-        shutil.rmtree(temp, ignore_errors=True)
-        raise
     progress(FRAME_COUNT, FRAME_COUNT, "rendered")
     frames = [FrameRef(i, float(ts), folder / "color" / _name(i), folder / "depth" / _name(i), float(ts),
                        labeling=i % LABEL_STRIDE == 0) for i, ts in enumerate(timestamps)]

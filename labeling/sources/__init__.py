@@ -11,10 +11,10 @@ stores the run; a failed or cancelled import leaves the project as it was.
 from __future__ import annotations
 
 import dataclasses
-import os
 import shutil
 from pathlib import Path
 
+from labeling.atomic import atomic_folder
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.run import Run
@@ -70,15 +70,12 @@ def _extract_and_add(project, module, source: Path, name: str, options: ImportOp
     final = project.folder / RUNS_FOLDER / name
     if final.exists():
         raise BarnlabError(f"{final} already exists; pass another --name")
-    staging = final.with_name(f".{name}.importing-{os.getpid()}")
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir(parents=True)
     try:
-        run = dataclasses.replace(module.extract(source, options, staging, progress), name=name)
-        validate_run(run, progress)
-        staging.rename(final)
+        with atomic_folder(final) as staging:
+            run = dataclasses.replace(module.extract(source, options, staging, progress), name=name)
+            validate_run(run, progress)
     except BaseException:
-        _remove(staging)
+        _remove(final)
         raise
     try:
         return project.add_run(_moved(run, staging, final))
