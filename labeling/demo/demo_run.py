@@ -26,6 +26,7 @@ from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.project import DB_NAME, Project
 from labeling.run import FrameRef, Run
+from reconstruction.trajectory import Trajectory, write_tum
 
 RUN_NAME = "demo"
 SOURCE_FORMAT = "demo"
@@ -55,7 +56,7 @@ def write_demo_run(folder: str | Path, size: str = "small", seed: int = 0, progr
             _write_png(temp / "labels" / _name(index), frame.labels)
             poses.append(frame.world_from_camera)
         timestamps = TIME0 + scene.times()
-        (temp / "groundtruth.txt").write_text(_tum_trajectory(timestamps, poses))
+        write_tum(temp / "groundtruth.txt", Trajectory(timestamps, np.stack(poses)))
         meta = _meta(scene, size, seed)
         (temp / "meta.json").write_text(json.dumps(meta, indent=2))
     progress(FRAME_COUNT, FRAME_COUNT, "rendered")
@@ -132,37 +133,6 @@ def _meta(scene: DemoScene, size: str, seed: int) -> dict:
         "world": "x along the alley (robot drives +x), y towards the cows, z up; floor z = 0; curb face y = 0",
         "labels": {"0": "background", str(SILAGE): "silage", f"{FIRST_COW}+": "cow instances"},
     }
-
-
-def _tum_trajectory(timestamps: np.ndarray, poses: list[np.ndarray]) -> str:
-    lines = ["# ground truth trajectory of the barnlab demo run (world_from_camera)",
-             "# timestamp tx ty tz qx qy qz qw"]
-    for ts, pose in zip(timestamps, poses):
-        qx, qy, qz, qw = quaternion(pose[:3, :3])
-        tx, ty, tz = pose[:3, 3]
-        lines.append(f"{ts:.6f} {tx:.6f} {ty:.6f} {tz:.6f} {qx:.8f} {qy:.8f} {qz:.8f} {qw:.8f}")
-    return "\n".join(lines) + "\n"
-
-
-def quaternion(rotation: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) with w >= 0 of a 3×3 rotation matrix."""
-    m = rotation
-    trace = np.trace(m)
-    candidates = np.array([trace, m[0, 0], m[1, 1], m[2, 2]])
-    i = int(np.argmax(candidates))
-    if i == 0:
-        s = 2 * np.sqrt(1 + trace)
-        q = np.array([(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4])
-    else:
-        a, b, c = (i - 1, i % 3, (i + 1) % 3)
-        s = 2 * np.sqrt(1 + m[a, a] - m[b, b] - m[c, c])
-        q = np.zeros(4)
-        q[a] = s / 4
-        q[b] = (m[b, a] + m[a, b]) / s
-        q[c] = (m[c, a] + m[a, c]) / s
-        q[3] = (m[c, b] - m[b, c]) / s
-    q = q if q[3] >= 0 else -q
-    return tuple(float(v) for v in q / np.linalg.norm(q))
 
 
 def _name(index: int) -> str:
