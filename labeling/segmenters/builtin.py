@@ -38,6 +38,7 @@ GROW = 3.0  # a positive click adds what lies geodesically within this many time
 GROW_NEGATIVE = 6.0  # without positive clicks, a negative click competes with the mask beyond this many times its reach
 COLOUR_WEIGHT, COLOUR_FLOOR = 0.5, 3.0  # geodesic cost per Lab unit of colour change above the floor
 DEPTH_WEIGHT, DEPTH_FLOOR = 1000.0, 0.012  # geodesic cost per log-depth unit of depth change above the floor
+GUIDE_RADIUS, GUIDE_EPS = 3, 1e-4  # the guided filter's window radius (frame pixels) and regularisation
 LOGIT = 4.0  # magnitude of the low-res logits handed back as ``previous``
 
 
@@ -45,7 +46,7 @@ class BuiltinSegmenter:
     """Colour- and depth-aware GrabCut. ``work_side`` is the longest side of the working image."""
 
     name = "builtin"
-    cache_key = "builtin-1"  # bump when ``embed`` changes what it stores
+    cache_key = "builtin-2"  # bump when ``embed`` changes what it stores
 
     def __init__(self, work_side: int = 320, iterations: int = 3):
         self.work_side = work_side
@@ -58,7 +59,7 @@ class BuiltinSegmenter:
         scale = min(1.0, self.work_side / max(h, w))
         size = (max(1, round(w * scale)), max(1, round(h * scale)))
         lab = cv2.cvtColor(cv2.resize(frame.color, size, interpolation=cv2.INTER_AREA), cv2.COLOR_RGB2LAB)
-        arrays = {"lab": lab}
+        arrays = {"lab": lab, "grey": cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY)}
         if frame.depth is not None and np.any(frame.depth):
             depth = _filled_depth(cv2.resize(frame.depth, size, interpolation=cv2.INTER_NEAREST))
             arrays["log_depth"] = np.log(depth).astype(np.float32)
@@ -117,16 +118,34 @@ class BuiltinSegmenter:
 
         work = np.zeros((wh, ww), bool)
         work[y0:y1, x0:x1] = fg
-        return _proposal(work, h, w, _agreement(fg, initial))
+        return _proposal(work, embedding.arrays.get("grey"), h, w, _agreement(fg, initial))
 
 
-def _proposal(work: np.ndarray, h: int, w: int, score: float) -> Proposal:
-    """The working-size mask as a proposal at the frame's size, with smooth logits to refine from."""
+def _proposal(work: np.ndarray, grey: np.ndarray | None, h: int, w: int, score: float) -> Proposal:
+    """The working-size mask as a proposal at the frame's size, with smooth logits to refine from.
+
+    At the frame's size the mask's edge snaps to the grey image's edges (a guided filter), where there is one.
+    """
     import cv2
 
     logits = (cv2.GaussianBlur(work.astype(np.float32), (0, 0), 0.7) * 2.0 - 1.0) * LOGIT
-    mask = cv2.resize(logits, (w, h), interpolation=cv2.INTER_LINEAR) > 0
+    soft = cv2.resize(logits, (w, h), interpolation=cv2.INTER_LINEAR)
+    if grey is None:
+        return Proposal(soft > 0, score, logits)
+    mask = _guided_filter(grey.astype(np.float32) / 255.0, 1.0 / (1.0 + np.exp(-soft)), GUIDE_RADIUS, GUIDE_EPS) > 0.5
+    work_size = (logits.shape[1], logits.shape[0])  # the logits follow the snapped mask, so clicks refine what is shown
+    logits = (cv2.resize(mask.astype(np.float32), work_size, interpolation=cv2.INTER_AREA) * 2.0 - 1.0) * LOGIT
     return Proposal(mask, score, logits)
+
+
+def _guided_filter(guide: np.ndarray, values: np.ndarray, radius: int, eps: float) -> np.ndarray:
+    """``values`` smoothed within windows of ``radius`` but keeping the edges of ``guide`` (He et al. 2010)."""
+    import cv2
+
+    mean = lambda a: cv2.boxFilter(a, -1, (2 * radius + 1, 2 * radius + 1))  # noqa: E731
+    mean_guide, mean_values = mean(guide), mean(values)
+    slope = (mean(guide * values) - mean_guide * mean_values) / (mean(guide * guide) - mean_guide ** 2 + eps)
+    return mean(slope) * guide + mean(mean_values - slope * mean_guide)
 
 
 def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, positive, negative
