@@ -48,7 +48,7 @@ class BuiltinSegmenter:
     name = "builtin"
     cache_key = "builtin-2"  # bump when ``embed`` changes what it stores
 
-    def __init__(self, work_side: int = 320, iterations: int = 3):
+    def __init__(self, work_side: int = 320, iterations: int = 6):
         self.work_side = work_side
         self.iterations = iterations
 
