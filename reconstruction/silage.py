@@ -94,13 +94,16 @@ def model_classes(project, run_name: str, result, points: np.ndarray, depth_tole
 
 
 def _nearest(dataset: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Index into ``dataset`` of each query's nearest point, and the distance to it."""
-    import open3d.core as o3c
+    """Index into ``dataset`` of each query's (approximately) nearest point, and the distance to it.
 
-    search = o3c.nns.NearestNeighborSearch(o3c.Tensor(dataset.astype(np.float32)))
-    search.knn_index()
-    index, squared = search.knn_search(o3c.Tensor(queries.astype(np.float32)), 1)
-    return index.numpy()[:, 0].astype(np.int64), np.sqrt(squared.numpy()[:, 0])
+    OpenCV's FLANN k-d tree: unlike Open3D's NearestNeighborSearch it is safe on
+    any thread (the app labels models on a worker thread).
+    """
+    import cv2
+
+    index = cv2.flann_Index(np.ascontiguousarray(dataset, dtype=np.float32), {"algorithm": 1, "trees": 4})
+    nearest, squared = index.knnSearch(np.ascontiguousarray(queries, dtype=np.float32), 1, params={"checks": 64})
+    return nearest[:, 0].astype(np.int64), np.sqrt(squared[:, 0])
 
 
 def up_direction(result) -> np.ndarray:

@@ -1,0 +1,122 @@
+"""Silage volume benchmark on the demo run, whose windrow volume is known exactly; prints one table.
+
+Labels on the demo's labeling frames come either from the exact masks, or from
+the built-in segmenter prompted as a user would: one box per object, the tight
+box of its exact mask (each cow, each connected silage region; objects under
+0.2 % of the frame are left unlabeled). Each row reconstructs the run
+(frame-to-model P2P, 1 cm voxels, CPU) with the cows masked by those labels
+(frames between labeled ones: no mask, ``skip``, or the nearest labeled frame's
+mask grown, ``nearest``) or unmasked, and measures the silage volume from the
+same labels. Target: error <= 5 % with exact masks.
+
+Run: ``.venv/bin/python tests/benchmarks/volume.py [--size small] [--work DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
+
+from labeling import masks  # noqa: E402
+from labeling.demo import RUN_NAME, create_demo_project, exact_masks  # noqa: E402
+from labeling.project import Project  # noqa: E402
+from labeling.segmenters.base import Prompts  # noqa: E402
+from labeling.segmenters.builtin import BuiltinSegmenter  # noqa: E402
+from labeling.segmenters.evaluation import box_of, iou  # noqa: E402
+from reconstruction.pipeline import reconstruct  # noqa: E402
+from reconstruction.results import load_result  # noqa: E402
+from reconstruction.silage import measure_silage  # noqa: E402
+from reconstruction.tracker import TrackerConfig  # noqa: E402
+
+TARGET_ERROR = 0.05
+MIN_FRACTION = 0.002
+ROWS = (("exact", "annotations", "skip"), ("exact", "annotations", "nearest"), ("exact", "none", "skip"),
+        ("builtin", "annotations", "skip"), ("builtin", "annotations", "nearest"))
+
+
+def objects(run, index: int):
+    """(class, exact mask) of each object on a frame large enough to be labeled; silage split into regions."""
+    import cv2
+
+    found = exact_masks(run, index)
+    minimum = MIN_FRACTION * run.intrinsics.width * run.intrinsics.height
+    for mask in found["cow"]:
+        if mask.sum() >= minimum:
+            yield "cow", mask
+    for mask in found["silage"]:
+        count, regions = cv2.connectedComponents(mask.astype(np.uint8))
+        for value in range(1, count):
+            region = regions == value
+            if region.sum() >= minimum:
+                yield "silage", region
+
+
+def label(project: Project, source: str) -> dict[str, list[float]]:
+    """Annotate the labeling frames with exact or built-in-segmenter masks; IoU with the exact mask per class."""
+    run = project.run(RUN_NAME)
+    segmenter = BuiltinSegmenter()
+    ious: dict[str, list[float]] = {"cow": [], "silage": []}
+    for ref in run.labeling_frames():
+        frame = run.load(ref.index)
+        embedding = segmenter.embed(frame) if source == "builtin" else None
+        for name, exact in objects(run, ref.index):
+            mask = exact
+            if embedding is not None:
+                mask = segmenter.propose(embedding, Prompts(box=box_of(exact))).mask
+            ious[name].append(iou(mask, exact))
+            project.add_annotation(RUN_NAME, ref.index, name, masks.encode(mask),
+                                   "prompt" if embedding is not None else "groundtruth")
+    return ious
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", default="small", choices=("small", "large"))
+    parser.add_argument("--work", help="folder for the projects (default: a temporary folder)")
+    args = parser.parse_args()
+    work = Path(args.work or tempfile.mkdtemp(prefix="barnlab-volume-"))
+    config = TrackerConfig(device="cpu")
+    projects, ious = {}, {}
+    for source in ("exact", "builtin"):
+        folder = work / source
+        if (folder / "barnlab.sqlite").exists():
+            projects[source] = Project.open(folder)
+            continue
+        print(f"rendering the demo run and labeling it with {source} masks into {folder}", file=sys.stderr)
+        projects[source] = create_demo_project(folder, args.size)
+        ious[source] = label(projects[source], source)
+    truth = projects["exact"].run(RUN_NAME).meta["windrow_volume_m3"]
+    print(f"demo run ({args.size}), true windrow volume {truth:.4f} m^3; frame-to-model P2P, 1 cm voxels, CPU")
+    for source, by_class in ious.items():
+        print(f"  {source} labels: " + ", ".join(f"{name} IoU {np.mean(v):.3f} over {len(v)} objects"
+                                                 for name, v in by_class.items() if v))
+    print(f"{'labels':8} {'cow masks':22} {'volume m^3':>10} {'error':>8} {'m^3/m':>7} {'length m':>8} "
+          f"{'ms/frame':>8} {'lost':>4}")
+    failed = False
+    for source, mask_source, missing in ROWS:
+        project = projects[source]
+        start = time.perf_counter()
+        done = reconstruct(project, RUN_NAME, config, mask_source, ("cow",), missing)
+        volume = measure_silage(project, RUN_NAME, load_result(done.folder))
+        error = volume.volume_m3 / truth - 1.0
+        masking = f"{mask_source} ({missing})" if mask_source != "none" else "none (unmasked)"
+        ms = 1000 * (time.perf_counter() - start) / len(done.result.frames)
+        print(f"{source:8} {masking:22} {volume.volume_m3:10.4f} {100 * error:+7.2f}% {volume.volume_per_m:7.4f} "
+              f"{volume.length_m:8.2f} {ms:8.0f} {done.result.status_counts()['lost']:4d}")
+        failed |= source == "exact" and mask_source != "none" and abs(error) > TARGET_ERROR
+    print(f"target: |error| <= {100 * TARGET_ERROR:.0f} % with exact masks: {'missed' if failed else 'met'}")
+    for project in projects.values():
+        project.close()
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
