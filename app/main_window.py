@@ -25,7 +25,7 @@ from app.label_editor import LabelEditor
 from app.run_browser import RunBrowser
 from app.shortcuts import BY_NAME, SHORTCUTS
 from app.shortcuts_dialog import ShortcutsDialog
-from app import splits_panel
+from app import reconstruction_panel, splits_panel
 from app.theme import apply_theme
 from app.welcome import WelcomePage
 from labeling import overlay
@@ -66,6 +66,7 @@ class MainWindow(QMainWindow):
         self._build_status_bar()
         self._connect_editor()
         splits_panel.install(self)
+        reconstruction_panel.install(self)
         self.set_tool("points")
         self._show_project()
         self.load_segmenter(segmenter_name or self.settings.value("segmenter", "builtin"))

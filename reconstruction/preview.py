@@ -1,0 +1,114 @@
+"""What the 3D preview shows, as plain arrays: mesh, camera path with per-frame status, ground truth, class colours.
+
+The app turns these into VTK objects; every pose and colour computation lives here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from labeling.compositing import palette
+from reconstruction.evaluation import associate
+from reconstruction.silage import model_classes
+from reconstruction.trajectory import read_tum
+
+UNLABELED_RGB = (150, 150, 150)
+
+
+@dataclass
+class Preview:
+    """One reconstruction ready to draw. Positions are in the model frame (the first tracked camera)."""
+
+    vertices: np.ndarray  # N×3 float32
+    faces: np.ndarray  # M×3 int64
+    colors: np.ndarray  # N×3 uint8 (the integrated colour)
+    frame_indices: np.ndarray  # K frame indices of the trajectory's poses
+    poses: np.ndarray  # K×4×4 world_from_camera
+    status: list[str]  # K statuses: tracked / recovered / lost
+    groundtruth: np.ndarray | None  # G×3 true camera positions moved into the model frame, or None
+    mask_sources: list[str]
+    folder: str
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.poses[:, :3, 3]
+
+    def marked(self, status: str) -> np.ndarray:
+        """Positions of the frames with ``status``."""
+        return self.positions[[s == status for s in self.status]].reshape(-1, 3)
+
+    def pose_of(self, frame_index: int) -> np.ndarray | None:
+        """Pose of ``frame_index``, or of the nearest reconstructed frame; None when the result has no poses."""
+        if not len(self.frame_indices):
+            return None
+        return self.poses[int(np.argmin(np.abs(self.frame_indices - frame_index)))]
+
+
+def load_preview(stored, groundtruth_path=None) -> Preview:
+    """A stored result (:class:`reconstruction.results.StoredResult`) as a :class:`Preview`."""
+    mesh = stored.mesh()
+    vertices = np.asarray(mesh.vertices, dtype=np.float32)
+    colors = (np.clip(np.asarray(mesh.vertex_colors), 0, 1) * 255).astype(np.uint8) if mesh.has_vertex_colors() \
+        else np.full((len(vertices), 3), 200, np.uint8)
+    frames = stored.status["frames"]
+    poses = stored.trajectory.poses
+    truth = None
+    if groundtruth_path is not None:
+        truth = groundtruth_in_model_frame(read_tum(groundtruth_path), stored.trajectory.timestamps, poses)
+    return Preview(vertices, np.asarray(mesh.triangles, dtype=np.int64), colors,
+                   np.array([f["index"] for f in frames], dtype=np.int64), poses, [f["status"] for f in frames],
+                   truth, list(stored.status.get("mask_sources", [])), str(stored.folder))
+
+
+def groundtruth_in_model_frame(groundtruth, timestamps: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
+    """True camera positions in the estimate's frame, anchored at the first pose both have (None if none match).
+
+    Anchoring on one pose, not a least-squares fit, keeps drift visible and
+    works for the straight paths of a robot, along which a fit cannot find the roll.
+    """
+    gt_index, est_index = associate(groundtruth.timestamps, timestamps)
+    if not len(gt_index):
+        return None
+    model_from_truth = poses[est_index[0]] @ np.linalg.inv(groundtruth.poses[gt_index[0]])
+    positions = groundtruth.poses[:, :3, 3]
+    return positions @ model_from_truth[:3, :3].T + model_from_truth[:3, 3]
+
+
+def class_colors(project, run_name: str, stored, vertices: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str]]]:
+    """Per-vertex RGB by projected annotation class (grey where none), and the legend ``[(name, "#rrggbb")]``."""
+    classes = project.classes()
+    table = palette(classes)
+    table[0] = UNLABELED_RGB
+    labels = model_classes(project, run_name, stored, vertices.astype(np.float64))
+    present = set(np.unique(labels).tolist())
+    legend = [(c.name, c.color) for i, c in enumerate(classes) if i + 1 in present]
+    if 0 in present:
+        legend.append(("no label", "#%02x%02x%02x" % UNLABELED_RGB))
+    return table[labels], legend
+
+
+def camera_view(pose: np.ndarray, distance: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Viewer camera at a recorded camera pose: (position, focal point ``distance`` ahead, view-up)."""
+    position = pose[:3, 3]
+    return position, position + distance * pose[:3, 2], -pose[:3, 1]
+
+
+
+def overview_direction(preview: Preview) -> tuple[np.ndarray, np.ndarray]:
+    """(direction from the scene towards the viewer, view-up) for a view from behind and above the cameras."""
+    forward, up = preview.poses[:, :3, 2].mean(axis=0), -preview.poses[:, :3, 1].mean(axis=0)
+    return -forward + 0.8 * up, up
+
+
+def nearest_frame(previews: list[Preview], point) -> int | None:
+    """Frame index of the camera position nearest to ``point`` on any of the previews' paths."""
+    best, frame = np.inf, None
+    for preview in previews:
+        if len(preview.positions):
+            distances = np.linalg.norm(preview.positions - np.asarray(point, dtype=np.float64), axis=1)
+            k = int(np.argmin(distances))
+            if distances[k] < best:
+                best, frame = float(distances[k]), int(preview.frame_indices[k])
+    return frame
