@@ -65,7 +65,11 @@ def test_a_click_refines_and_previous_is_used(fr3_frame):
     click = (float(xs[0]), float(ys[0]))
     second = segmenter.propose(embedding, Prompts(negative=(click,), box=box), previous=first)
     assert not second.mask[int(click[1]), int(click[0])]
-    assert iou(second.mask, truth) >= iou(first.mask, truth) - 0.01
+    # the reference is dilated, so a tighter mask may score a lower IoU: check what the click should change
+    precision = lambda mask: np.count_nonzero(mask & truth) / np.count_nonzero(mask)  # noqa: E731
+    core = cv2.erode(truth.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (25, 25))) > 0
+    assert precision(second.mask) >= precision(first.mask)
+    assert np.count_nonzero(second.mask & core) / np.count_nonzero(core) > 0.7
 
 
 def test_a_single_click_without_box_segments_the_clicked_object(fr3_frame):

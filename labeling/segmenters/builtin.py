@@ -34,6 +34,7 @@ CLICK_RADIUS = 0.01  # radius of the certain disk at a click, as a share of the 
 SIMILAR = 6  # largest feature step between neighbouring pixels of the similar-looking area around a click
 EDGE = 2  # width of the region's edge that is background when there is no box
 LOST_SEED = 0.3  # when GrabCut keeps less of the seed than this, it failed and the seed is taken
+LOCAL = 4.0  # with a box, refining changes the mask only this many times a click's reach around it
 GROW = 3.0  # a positive click adds what lies geodesically within this many times its distance to the mask
 GROW_NEGATIVE = 6.0  # without positive clicks, a negative click competes with the mask beyond this many times its reach
 COLOUR_WEIGHT, COLOUR_FLOOR = 0.5, 3.0  # geodesic cost per Lab unit of colour change above the floor
@@ -48,7 +49,7 @@ class BuiltinSegmenter:
     name = "builtin"
     cache_key = "builtin-2"  # bump when ``embed`` changes what it stores
 
-    def __init__(self, work_side: int = 320, iterations: int = 6):
+    def __init__(self, work_side: int = 480, iterations: int = 4):
         self.work_side = work_side
         self.iterations = iterations
 
@@ -94,7 +95,8 @@ class BuiltinSegmenter:
         lbox = None if box is None else (box[0] - x0, box[1] - y0, box[2] - x0, box[3] - y0)
         seed = seed[y0:y1, x0:x1]
         feat = _features(lab[y0:y1, x0:x1], None if log_depth is None else log_depth[y0:y1, x0:x1], seed)
-        trimap = _trimap(feat, lbox, local(positive), local(negative), seed, occluders[y0:y1, x0:x1])
+        trimap = _trimap(feat, lbox, local(positive), local(negative), seed, occluders[y0:y1, x0:x1],
+                         grow_clicks=edited is None)
         if box is None:  # without a box the object ends inside the region: its edges inside the frame are background
             for inner, edge in ((y0 > 0, np.s_[:EDGE]), (y1 < wh, np.s_[-EDGE:]),
                                 (x0 > 0, np.s_[:, :EDGE]), (x1 < ww, np.s_[:, -EDGE:])):
@@ -118,6 +120,8 @@ class BuiltinSegmenter:
 
         work = np.zeros((wh, ww), bool)
         work[y0:y1, x0:x1] = fg
+        if edited is not None and box is not None:  # a boxed mask is good already: clicks change it near them
+            work = np.where(edited[3], work, edited[0])
         return _proposal(work, embedding.arrays.get("grey"), h, w, _agreement(fg, initial))
 
 
@@ -149,9 +153,9 @@ def _guided_filter(guide: np.ndarray, values: np.ndarray, radius: int, eps: floa
 
 
 def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, positive, negative
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The previous mask changed around each click it disagrees with, with what was added and what
-    removed, or None when it agrees with all clicks.
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The previous mask changed around each click it disagrees with, what was added, what removed and
+    the neighbourhood of the clicks (LOCAL times their reach); None when the mask agrees with all clicks.
 
     Distances are geodesic on colour and depth (labeling.segmenters.geodesic), so the changed region
     looks and lies like the click. A positive click adds what is nearer to it than GROW times its
@@ -168,9 +172,12 @@ def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, pos
         return None
     right, down = step_costs(lab, log_depth, COLOUR_WEIGHT, COLOUR_FLOOR, DEPTH_WEIGHT, DEPTH_FLOOR)
     mask, added, removed = mask.copy(), np.zeros_like(mask), np.zeros_like(mask)
+    near_clicks = np.zeros((h, w), np.uint8)
     for (y, x), is_positive in new:
         same = ~mask if is_positive else mask
-        reach = max(float(cv2.distanceTransform(np.pad(same, 1).astype(np.uint8), cv2.DIST_L2, 5)[1 + y, 1 + x]), 1.0)
+        # the distance to the other side; the frame's edge is none
+        reach = max(float(cv2.distanceTransform(np.pad(same, 1, mode="edge").astype(np.uint8), cv2.DIST_L2, 5)
+                          [1 + y, 1 + x]), 1.0)
         limit = GROW * reach if is_positive else float(h + w)
         y0, y1 = max(0, int(y - limit)), min(h, int(y + limit) + 1)
         x0, x1 = max(0, int(x - limit)), min(w, int(x + limit) + 1)
@@ -193,7 +200,8 @@ def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, pos
         (removed if is_positive else added)[y0:y1, x0:x1] &= ~region
         window = mask[y0:y1, x0:x1]
         window[:] = (window | region) if is_positive else (window & ~region)
-    return mask, added, removed
+        cv2.circle(near_clicks, (x, y), int(np.ceil(LOCAL * reach)), 1, -1)
+    return mask, added, removed, near_clicks.astype(bool) | added | removed
 
 
 def _agreement(a: np.ndarray, b: np.ndarray) -> float:
@@ -381,9 +389,9 @@ def _features(lab: np.ndarray, log_depth: np.ndarray | None, seed: np.ndarray) -
 
 
 def _trimap(feat: np.ndarray, box: Box | None, positive, negative, seed: np.ndarray,
-            occluders: np.ndarray) -> np.ndarray:
+            occluders: np.ndarray, grow_clicks: bool) -> np.ndarray:
     """GrabCut's seed mask: outside the box and occluders certain background, the seed probable
-    foreground, clicks on top."""
+    foreground, clicks on top (with the similar-looking area around them when ``grow_clicks``)."""
     import cv2
 
     trimap = np.full(feat.shape[:2], cv2.GC_PR_BGD, np.uint8)
@@ -394,7 +402,7 @@ def _trimap(feat: np.ndarray, box: Box | None, positive, negative, seed: np.ndar
     trimap[occluders] = cv2.GC_BGD
     radius = max(1, round(CLICK_RADIUS * max(feat.shape[:2])))
     for points, probable, certain in ((positive, cv2.GC_PR_FGD, cv2.GC_FGD), (negative, cv2.GC_PR_BGD, cv2.GC_BGD)):
-        for x, y in points:
+        for x, y in points if grow_clicks else ():
             trimap[_similar_region(feat, x, y)] = probable
         for x, y in points:
             cv2.circle(trimap, (int(round(x)), int(round(y))), radius, int(certain), -1)
