@@ -33,7 +33,7 @@ def test_one_box_per_person_on_real_kinect_data(fr3_frame):
     segmenter = BuiltinSegmenter()
     embedding = segmenter.embed(frame)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (25, 25))
-    dilated_scores, box_scores, times = [], [], []
+    scores, dilated_scores, box_scores, times = [], [], [], []
     for truth, box in objects:
         start = time.perf_counter()
         proposal = segmenter.propose(embedding, Prompts(box=box))
@@ -42,12 +42,14 @@ def test_one_box_per_person_on_real_kinect_data(fr3_frame):
         assert mask.shape == truth.shape and mask.dtype == bool
         assert np.count_nonzero(mask & truth) / np.count_nonzero(mask) > 0.9
         core = cv2.erode(truth.astype(np.uint8), kernel) > 0
-        assert np.count_nonzero(mask & core) / np.count_nonzero(core) > 0.7
+        assert np.count_nonzero(mask & core) / np.count_nonzero(core) > 0.9
         box_mask = np.zeros_like(truth)
         box_mask[box[1]:box[3], box[0]:box[2]] = True
+        scores.append(iou(mask, truth))
         dilated_scores.append(iou(cv2.dilate(mask.astype(np.uint8), kernel) > 0, truth))
         box_scores.append(iou(box_mask, truth))
-    assert np.mean(dilated_scores) >= 0.8
+    assert np.mean(scores) >= 0.74
+    assert np.mean(dilated_scores) >= 0.83
     assert np.mean(dilated_scores) > np.mean(box_scores) + 0.1
     assert np.median(times) < 0.5
 
@@ -112,5 +114,28 @@ def test_one_box_per_object_on_demo_frames():
             proposal = segmenter.propose(embedding, Prompts(box=box_of(truth)))
             scores["silage" if value == SILAGE else "cow"].append(iou(proposal.mask, truth))
             assert value == SILAGE or value >= FIRST_COW
-    assert len(scores["cow"]) >= 5 and np.mean(scores["cow"]) >= 0.62
-    assert np.mean(scores["silage"]) >= 0.95
+    assert len(scores["cow"]) >= 5 and np.mean(scores["cow"]) >= 0.78
+    assert np.mean(scores["silage"]) >= 0.99
+
+
+def test_clicks_needed_on_a_demo_frame():
+    """The standard protocol (clicks at the centre of the largest error, each refining the last proposal):
+    one click segments the silage, and the cows need few clicks."""
+    from labeling.demo import DemoScene, render_frame
+    from labeling.demo.scene import SILAGE
+    from labeling.segmenters.evaluation import click_ious, clicks_needed
+
+    rendered = render_frame(DemoScene.build(0), 18, "large")
+    segmenter = BuiltinSegmenter()
+    embedding = segmenter.embed(Frame(18, 0.0, rendered.color, rendered.depth))
+    cows = []
+    for value in np.unique(rendered.labels):
+        truth = rendered.labels == value
+        if value == 0 or np.count_nonzero(truth) < 0.005 * truth.size:
+            continue
+        ious = click_ious(segmenter, embedding, truth, max_clicks=10, stop_at=0.9)
+        if value == SILAGE:
+            assert clicks_needed(ious, 0.9, 10) == 1
+        else:
+            cows.append(clicks_needed(ious, 0.85, 10))
+    assert len(cows) >= 3 and np.mean(cows) <= 4.0 and max(cows) <= 6
