@@ -1,17 +1,20 @@
 """The built-in segmenter: GrabCut on colour plus depth, seeded by the prompts; needs no model file.
 
-``embed`` downsizes the frame once (Lab colour, log depth without holes).
+``embed`` downsizes the frame once to 480 px (Lab colour, log depth without
+holes) and keeps the full-size grey image.
 ``propose`` first finds where the object probably is from depth alone: the
 depth surfaces (regions without depth steps) that fill the box, or the surface
-under a click. It then runs OpenCV's GrabCut in a region around the prompts on
-a three-channel feature image (the region's two main colour axes and its
-depth), so a depth step is as strong an edge as a colour edge and the colour
-models also see how far each pixel is. The trimap: outside the box certain
-background, the depth seed probable foreground, a disk at each click certain
-and the similar-looking area around it probable. ``previous`` replaces the
-depth seed with the last mask, so extra clicks refine it: each click the last
-mask disagrees with first changes the region geodesically near it (in colour and
-depth), which GrabCut then keeps.
+under a click (cut down to the colour near the click's when it is too large).
+It then runs OpenCV's GrabCut in a region around the prompts on a three-channel
+feature image (the region's two main colour axes and its depth), so a depth
+step is as strong an edge as a colour edge and the colour models also see how
+far each pixel is. The trimap: outside the box certain background, the depth
+seed probable foreground, a disk at each click certain and the similar-looking
+area around it probable. ``previous`` replaces the depth seed with the last
+mask, so extra clicks refine it: each click the last mask disagrees with first
+changes the region geodesically near it (in colour and depth), which GrabCut
+keeps; with a box, the mask changes only near the clicks. At the frame's size a
+guided filter snaps the mask's edge to the image's edges.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ class BuiltinSegmenter:
     """Colour- and depth-aware GrabCut. ``work_side`` is the longest side of the working image."""
 
     name = "builtin"
-    cache_key = "builtin-2"  # bump when ``embed`` changes what it stores
+    cache_key = "builtin-3"  # bump when ``embed`` changes what it stores
 
     def __init__(self, work_side: int = 480, iterations: int = 4):
         self.work_side = work_side
