@@ -28,7 +28,8 @@ class ModelView(QWidget):
         from pyvistaqt import QtInteractor
 
         super().__init__(parent)
-        self.plotter = QtInteractor(self, shape=(1, 2), border=False, auto_update=False)
+        self.plotter = QtInteractor(self, shape=(1, 2), border=True, border_color="#8a93a3", border_width=3,
+                                    auto_update=False)
         self.plotter.set_background(BACKGROUND)
         self.plotter.link_views()
         layout = QVBoxLayout(self)
@@ -88,8 +89,8 @@ class ModelView(QWidget):
         if self.previews[side].groundtruth is not None:
             entries.append(["ground truth", TRUTH_COLOR])
         entries += [[name, color] for name, color in legend or ()]
-        self.plotter.add_legend(entries, bcolor=BACKGROUND, border=False, size=(0.45, 0.055 * len(entries)),
-                                loc="lower right", name="legend", face="circle")
+        self.plotter.add_legend(entries, bcolor=BACKGROUND, border=False, size=(0.3, 0.06 * len(entries)),
+                                loc="lower left", name="legend", face="circle")
 
     def reset_camera(self) -> None:
         """Look at the whole model from behind and above the first camera."""
@@ -98,7 +99,7 @@ class ModelView(QWidget):
                 self.plotter.subplot(0, side)
                 self.plotter.view_vector(*overview_direction(preview))
                 self.plotter.reset_camera()
-                self.plotter.camera.zoom(1.5)
+                self.plotter.camera.zoom(1.3)
                 break
         self.plotter.render()
 

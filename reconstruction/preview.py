@@ -99,7 +99,7 @@ def camera_view(pose: np.ndarray, distance: float = 1.0) -> tuple[np.ndarray, np
 def overview_direction(preview: Preview) -> tuple[np.ndarray, np.ndarray]:
     """(direction from the scene towards the viewer, view-up) for a view from behind and above the cameras."""
     forward, up = preview.poses[:, :3, 2].mean(axis=0), -preview.poses[:, :3, 1].mean(axis=0)
-    return -forward + 0.8 * up, up
+    return -forward + 1.5 * up, up
 
 
 def nearest_frame(previews: list[Preview], point) -> int | None:

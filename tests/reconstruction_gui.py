@@ -109,12 +109,12 @@ def test_cancel_stops_the_reconstruction_and_writes_nothing(qtbot, tmp_path, dem
 
 
 def main(out: str) -> int:
-    """Render the README screenshot: the demo's first 90 frames (every third), 1 cm voxels."""
+    """Render the README screenshot: the demo's first 60 frames (every third), 1 cm voxels."""
     app = QApplication.instance() or QApplication(sys.argv[:1])
     from app.theme import apply_theme
 
     apply_theme(app)
-    frames = list(range(0, 90, 3))
+    frames = list(range(0, 60, 3))
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "barn-demo"
         project, _ = demo_subset_project(folder, frames, labeled=tuple(range(0, len(frames), 2)))

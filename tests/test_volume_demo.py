@@ -35,8 +35,8 @@ def demo(tmp_path_factory):
     indices = list(range(0, FRAME_COUNT, STRIDE))
     labeled = tuple(range(0, len(indices), max(1, LABEL_STRIDE // STRIDE)))
     project, poses = demo_subset_project(tmp_path_factory.mktemp("volume") / "demo", indices, labeled=labeled)
-    reconstruct(project, "demo", CONFIG)
-    result = cached_result(project, "demo", CONFIG)
+    reconstruct(project, "demo", CONFIG, missing="nearest")
+    result = cached_result(project, "demo", CONFIG, missing="nearest")
     yield Demo(project, result, DemoScene.build(0).windrow.volume(),
                poses[0] @ np.linalg.inv(result.trajectory.poses[0]))
     project.close()

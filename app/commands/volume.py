@@ -11,7 +11,8 @@ def register(sub) -> None:
     p.add_argument("--run", dest="run_name", required=True, metavar="R", help="run to measure")
     p.add_argument("--reconstruction", metavar="OUT_DIR",
                    help="result folder of `barnlab reconstruct --out` (default: the newest masked one in the "
-                        "project's cache; one is built with the default settings when there is none)")
+                        "project's cache; when there is none, one is built with the cows masked by their "
+                        "annotations, frames between labeled ones by the nearest labeled frame's mask)")
     p.add_argument("--classes", default="silage", help="comma list of classes that count as feed (default silage)")
     p.add_argument("--voxel", type=float, metavar="M", help="grid cell in metres (default: the reconstruction's voxel)")
     p.add_argument("--height-map", metavar="OUT.png", help="also save the height map as a colour image")
@@ -35,7 +36,8 @@ def _volume(args) -> int:
         else:
             result = latest_result(project, args.run_name)
             if result is None:
-                done = reconstruct(project, args.run_name, progress=ProgressBar(f"reconstruct {args.run_name}"))
+                done = reconstruct(project, args.run_name, missing="nearest",
+                                   progress=ProgressBar(f"reconstruct {args.run_name}"))
                 result = load_result(done.folder)
         volume = measure_silage(project, args.run_name, result, classes, args.voxel)
     if args.height_map:

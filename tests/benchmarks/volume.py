@@ -37,6 +37,7 @@ from reconstruction.silage import measure_silage  # noqa: E402
 from reconstruction.tracker import TrackerConfig  # noqa: E402
 
 TARGET_ERROR = 0.05
+TARGET_ROW = ("exact", "annotations", "nearest")
 MIN_FRACTION = 0.002
 ROWS = (("exact", "annotations", "skip"), ("exact", "annotations", "nearest"), ("exact", "none", "skip"),
         ("builtin", "annotations", "skip"), ("builtin", "annotations", "nearest"))
@@ -111,8 +112,9 @@ def main() -> int:
         ms = 1000 * (time.perf_counter() - start) / len(done.result.frames)
         print(f"{source:8} {masking:22} {volume.volume_m3:10.4f} {100 * error:+7.2f}% {volume.volume_per_m:7.4f} "
               f"{volume.length_m:8.2f} {ms:8.0f} {done.result.status_counts()['lost']:4d}")
-        failed |= source == "exact" and mask_source != "none" and abs(error) > TARGET_ERROR
-    print(f"target: |error| <= {100 * TARGET_ERROR:.0f} % with exact masks: {'missed' if failed else 'met'}")
+        failed |= (source, mask_source, missing) == TARGET_ROW and abs(error) > TARGET_ERROR
+    print(f"target: |error| <= {100 * TARGET_ERROR:.0f} % with exact masks, every frame masked (nearest; what the "
+          f"app and `barnlab volume` use): {'missed' if failed else 'met'}")
     for project in projects.values():
         project.close()
     return 1 if failed else 0
