@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from PySide6.QtCore import QSettings, Qt
-from PySide6.QtGui import QAction, QActionGroup, QKeySequence
+from PySide6.QtGui import QAction, QActionGroup, QIcon, QKeySequence
 from PySide6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QHBoxLayout, QLabel, QMainWindow, QMenu, QProgressBar,
                                QPushButton, QSlider, QSpinBox, QStackedWidget, QTabWidget, QToolBar, QVBoxLayout,
                                QWidget)
@@ -25,6 +25,7 @@ from app.label_editor import LabelEditor
 from app.run_browser import RunBrowser
 from app.shortcuts import BY_NAME, SHORTCUTS
 from app.shortcuts_dialog import ShortcutsDialog
+import assets
 from app import reconstruction_panel, splits_panel
 from app.theme import apply_theme
 from app.welcome import WelcomePage
@@ -393,7 +394,7 @@ class MainWindow(QMainWindow):
         from app.paths import default_models_dir
         from labeling.segmenters.catalog import models_dir
 
-        return models_dir(None, default_models_dir())
+        return models_dir(self.settings.value("modelsDir") or None, default_models_dir())
 
     # ----- segmenter -----------------------------------------------------
 
@@ -437,6 +438,7 @@ class MainWindow(QMainWindow):
     def _choose_models_dir(self) -> None:
         folder = QFileDialog.getExistingDirectory(self, "Folder with NAME.encoder.onnx and NAME.decoder.onnx")
         if folder:
+            self.settings.setValue("modelsDir", folder)
             self.editor.models_dir = Path(folder)
 
     def _show_segmenter(self) -> None:
@@ -681,6 +683,8 @@ def run_app(project: str | None = None) -> int:
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setOrganizationName("barnlab")
     app.setApplicationName("barnlab")
+    app.setDesktopFileName("barnlab")
+    app.setWindowIcon(QIcon(str(Path(assets.__file__).parent / "barnlab.png")))
     apply_theme(app)
     install_excepthook()
     window = MainWindow()
