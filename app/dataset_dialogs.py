@@ -10,6 +10,7 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, 
                                QFormLayout, QHBoxLayout, QLabel, QLineEdit,
                                QProgressBar, QPushButton, QSpinBox, QVBoxLayout, QWidget)
 
+from app.dialog_buttons import ok_cancel
 from app.error_dialog import show_error
 from app.workers import Task, TaskRunner
 from labeling.errors import BarnlabError, Cancelled
@@ -93,11 +94,7 @@ class NewSplitDialog(QDialog):
         form.addRow("Test runs", runs_box)
         form.addRow("&Seed", self.seed)
         form.addRow("", self.replace)
-        buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
-        buttons.button(QDialogButtonBox.StandardButton.Ok).setText("Create")
-        buttons.accepted.connect(self.accept)
-        buttons.rejected.connect(self.reject)
-        form.addRow(buttons)
+        form.addRow(ok_cancel(self, "Create"))
 
     def _free_name(self) -> str:
         taken = {s.name for s in self.project.splits()}

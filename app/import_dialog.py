@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QDoubleSpinBox, QFileDialog, QFormLayout,
+from PySide6.QtWidgets import (QComboBox, QDialog, QDoubleSpinBox, QFileDialog, QFormLayout,
                                QHBoxLayout, QLineEdit, QPushButton, QSpinBox, QWidget)
 
+from app.dialog_buttons import ok_cancel
 from labeling.errors import BarnlabError
 from labeling.sources.tum import CAMERAS
 
@@ -69,11 +70,7 @@ class ImportDialog(QDialog):
         form.addRow("&Intrinsics", self.intrinsics)
         form.addRow("&Depth scale", self.depth_scale)
         form.addRow("Frame &rate", self.fps)
-        buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
-        buttons.button(QDialogButtonBox.StandardButton.Ok).setText("Import")
-        buttons.accepted.connect(self.accept)
-        buttons.rejected.connect(self.reject)
-        form.addRow(buttons)
+        form.addRow(ok_cancel(self, "Import"))
 
     def _browse_folder(self) -> None:
         path = QFileDialog.getExistingDirectory(self, "Recording folder")
