@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+from collections import OrderedDict
 from pathlib import Path
 from typing import Callable
 
@@ -26,6 +27,8 @@ from labeling.segmenters.base import Prompts, Proposal, Segmenter
 from labeling.segmenters.cache import EmbeddingCache
 
 PREFETCH_AHEAD = 3  # frames after the current one whose embeddings are computed in the background
+DECODE_AROUND = (-1, 1, 2, 3)  # frames, relative to the current one, decoded in the background for A / D
+FRAME_CACHE = 8  # decoded frames kept (least recently used dropped)
 UNDO_LIMIT = 200
 
 
@@ -51,6 +54,7 @@ class LabelEditor(QObject):
         self.embedder = TaskRunner(1, self)
         self.proposer = TaskRunner(1, self)
         self.jobs = TaskRunner(1, self)
+        self.decoder = TaskRunner(1, self)
         self.project: Project | None = None
         self.run: Run | None = None
         self.order: list[int] = []  # labeling frame indices of the run
@@ -72,6 +76,8 @@ class LabelEditor(QObject):
         self._embedding_jobs: dict[tuple[str, int], Task] = {}  # (run, frame) -> prefetch task
         self._embed_locks: dict[tuple[str, int], threading.Lock] = {}
         self._embed_locks_guard = threading.Lock()
+        self._frames: OrderedDict[tuple[str, int], Frame] = OrderedDict()  # (run, frame) -> decoded frame
+        self._frames_lock = threading.Lock()
         self._generation = 0
         self._reported: set[str] = set()
         self.stopped = False
@@ -125,6 +131,8 @@ class LabelEditor(QObject):
 
     def open_run(self, name: str) -> None:
         self.run = self.project.run(name)
+        with self._frames_lock:
+            self._frames.clear()
         self.order = [f.index for f in self.run.labeling_frames()]
         self.states = frame_states(self.project, name)
         self.index = None
@@ -149,7 +157,7 @@ class LabelEditor(QObject):
         self.prompts, self.proposal, self.selected_id = Prompts(), None, None
         self._generation += 1
         try:
-            self.frame = self.run.load(index)
+            self.frame = self._decoded(self.run, index)
         except BarnlabError as exc:
             self.frame = None
             self.error.emit(exc)
@@ -157,6 +165,7 @@ class LabelEditor(QObject):
         self.frameChanged.emit()
         self.annotationsChanged.emit()
         self.proposalChanged.emit()
+        self._prefetch_frames()
         self._prefetch()
 
     def show_frame(self, run_name: str, index: int) -> None:
@@ -335,7 +344,40 @@ class LabelEditor(QObject):
             self.proposal = proposal
             self.proposalChanged.emit()
 
-    # ----- background embeddings ---------------------------------------------
+    # ----- background decoding and embeddings ----------------------------------
+
+    def _decoded(self, run: Run, index: int) -> Frame:
+        """Frame ``index`` of ``run``: prefetched if it was, else decoded now (on the calling thread)."""
+        key = (run.name, index)
+        with self._frames_lock:
+            frame = self._frames.get(key)
+            if frame is not None:
+                self._frames.move_to_end(key)
+                return frame
+        frame = run.load(index)
+        with self._frames_lock:
+            if run is self.run:  # a frame of a run closed meanwhile is not kept
+                self._frames[key] = frame
+                while len(self._frames) > FRAME_CACHE:
+                    self._frames.popitem(last=False)
+        return frame
+
+    def _prefetch_frames(self) -> None:
+        """Decode the neighbours of the current frame in the background, so A / D show them at once."""
+        self.decoder.clear_queued()
+        position = self.order.index(self.index) if self.index in self.order else None
+        if position is None:
+            return
+        run = self.run
+        for offset in DECODE_AROUND:
+            if 0 <= position + offset < len(self.order):
+                index = self.order[position + offset]
+                with self._frames_lock:
+                    if (run.name, index) in self._frames:
+                        continue
+                # a frame that fails to decode is reported when it is shown
+                self.decoder.start(Task(lambda _progress, i=index: self._decoded(run, i), f"decoding frame {index}"))
+
 
     def _prefetch(self) -> None:
         if self.cache is None or self.index not in self.order:
@@ -346,7 +388,7 @@ class LabelEditor(QObject):
         for priority, index in enumerate(self.order[position:position + 1 + PREFETCH_AHEAD]):
             if index in self._embedded or (run.name, index) in self._embedding_jobs:
                 continue
-            task = Task(lambda _progress, i=index: self._embed(cache, run.name, run.load(i)),
+            task = Task(lambda _progress, i=index: self._embed(cache, run.name, self._decoded(run, i)),
                         f"embedding frame {index}")
             task.signals.finished.connect(lambda _e, r=run.name, i=index: self._embedding_done(r, i))
             task.signals.failed.connect(lambda exc, r=run.name, i=index: self._embedding_failed(r, i, exc))
@@ -422,7 +464,7 @@ class LabelEditor(QObject):
 
     def cancel_background(self) -> None:
         """Cancel all background work and wait for it (used before switching project)."""
-        for runner in (self.jobs, self.proposer, self.embedder):
+        for runner in (self.jobs, self.proposer, self.embedder, self.decoder):
             runner.shutdown()
         self._embedding_jobs = {}
 

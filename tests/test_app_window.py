@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+import threading
 import time
 from pathlib import Path
 
@@ -198,6 +199,29 @@ def test_frame_stepping_never_stalls_the_event_loop(qtbot, demo):
     assert cached[:4] == [0, 1, 2, 3]  # the current frame and the next ones were prefetched
     assert window.embedding_bar.value() == len(cached) and window.embedding_bar.maximum() == len(DEMO_FRAMES)
     assert len(segmenter.embedded) == len(set(segmenter.embedded))  # no frame embedded twice
+    window.close()
+
+
+def test_stepping_shows_frames_decoded_in_the_background(qtbot, demo):
+    """A / D show frames the decoder prefetched: the GUI thread decodes only the first frame it opens."""
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    window.open_project(demo)
+    editor = window.editor
+    decoded_on_gui: list[int] = []
+    load = editor.run.load
+
+    def recording_load(index):
+        if threading.current_thread() is threading.main_thread():
+            decoded_on_gui.append(index)
+        return load(index)
+
+    editor.run.load = recording_load
+    for step_key, expected in ((Qt.Key.Key_D, 1), (Qt.Key.Key_D, 2), (Qt.Key.Key_A, 1), (Qt.Key.Key_A, 0)):
+        qtbot.waitUntil(lambda: not editor.decoder.busy(), timeout=10000)
+        key(qtbot, window, step_key)
+        assert editor.index == expected
+        np.testing.assert_array_equal(editor.frame.color, load(expected).color)
+    assert decoded_on_gui == []
     window.close()
 
 
