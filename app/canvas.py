@@ -47,6 +47,7 @@ class Canvas(QGraphicsView):
         self._fitted = True
         self._image = QGraphicsPixmapItem()
         self._overlay = QGraphicsPixmapItem()
+        self._hover = QGraphicsPixmapItem()  # the outline of the mask under the cursor
         self._proposal = QGraphicsPathItem()
         self._prompts = QGraphicsItemGroup()
         self._rubber = QGraphicsRectItem()
@@ -56,7 +57,7 @@ class Canvas(QGraphicsView):
         self._cursor = QGraphicsEllipseItem()
         self._cursor.setPen(_cosmetic_pen("#ffffff", 1.2))
         self._cursor.hide()
-        for z, item in enumerate((self._image, self._overlay, self._proposal, self._stroke, self._prompts,
+        for z, item in enumerate((self._image, self._overlay, self._hover, self._proposal, self._stroke, self._prompts,
                                   self._rubber, self._cursor)):
             item.setZValue(z)
             self.scene().addItem(item)
@@ -80,8 +81,12 @@ class Canvas(QGraphicsView):
     def set_overlay(self, rgba: np.ndarray | None) -> None:
         self._overlay.setPixmap(QPixmap() if rgba is None else QPixmap.fromImage(to_qimage(rgba)))
 
+    def set_hover(self, rgba: np.ndarray | None) -> None:
+        self._hover.setPixmap(QPixmap() if rgba is None else QPixmap.fromImage(to_qimage(rgba)))
+
     def set_overlay_visible(self, visible: bool) -> None:
         self._overlay.setVisible(visible)
+        self._hover.setVisible(visible)
 
     def set_proposal(self, polygons: list[np.ndarray], color: str) -> None:
         """Draw the pending proposal: dashed outline and a hatched fill, unlike accepted masks."""
@@ -147,7 +152,7 @@ class Canvas(QGraphicsView):
         """Smooth scaling when zoomed out, sharp pixels when zoomed in (to see where the mask border is)."""
         sharp = self.transform().m11() >= 3
         mode = Qt.TransformationMode.FastTransformation if sharp else Qt.TransformationMode.SmoothTransformation
-        for item in (self._image, self._overlay):
+        for item in (self._image, self._overlay, self._hover):
             item.setTransformationMode(mode)
 
     # ----- mouse ---------------------------------------------------------

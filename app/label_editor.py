@@ -37,6 +37,7 @@ class LabelEditor(QObject):
     runChanged = Signal()
     frameChanged = Signal()
     annotationsChanged = Signal()  # the current frame's masks (or the selection) changed
+    hoverChanged = Signal()  # another annotation (or none) is under the cursor
     countsChanged = Signal()  # annotations were added or removed: labeled counts changed
     proposalChanged = Signal()
     statesChanged = Signal()
@@ -64,6 +65,7 @@ class LabelEditor(QObject):
         self.annotations: list[Annotation] = []  # of the current frame, drawn in this order
         self.masks: list[np.ndarray] = []
         self.selected_id: int | None = None
+        self.hovered_id: int | None = None  # the annotation under the cursor
         self.prompts = Prompts()
         self.proposal: Proposal | None = None
         self.class_name: str | None = None
@@ -154,7 +156,7 @@ class LabelEditor(QObject):
     def go_to(self, index: int) -> None:
         """Show frame ``index`` (prompts are cleared); an unreadable frame is reported and shown empty."""
         self.index = index
-        self.prompts, self.proposal, self.selected_id = Prompts(), None, None
+        self.prompts, self.proposal, self.selected_id, self.hovered_id = Prompts(), None, None, None
         self._generation += 1
         try:
             self.frame = self._decoded(self.run, index)
@@ -229,6 +231,21 @@ class LabelEditor(QObject):
         visible = [(a, m) for a, m in zip(self.annotations, self.masks) if a.class_name not in hidden]
         hit = overlay.annotation_at([m for _, m in visible], x, y)
         return None if hit is None else visible[hit][0]
+
+    def hover(self, annotation: Annotation | None) -> None:
+        """Note the annotation under the cursor (what Del acts on when nothing is selected)."""
+        hovered = None if annotation is None else annotation.id
+        if hovered != self.hovered_id:
+            self.hovered_id = hovered
+            self.hoverChanged.emit()
+
+    def hover_overlay(self, hidden: set[str]) -> np.ndarray | None:
+        """RGBA image with the bright outline of the annotation under the cursor, or None."""
+        colors = {c.name: c.color for c in self.classes()}
+        for annotation, mask in zip(self.annotations, self.masks):
+            if annotation.id == self.hovered_id and annotation.class_name not in hidden:
+                return overlay.hover_outline(mask, overlay.hex_rgb(colors[annotation.class_name]))
+        return None
 
     def select_annotation(self, annotation_id: int | None) -> None:
         self.selected_id = annotation_id

@@ -102,7 +102,7 @@ class MainWindow(QMainWindow):
         self.canvas.boxDrawn.connect(self.editor.set_box)
         self.canvas.strokeDrawn.connect(self.editor.stroke)
         self.canvas.hovered.connect(self._hover)
-        self.canvas.left.connect(lambda: self.position_label.setText(""))
+        self.canvas.left.connect(self._unhover)
         self.strip.frameChosen.connect(self.editor.go_to)
         self.welcome.newRequested.connect(self.new_project)
         self.welcome.openRequested.connect(self.choose_project)
@@ -267,6 +267,7 @@ class MainWindow(QMainWindow):
         e.runChanged.connect(self._show_run)
         e.frameChanged.connect(self._show_frame)
         e.annotationsChanged.connect(self._show_annotations)
+        e.hoverChanged.connect(self._show_hover)
         e.countsChanged.connect(self._show_counts)
         e.proposalChanged.connect(self._show_proposal)
         e.statesChanged.connect(self._show_states)
@@ -619,6 +620,10 @@ class MainWindow(QMainWindow):
 
     def _show_overlay(self) -> None:
         self.canvas.set_overlay(self.editor.overlay(self.opacity, self.classes_panel.hidden))
+        self._show_hover()
+
+    def _show_hover(self) -> None:
+        self.canvas.set_hover(self.editor.hover_overlay(self.classes_panel.hidden))
 
     def _show_annotations(self) -> None:
         self._show_overlay()
@@ -660,14 +665,19 @@ class MainWindow(QMainWindow):
             return
         h, w = e.frame.color.shape[:2]
         if not (0 <= x < w and 0 <= y < h):
-            self.position_label.setText("")
+            self._unhover()
             return
         depth = overlay.depth_at(e.frame.depth, x, y, e.run.depth_scale)
         text = f"x {int(x)}, y {int(y)}  ·  " + (f"depth {depth:.3f} m" if depth is not None else "no depth")
         under = e.annotation_at(x, y, self.classes_panel.hidden)
+        e.hover(under)
         if under is not None:
             text += f"  ·  {under.class_name} #{under.id}"
         self.position_label.setText(text)
+
+    def _unhover(self) -> None:
+        self.position_label.setText("")
+        self.editor.hover(None)
 
     # ----- closing -------------------------------------------------------
 

@@ -47,6 +47,21 @@ def compose_overlay(shape: tuple[int, int], layers: list[tuple[np.ndarray, Rgb]]
     return palette[index]
 
 
+def brighten(rgb: Rgb, amount: float = 0.55) -> Rgb:
+    """``rgb`` mixed with white: ``amount`` 0 keeps it, 1 gives white."""
+    return tuple(int(round(c + (255 - c) * amount)) for c in rgb)
+
+
+def hover_outline(mask: np.ndarray, rgb: Rgb, width: int = 2) -> np.ndarray:
+    """H×W×4 uint8 RGBA, transparent but for an opaque ``width``-pixel border of ``mask`` in a brightened ``rgb``.
+
+    Drawn above the overlay, it marks the mask under the cursor.
+    """
+    image = np.zeros((*mask.shape, 4), np.uint8)
+    image[mask_edge(mask, width)] = (*brighten(rgb), 255)
+    return image
+
+
 def mask_outline(mask: np.ndarray) -> list[np.ndarray]:
     """Boundary polygons (N×2 float x, y) of ``mask``: outer borders and holes, for an even-odd fill."""
     import cv2

@@ -19,7 +19,7 @@ from labeling.project import Project
 from tests.demo_subset import demo_subset_project
 from tests.doubles.segmenters import DiscSegmenterDouble
 from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture)
-from tests.app_gui import double_loader, key, make_window
+from tests.app_gui import double_loader, interior_point, key, make_window
 
 
 
@@ -274,4 +274,34 @@ def test_keyboard_selects_masks_and_the_classes_menu_hides_classes(qtbot, labele
     assert window.classes_panel.hidden == {"cow"}
     menu.aboutToShow.emit()
     assert not next(a for a in menu.actions() if a.text() == "Show cow").isChecked()
+    window.close()
+
+
+def test_the_mask_under_the_cursor_gets_a_bright_outline(qtbot, labeled):
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    window.open_project(labeled)
+    editor, canvas = window.editor, window.canvas
+    editor.go_to(0)  # the labeled frame
+    qtbot.wait(50)  # let the layout settle before mapping image pixels to the screen
+    top, mask = editor.annotations[-1], editor.masks[-1]  # drawn last: every pixel of it is visible
+    border = np.argwhere(overlay.mask_edge(mask, 2))[::7]
+    x, y = interior_point(np.pad(mask, 1))  # the image border counts as the mask's border
+    inside = (x - 0.5, y - 0.5)  # the pixel centre, shifted back from the padding
+    points = [canvas.mapFromScene(col + 0.5, row + 0.5) for row, col in border]
+
+    def colours():
+        image = canvas.viewport().grab().toImage()
+        return [image.pixelColor(p).name() for p in points], image.pixelColor(canvas.mapFromScene(*inside)).name()
+
+    plain_border, plain_inside = colours()
+    qtbot.mouseMove(canvas.viewport(), canvas.mapFromScene(*inside))
+    assert editor.hovered_id == top.id
+    assert f"{top.class_name} #{top.id}" in window.position_label.text()
+    lit_border, lit_inside = colours()
+    changed = sum(a != b for a, b in zip(plain_border, lit_border))
+    assert changed > 0.8 * len(points) and lit_inside == plain_inside
+    empty = np.argwhere(~np.any(editor.masks, axis=0))[0]
+    qtbot.mouseMove(canvas.viewport(), canvas.mapFromScene(empty[1] + 0.5, empty[0] + 0.5))
+    assert editor.hovered_id is None
+    assert colours() == (plain_border, plain_inside)
     window.close()
