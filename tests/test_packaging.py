@@ -41,7 +41,6 @@ def _spec_analysis() -> dict:
 
 @pytest.fixture(scope="module")
 def analysis() -> dict:
-    pytest.importorskip("PyInstaller")
     return _spec_analysis()
 
 
