@@ -13,9 +13,12 @@ from labeling.project import MOTIONS, Annotation, ClassInfo
 
 
 def swatch(color: str, size: int = 14) -> QIcon:
+    """A square of the class colour, shown unchanged in selected rows too (no highlight tint)."""
     pixmap = QPixmap(size, size)
     pixmap.fill(QColor(color))
-    return QIcon(pixmap)
+    icon = QIcon(pixmap)
+    icon.addPixmap(pixmap, QIcon.Mode.Selected)
+    return icon
 
 
 class ClassDialog(QDialog):

@@ -14,7 +14,7 @@ from typing import Callable
 from PySide6.QtCore import QSettings, Qt
 from PySide6.QtGui import QAction, QActionGroup, QIcon, QKeySequence
 from PySide6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QHBoxLayout, QLabel, QMainWindow, QMenu, QProgressBar,
-                               QPushButton, QSlider, QSpinBox, QStackedWidget, QTabWidget, QToolBar, QVBoxLayout,
+                               QPushButton, QSizePolicy, QSlider, QSpinBox, QStackedWidget, QTabWidget, QToolBar, QVBoxLayout,
                                QWidget)
 
 from app.canvas import TOOLS, Canvas
@@ -79,6 +79,8 @@ class MainWindow(QMainWindow):
         self.strip = FrameStrip()
         self.frame_label = QLabel()
         self.frame_label.setObjectName("frameLabel")
+        # long frame text is cut, not allowed to widen the window past small screens
+        self.frame_label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         label_page = QWidget()
         layout = QVBoxLayout(label_page)
         layout.setContentsMargins(0, 0, 0, 0)
@@ -606,8 +608,9 @@ class MainWindow(QMainWindow):
         state = STATE_TEXT[e.states.get(e.index, "todo")]
         labeled = sum(1 for s in e.states.values() if s != "todo")
         self.frame_label.setText(f"  {e.run.name}  ·  frame {e.index}  ({position} / {len(e.order)})  ·  "
-                                 f"t = {ref.timestamp - e.run.frames[0].timestamp:.3f} s  ·  {state}  ·  {labeled} of {len(e.order)} frames "
-                                 f"labeled, done or skipped")
+                                 f"t = {ref.timestamp - e.run.frames[0].timestamp:.3f} s  ·  {state}  ·  "
+                                 f"{len(e.order) - labeled} to do")
+        self.frame_label.setToolTip(f"{labeled} of {len(e.order)} frames labeled, done or skipped")
 
     def _show_image(self) -> None:
         frame = self.editor.frame

@@ -15,6 +15,7 @@ class RunBrowser(QTreeWidget):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setRootIsDecorated(False)
+        self.header().setStretchLastSection(False)  # the run name column takes the spare width
         self.setAlternatingRowColors(True)
         self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)

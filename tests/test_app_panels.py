@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PySide6.QtCore import Qt, QTimer
+from PySide6.QtGui import QImage
 from PySide6.QtWidgets import QApplication, QMessageBox
 
 from app.classes_panel import ClassDialog
@@ -305,3 +306,23 @@ def test_the_mask_under_the_cursor_gets_a_bright_outline(qtbot, labeled):
     assert editor.hovered_id is None
     assert colours() == (plain_border, plain_inside)
     window.close()
+
+
+@pytest.mark.parametrize("state", [Qt.CheckState.Checked, Qt.CheckState.Unchecked])
+def test_dark_theme_check_boxes_stand_out_from_the_window(qtbot, state):
+    from PySide6.QtWidgets import QCheckBox
+
+    from app.theme import DarkStyle, dark_palette
+
+    style = DarkStyle("Fusion")
+    box = QCheckBox("shown")
+    qtbot.addWidget(box)
+    box.setStyle(style)
+    box.setPalette(dark_palette())
+    box.setCheckState(state)
+    box.resize(box.sizeHint())
+    image = box.grab().toImage().convertToFormat(QImage.Format.Format_RGB888)
+    pixels = np.frombuffer(image.constBits(), np.uint8).reshape(image.height(), image.bytesPerLine())
+    indicator = pixels[:, :3 * image.height()].reshape(image.height(), image.height(), 3)  # the left square
+    window = np.array(overlay.hex_rgb(dark_palette().window().color().name()))
+    assert np.abs(indicator.astype(int) - window).sum(axis=2).max() > 280  # a clearly visible frame
