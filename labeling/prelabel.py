@@ -15,6 +15,7 @@ A class named ``background`` is never stored.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -103,14 +104,29 @@ def _read_class_file(model_path: Path) -> tuple[list[str], tuple[int, int] | Non
     return classes, tuple(size) if size else None
 
 
+@dataclass(frozen=True)
+class Prelabeled:
+    """What :func:`prelabel` did."""
+
+    stored: int  # new ``model`` annotations
+    replaced: int  # earlier automatic annotations they replaced
+    skipped: list[tuple[int, str]]  # (frame, class) a person already labeled, left alone
+
+
 def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None = None,
-             progress: Progress = silent) -> int:
+             progress: Progress = silent, overwrite: bool = False) -> Prelabeled:
     """Store the model's masks for ``frames`` of ``run`` (default: its labeling frames) as source ``model``.
 
     Static classes get one annotation per frame, moving classes one per connected
-    component (instance). All annotations are written in one transaction at the
-    end, so a cancelled run stores nothing. Returns the number stored.
+    component (instance). On each frame they replace the earlier ``model``
+    annotations of the model's classes; a class a person labeled there (source
+    ``prompt`` or ``manual``) is skipped, unless ``overwrite``: then ``model`` and
+    ``propagated`` annotations are replaced and the person's kept. Nothing is
+    written until every frame is predicted (a cancelled run stores nothing); each
+    frame is then replaced in one transaction.
     """
+    from labeling.project import HUMAN_SOURCES
+
     model = SemanticModel(model_path)
     known = {c.name: c for c in project.classes()}
     unknown = [c for c in model.classes if c != BACKGROUND and c not in known]
@@ -122,15 +138,25 @@ def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None
     for index in indices:
         if not 0 <= index < len(source.frames):
             raise BarnlabError(f"run {run!r} has no frame {index} (frames 0-{len(source.frames) - 1})")
-    rows = []
+    sources = ("model", "propagated") if overwrite else ("model",)
+    named = [c for c in model.classes if c != BACKGROUND]
+    plans, skipped = [], []  # (frame, classes replaced, new items) per frame
     for done, index in enumerate(indices):
         progress(done, len(indices), f"frame {index}")
-        for name, mask in model.masks(source.load(index)).items():
-            parts = instances(mask) if known[name].motion == "moving" else [mask]
-            rows += [(run, index, name, rle.encode(part), "model", {"model": model.path.name}) for part in parts]
-    count = project.add_annotations(rows)
-    progress(len(indices), len(indices), f"{count} masks")
-    return count
+        human = {a.class_name for a in project.annotations(run, index) if a.source in HUMAN_SOURCES}
+        classes = [c for c in named if overwrite or c not in human]
+        skipped += [(index, c) for c in named if c not in classes]
+        found = model.masks(source.load(index)) if classes else {}
+        items = [(name, rle.encode(part), "model", {"model": model.path.name})
+                 for name in classes if name in found
+                 for part in (instances(found[name]) if known[name].motion == "moving" else [found[name]])]
+        plans.append((index, classes, items))
+    stored = replaced = 0
+    for index, classes, items in plans:
+        removed, added = project.replace_annotations(run, index, classes, sources, items)
+        stored, replaced = stored + len(added), replaced + len(removed)
+    progress(len(indices), len(indices), f"{stored} masks")
+    return Prelabeled(stored, replaced, skipped)
 
 
 def instances(mask: np.ndarray, min_area: int = MIN_INSTANCE_AREA) -> list[np.ndarray]:

@@ -25,6 +25,7 @@ from labeling.run import FrameRef, Intrinsics, Run
 DB_NAME = "barnlab.sqlite"
 CACHE_NAME = "cache"
 SOURCES = ("prompt", "manual", "propagated", "model", "groundtruth", "imported")
+HUMAN_SOURCES = ("prompt", "manual")  # made by a person in the editor: automatic runs never replace them
 FRAME_STATUSES = ("todo", "in_progress", "done", "skipped")
 DEFAULT_CLASSES = (("cow", "#e6194b", 2), ("silage", "#3cb44b", 1))
 # How a class moves between frames: "moving" objects are propagated by prompting the
@@ -374,37 +375,52 @@ class Project:
     def add_annotation(self, run: str, frame_index: int, class_name: str, mask: np.ndarray | dict,
                        source: str, prompts: dict | None = None) -> Annotation:
         """Store one mask (bool array or COCO RLE) as a new annotation, committed on return."""
-        rle = mask if isinstance(mask, dict) else masks.encode(mask)
-        if source not in SOURCES:
-            raise BarnlabError(f"unknown annotation source {source!r}; use one of {', '.join(SOURCES)}")
-        frame_id = self._frame_id(run, frame_index)
-        class_id = self.class_info(class_name).id
-        now = time.time()
+        rows = self._annotation_rows([(run, frame_index, class_name, mask, source, prompts or {})])
         with self._transaction() as db:
-            cursor = db.execute(
-                "INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                (frame_id, class_id, json.dumps(rle), masks.area(rle), source, json.dumps(prompts or {}), now, now))
-        return self.annotation(cursor.lastrowid)
+            (annotation_id,) = _insert_annotations(db, rows)
+        return self.annotation(annotation_id)
 
     def add_annotations(self, items: Iterable[tuple[str, int, str, dict, str, dict]]) -> int:
         """Bulk insert ``(run, frame_index, class, rle, source, prompts)`` rows in one transaction."""
+        rows = self._annotation_rows(items)
+        with self._transaction() as db:
+            _insert_annotations(db, rows)
+        return len(rows)
+
+    def replace_annotations(self, run: str, frame_index: int, classes: Iterable[str], sources: Iterable[str],
+                            new_items: Iterable[tuple[str, np.ndarray | dict, str, dict]]
+                            ) -> tuple[list[Annotation], list[Annotation]]:
+        """Swap the frame's annotations of ``classes`` whose source is in ``sources`` for ``new_items``.
+
+        ``new_items`` holds ``(class, mask or RLE, source, prompts)``. Deleting and
+        inserting is one transaction, so a failure leaves the old annotations.
+        Returns ``(removed, added)``; :meth:`restore_annotation` brings removed ones back.
+        """
+        classes, sources = set(classes), set(sources)
+        rows = self._annotation_rows((run, frame_index, *item) for item in new_items)
+        with self._transaction() as db:
+            removed = [a for a in self.annotations(run, frame_index) if a.class_name in classes and a.source in sources]
+            db.executemany("DELETE FROM annotations WHERE id = ?", [(a.id,) for a in removed])
+            added = _insert_annotations(db, rows)
+        return removed, [self.annotation(i) for i in added]
+
+    def _annotation_rows(self, items: Iterable[tuple[str, int, str, np.ndarray | dict, str, dict]]) -> list[tuple]:
+        """Checked INSERT rows for ``(run, frame_index, class, mask or RLE, source, prompts)`` items."""
         frame_ids = {}
         class_ids = {c.name: c.id for c in self.classes()}
         now = time.time()
         rows = []
-        for run, index, class_name, rle, source, prompts in items:
+        for run, index, class_name, mask, source, prompts in items:
+            if source not in SOURCES:
+                raise BarnlabError(f"unknown annotation source {source!r}; use one of {', '.join(SOURCES)}")
             if (run, index) not in frame_ids:
                 frame_ids[(run, index)] = self._frame_id(run, index)
             if class_name not in class_ids:
                 self.class_info(class_name)
+            rle = mask if isinstance(mask, dict) else masks.encode(mask)
             rows.append((frame_ids[(run, index)], class_ids[class_name], json.dumps(rle), masks.area(rle),
                          source, json.dumps(prompts), now, now))
-        with self._transaction() as db:
-            db.executemany(
-                "INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?, ?)", rows)
-        return len(rows)
+        return rows
 
     def update_annotation(self, annotation_id: int, mask: np.ndarray | dict, source: str | None = None,
                           prompts: dict | None = None) -> Annotation:
@@ -512,6 +528,12 @@ class Project:
 def _check_motion(motion: str) -> None:
     if motion not in MOTIONS:
         raise BarnlabError(f"unknown class motion {motion!r}; use one of {', '.join(MOTIONS)}")
+
+
+def _insert_annotations(db: sqlite3.Connection, rows: list[tuple]) -> list[int]:
+    """Insert rows from :meth:`Project._annotation_rows` inside an open transaction; returns the new ids."""
+    return [db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
+                       " VALUES (?, ?, ?, ?, ?, ?, ?, ?)", row).lastrowid for row in rows]
 
 
 def _annotation(row) -> Annotation:

@@ -285,17 +285,30 @@ def relative_pose(run: Run, source: Frame, target: Frame, source_dynamic: np.nda
 # ----- the project-level operation ---------------------------------------
 
 
+@dataclass(frozen=True)
+class Propagated:
+    """What :func:`propagate` did on the target frame."""
+
+    created: list  # the new ``propagated`` annotations (labeling.project.Annotation)
+    replaced: list  # earlier automatic annotations they replaced (for undo: Project.restore_annotation)
+    skipped: list[str]  # classes left alone because a person already labeled them on the target frame
+
+
 def propagate(project, run: str, from_index: int, to_index: int, classes: list[str] | None = None,
               segmenter_name: str = "builtin", models_dir=None,
-              target_from_source: np.ndarray | None = None, warp: WarpConfig = WarpConfig()) -> list:
-    """Propagate the annotations of frame ``from_index`` to ``to_index``; returns the stored annotations.
+              target_from_source: np.ndarray | None = None, warp: WarpConfig = WarpConfig(),
+              overwrite: bool = False) -> Propagated:
+    """Propagate the annotations of frame ``from_index`` to ``to_index``.
 
-    ``classes`` limits the classes (default: all on the source frame). Results are
-    stored in one transaction with source ``propagated``; their prompts record the
-    source frame and annotation, the method, and the segmenter prompts or the pose used.
+    ``classes`` limits the classes (default: all on the source frame). Results
+    replace the target's earlier ``propagated`` annotations of those classes in one
+    transaction; their prompts record the source frame and annotation, the method,
+    and the segmenter prompts or the pose used. A class a person already labeled
+    on the target (source ``prompt`` or ``manual``) is skipped, unless ``overwrite``:
+    then ``propagated`` and ``model`` annotations are replaced and the person's kept.
     ``target_from_source`` overrides the odometry pose for static classes.
     """
-    from labeling import masks
+    from labeling.project import HUMAN_SOURCES
     from labeling.segmenters.cache import EmbeddingCache
     from labeling.segmenters.catalog import load_segmenter, models_dir as resolve_models_dir
 
@@ -314,6 +327,11 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
     if not selected:
         raise BarnlabError(f"frame {from_index} of run {run!r} has no annotations"
                            + (f" of class {', '.join(classes)}" if classes else "") + " to propagate")
+    human = {a.class_name for a in project.annotations(run, to_index) if a.source in HUMAN_SOURCES}
+    skipped = [] if overwrite else sorted(human & {a.class_name for a in selected})
+    selected = [a for a in selected if a.class_name not in skipped]
+    if not selected:
+        return Propagated([], [], skipped)
     source, target = the_run.load(from_index), the_run.load(to_index)
     segmenter = load_segmenter(segmenter_name, resolve_models_dir(models_dir))
     embedding = EmbeddingCache(project.cache_dir, segmenter).get(run, target)
@@ -351,6 +369,7 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
                 rows.append((annotation.class_name, mask,
                              {**origin(annotation), "method": "depth_warp", "segmenter": segmenter.name,
                               "target_from_source": np.asarray(pose).round(6).tolist()}))
-    stored = project.add_annotations((run, to_index, name, masks.encode(mask), "propagated", prompts)
-                                     for name, mask, prompts in rows)
-    return project.annotations(run, to_index)[-stored:] if stored else []
+    replaced, created = project.replace_annotations(
+        run, to_index, {a.class_name for a in selected}, ("propagated", "model") if overwrite else ("propagated",),
+        [(name, mask, "propagated", prompts) for name, mask, prompts in rows])
+    return Propagated(created, replaced, skipped)

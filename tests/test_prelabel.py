@@ -164,8 +164,9 @@ def colour_project(tmp_path):
 def test_prelabel_stores_instances_and_static_classes(colour_project, tmp_path):
     path = semantic_test_double(tmp_path / "m.onnx")
     calls = []
-    count = prelabel(colour_project, "r", path, progress=lambda d, t, s: calls.append((d, t)))
-    assert count == 2 * 3  # frames 0 and 2 (labeling frames): two cows and one silage each
+    done = prelabel(colour_project, "r", path, progress=lambda d, t, s: calls.append((d, t)))
+    assert done.stored == 2 * 3  # frames 0 and 2 (labeling frames): two cows and one silage each
+    assert done.replaced == 0 and done.skipped == []
     assert calls[-1] == (2, 2)
     stored = colour_project.annotations("r")
     assert {a.frame_index for a in stored} == {0, 2}
@@ -174,6 +175,52 @@ def test_prelabel_stores_instances_and_static_classes(colour_project, tmp_path):
     assert sorted(a.area for a in cows) == [400, 400]
     silage = [a for a in stored if a.class_name == "silage"]
     assert [a.area for a in silage] == [15 * 80, 15 * 80]
+
+
+def test_prelabel_twice_replaces_model_masks_and_keeps_a_persons(colour_project, tmp_path):
+    path = semantic_test_double(tmp_path / "m.onnx")
+    prelabel(colour_project, "r", path)
+    first = {a.id for a in colour_project.annotations("r")}
+    again = prelabel(colour_project, "r", path)
+    assert (again.stored, again.replaced) == (6, 6)
+    stored = colour_project.annotations("r")
+    assert len(stored) == 6 and not first & {a.id for a in stored}
+    person = np.zeros((60, 80), bool)
+    person[10:30, 5:25] = True
+    manual = colour_project.add_annotation("r", 0, "cow", person, "manual")
+    drafted = colour_project.add_annotation("r", 2, "silage", person, "propagated")
+    kept = prelabel(colour_project, "r", path)
+    assert kept.skipped == [(0, "cow")] and kept.stored == 1 + 3  # frame 0 silage, frame 2 everything
+    cows_0 = colour_project.annotations("r", 0, "cow")
+    assert manual in cows_0 and len(cows_0) == 3  # the earlier model cows of frame 0 are left alone too
+    assert drafted in colour_project.annotations("r", 2, "silage")  # not a model mask: kept by default
+    forced = prelabel(colour_project, "r", path, overwrite=True)
+    assert forced.skipped == [] and forced.replaced == 2 + 1 + 3 + 1  # frame 0 cows, silage; frame 2 all + draft
+    assert [a.source for a in colour_project.annotations("r", 0, "cow")].count("model") == 2
+    assert manual in colour_project.annotations("r", 0, "cow")
+    assert drafted not in colour_project.annotations("r", 2)
+
+
+def test_prelabel_replace_is_one_transaction_per_frame(colour_project, tmp_path):
+    """A failure while the new masks of a frame are inserted leaves that frame's old masks in place."""
+    import sqlite3
+
+    from labeling.project import DB_NAME
+
+    path = semantic_test_double(tmp_path / "m.onnx")
+    prelabel(colour_project, "r", path)
+    before = colour_project.annotations("r", 2)
+    db = sqlite3.connect(colour_project.folder / DB_NAME)
+    db.execute("CREATE TRIGGER crash_double BEFORE INSERT ON annotations"  # fails after frame 2's cows are in
+               " WHEN NEW.class_id = (SELECT id FROM classes WHERE name = 'silage')"
+               " AND NEW.frame_id = (SELECT id FROM frames WHERE idx = 2)"
+               " BEGIN SELECT RAISE(ABORT, 'simulated crash'); END")
+    db.commit()
+    db.close()
+    with pytest.raises(sqlite3.DatabaseError, match="simulated crash"):
+        prelabel(colour_project, "r", path)
+    assert colour_project.annotations("r", 2) == before
+    assert len(colour_project.annotations("r", 0)) == 3  # frame 0 was replaced, in its own transaction
 
 
 def test_prelabel_rejects_unknown_class_names(colour_project, tmp_path):
@@ -191,6 +238,13 @@ def test_cli_prelabel_frame_list(colour_project, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "3 masks" in result.stdout
     assert {a.frame_index for a in colour_project.annotations("r")} == {1}
+    colour_project.add_annotation("r", 1, "cow", np.ones((60, 80), bool), "manual")
+    result = subprocess.run([sys.executable, "-m", "app.cli", "prelabel", str(colour_project.folder), "--run", "r",
+                             "--model-file", str(path), "--frames", "1"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "stored 1 masks, replacing 1 earlier" in result.stdout
+    assert "skipped 1 class(es) on 1 frame(s)" in result.stdout
+    assert len(colour_project.annotations("r", 1)) == 1 + 2 + 1  # the person's cow, the first run's cows, silage
 
 
 def test_cli_prelabel_missing_json_is_one_line_error(colour_project, tmp_path):

@@ -51,7 +51,8 @@ def test_static_warp_with_known_pose_matches_exact_mask(demo):
 
 
 def test_propagate_static_with_known_pose_reaches_high_iou(demo):
-    made = propagate(demo.project, "demo", 0, 1, classes=["silage"], target_from_source=relative(demo.poses, 0, 1))
+    made = propagate(demo.project, "demo", 0, 1, classes=["silage"],
+                     target_from_source=relative(demo.poses, 0, 1)).created
     assert [a.class_name for a in made] == ["silage"]
     assert made[0].source == "propagated"
     assert made[0].prompts["from"]["frame"] == 0
@@ -66,7 +67,7 @@ def test_propagate_static_with_known_pose_reaches_high_iou(demo):
 @pytest.mark.parametrize("target", [1, 2])
 def test_propagate_static_with_odometry_pose(demo, target):
     """One labeled step, and two (38 cm: odometry chains through the frame between, else it fails to converge)."""
-    made = propagate(demo.project, "demo", 0, target, classes=["silage"])
+    made = propagate(demo.project, "demo", 0, target, classes=["silage"]).created
     pose = np.array(made[0].prompts["target_from_source"])
     truth = relative(demo.poses, 0, target)
     assert np.linalg.norm(pose[:3, 3] - truth[:3, 3]) < 0.02
@@ -76,7 +77,7 @@ def test_propagate_static_with_odometry_pose(demo, target):
 
 
 def test_propagate_cows_with_builtin_segmenter(demo):
-    made = propagate(demo.project, "demo", 0, 1, classes=["cow"])
+    made = propagate(demo.project, "demo", 0, 1, classes=["cow"]).created
     cows_before = exact_masks(demo.run, 0)["cow"]
     truth = exact_masks(demo.run, 1)["cow"]
     assert len(made) == len(cows_before) >= 2
@@ -85,6 +86,30 @@ def test_propagate_cows_with_builtin_segmenter(demo):
     copied = [max(iou(m, t) for t in truth) for m in cows_before]  # the source masks left where they were
     assert np.mean(scores) > 0.7 and np.mean(scores) > np.mean(copied) + 0.2
     for annotation in made:
+        demo.project.delete_annotation(annotation.id)
+
+
+def test_propagate_twice_replaces_its_masks_and_keeps_a_persons(demo):
+    pose = relative(demo.poses, 0, 1)
+    first = propagate(demo.project, "demo", 0, 1, target_from_source=pose)
+    again = propagate(demo.project, "demo", 0, 1, target_from_source=pose)
+    assert sorted(a.id for a in again.replaced) == sorted(a.id for a in first.created)
+    assert demo.project.annotations("demo", 1) == again.created and again.skipped == []
+    person = exact_masks(demo.run, 1)["cow"][0]
+    manual = demo.project.add_annotation("demo", 1, "cow", person, "manual")
+    model = demo.project.add_annotation("demo", 1, "silage", exact_masks(demo.run, 1)["silage"][0], "model")
+    kept = propagate(demo.project, "demo", 0, 1, target_from_source=pose)
+    assert kept.skipped == ["cow"] and [a.class_name for a in kept.created] == ["silage"]
+    on_target = demo.project.annotations("demo", 1)
+    assert manual in on_target and model in on_target  # a person's and the model's masks stay
+    earlier_cows = {a.id for a in again.created if a.class_name == "cow"}
+    assert earlier_cows and earlier_cows <= {a.id for a in on_target}  # a skipped class is left as it was
+    forced = propagate(demo.project, "demo", 0, 1, target_from_source=pose, overwrite=True)
+    assert forced.skipped == [] and model in forced.replaced and manual not in forced.replaced
+    on_target = demo.project.annotations("demo", 1)
+    assert manual in on_target and {a.source for a in on_target} == {"manual", "propagated"}
+    assert len(on_target) == 1 + len(forced.created)
+    for annotation in on_target:
         demo.project.delete_annotation(annotation.id)
 
 
@@ -158,6 +183,11 @@ def test_cli_propagate(demo):
     after = demo.project.annotations("demo", 2)
     assert len(after) == before + 1 and after[-1].source == "propagated"
     result = subprocess.run([sys.executable, "-m", "app.cli", "propagate", str(demo.project.folder), "--run", "demo",
+                             "--from", "0", "--to", "2", "--class", "silage"], capture_output=True, text=True)
+    assert result.returncode == 0 and "replacing 1 earlier" in result.stdout, result.stderr
+    again = demo.project.annotations("demo", 2)
+    assert len(again) == len(after) and again[-1].created > after[-1].created
+    result = subprocess.run([sys.executable, "-m", "app.cli", "propagate", str(demo.project.folder), "--run", "demo",
                              "--from", "1", "--to", "1"], capture_output=True, text=True)
     assert result.returncode == 1 and "both frame 1" in result.stderr
 
@@ -169,7 +199,7 @@ def test_propagate_cows_with_sam_test_double(demo, tmp_path, contract):
 
     name = f"double-{contract}"  # the embedding cache is keyed by model name
     sam_onnx_doubles.write_pair(tmp_path, name, contract)
-    made = propagate(demo.project, "demo", 0, 1, classes=["cow"], segmenter_name=name, models_dir=tmp_path)
+    made = propagate(demo.project, "demo", 0, 1, classes=["cow"], segmenter_name=name, models_dir=tmp_path).created
     try:
         assert len(made) == len(exact_masks(demo.run, 0)["cow"])
         assert {a.prompts["segmenter"] for a in made} == {name}

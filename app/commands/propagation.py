@@ -16,6 +16,9 @@ def register(sub) -> None:
     p.add_argument("--model", default="builtin", metavar="NAME",
                    help="segmenter that re-segments cows and grows silage into new view (default: builtin)")
     p.add_argument("--models", metavar="DIR", help="models folder (default: $BARNLAB_MODELS or the user folder)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="also propagate classes a person labeled on frame J, replacing its propagated and model "
+                        "masks (the person's are always kept; default: skip those classes)")
     p.set_defaults(run=_propagate)
 
     p = sub.add_parser("prelabel", help="propose all masks of frames with a semantic segmentation ONNX model")
@@ -25,6 +28,9 @@ def register(sub) -> None:
                    help="model with M.json beside it naming the classes")
     p.add_argument("--frames", default="labeled", metavar="labeled|all|I,J,...",
                    help="frames selected for labeling (default), every frame, or a list of indices")
+    p.add_argument("--overwrite", action="store_true",
+                   help="also label classes a person labeled on a frame, replacing its model and propagated "
+                        "masks (the person's are always kept; default: skip those)")
     p.set_defaults(run=_prelabel)
 
 
@@ -36,12 +42,17 @@ def _propagate(args) -> int:
 
     with Project.open(args.dir) as project:
         made = propagate(project, args.run_name, args.source, args.target, classes=args.classes,
-                         segmenter_name=args.model, models_dir=models_dir(args.models, default_models_dir()))
+                         segmenter_name=args.model, models_dir=models_dir(args.models, default_models_dir()),
+                         overwrite=args.overwrite)
     counts: dict[str, int] = {}
-    for annotation in made:
+    for annotation in made.created:
         counts[annotation.class_name] = counts.get(annotation.class_name, 0) + 1
     summary = ", ".join(f"{n} {name}" for name, n in counts.items()) or "nothing"
-    print(f"propagated {summary} from frame {args.source} to frame {args.target}")
+    print(f"propagated {summary} from frame {args.source} to frame {args.target}"
+          + (f" (replacing {len(made.replaced)} earlier automatic masks)" if made.replaced else ""))
+    if made.skipped:
+        print(f"skipped {', '.join(made.skipped)}: already labeled by a person on frame {args.target} "
+              "(--overwrite propagates them beside the person's masks)")
     return 0
 
 
@@ -52,8 +63,14 @@ def _prelabel(args) -> int:
 
     with Project.open(args.dir) as project:
         frames = _frame_selection(args.frames, len(project.run(args.run_name).frames))
-        count = prelabel(project, args.run_name, args.model_file, frames=frames, progress=ProgressBar("prelabel"))
-    print(f"stored {count} masks")
+        done = prelabel(project, args.run_name, args.model_file, frames=frames, progress=ProgressBar("prelabel"),
+                        overwrite=args.overwrite)
+    print(f"stored {done.stored} masks" + (f", replacing {done.replaced} earlier ones" if done.replaced else ""))
+    if done.skipped:
+        frames_skipped = sorted({index for index, _ in done.skipped})
+        print(f"skipped {len(done.skipped)} class(es) on {len(frames_skipped)} frame(s) a person already labeled "
+              f"(frames {', '.join(map(str, frames_skipped[:10]))}{' ...' if len(frames_skipped) > 10 else ''}; "
+              "--overwrite labels them beside the person's masks)")
     return 0
 
 

@@ -70,7 +70,7 @@ def run_chain(project: Project, labeled: list[int], classes: list[str], pose_sou
         pose = groundtruth_pose(run, trajectory, source, target) if trajectory is not None else None
         began = time.perf_counter()
         made = propagate(project, "demo", source, target, classes=classes, segmenter_name=args.model,
-                         models_dir=args.models, target_from_source=pose)
+                         models_dir=args.models, target_from_source=pose).created
         seconds = time.perf_counter() - began
         for annotation in made:
             instance[annotation.id] = instance[annotation.prompts["from"]["annotation"]]
