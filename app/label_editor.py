@@ -22,6 +22,7 @@ from labeling import mask_edit, overlay
 from labeling.errors import BarnlabError, Cancelled
 from labeling.frame_state import frame_states, next_unlabeled
 from labeling.project import Annotation, ClassInfo, Project
+from labeling.propagation import Propagated, propagate
 from labeling.run import Frame, Run
 from labeling.segmenters.base import Prompts, Proposal, Segmenter
 from labeling.segmenters.cache import EmbeddingCache
@@ -456,19 +457,19 @@ class LabelEditor(QObject):
         segmenter_name, models_dir = self.segmenter_name, self.models_dir
 
         def job(_progress):
-            from labeling.propagation import propagate
-
             with Project.open(folder) as project:
                 return propagate(project, run_name, start, target, segmenter_name=segmenter_name,
                                  models_dir=models_dir)
 
         text = f"Propagate frame {start} → {target}"
-        self.run_job(job, text, lambda created: self._propagated(run_name, target, created, text))
+        self.run_job(job, text, lambda made: self._propagated(run_name, target, made, text))
 
-    def _propagated(self, run_name: str, target: int, created: list[Annotation], text: str) -> None:
+    def _propagated(self, run_name: str, target: int, made: Propagated, text: str) -> None:
         self.show_frame(run_name, target)
-        self.undo_stack.push(PropagationCommand(self, list(created), text))
-        self.message.emit(f"{text}: {len(created)} masks")
+        self.undo_stack.push(PropagationCommand(self, made.created, made.replaced, text))
+        replaced = f", replacing {len(made.replaced)} earlier" if made.replaced else ""
+        skipped = f"; kept your {', '.join(made.skipped)}" if made.skipped else ""
+        self.message.emit(f"{text}: {len(made.created)} masks{replaced}{skipped}")
 
     def run_job(self, function: Callable, text: str, on_done: Callable) -> Task:
         """Run long work (import, demo, propagation) in the background with progress in the status bar."""

@@ -124,23 +124,29 @@ class FrameStatusCommand(QUndoCommand):
 
 
 class PropagationCommand(QUndoCommand):
-    """Annotations a propagation wrote (already stored when pushed): undo deletes them, redo restores them."""
+    """A propagation's edit (already stored when pushed): undo deletes what it created and restores what it
+    replaced, redo the reverse."""
 
-    def __init__(self, editor: "LabelEditor", created: list[Annotation], text: str):
+    def __init__(self, editor: "LabelEditor", created: list[Annotation], replaced: list[Annotation], text: str):
         super().__init__(text)
         self.editor = editor
-        self.created = created
+        self.created, self.replaced = created, replaced
         self._stored = True
+
+    def _swap(self, remove: list[Annotation], restore: list[Annotation]) -> None:
+        for annotation in remove:
+            self.editor.project.delete_annotation(annotation.id)
+        for annotation in restore:
+            self.editor.project.restore_annotation(annotation)
+        self.editor.annotations_changed()
 
     def redo(self) -> None:
         if not self._stored:
-            for annotation in self.created:
-                self.editor.project.restore_annotation(annotation)
+            self._swap(self.replaced, self.created)
             self._stored = True
-        self.editor.annotations_changed()
+        else:
+            self.editor.annotations_changed()
 
     def undo(self) -> None:
-        for annotation in self.created:
-            self.editor.project.delete_annotation(annotation.id)
+        self._swap(self.created, self.replaced)
         self._stored = False
-        self.editor.annotations_changed()
