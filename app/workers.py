@@ -65,6 +65,7 @@ class TaskRunner(QObject):
         super().__init__(parent)
         self.pool = QThreadPool(self)
         self.pool.setMaxThreadCount(threads)
+        self.pool.setExpiryTimeout(0)  # a fresh thread per task: Open3D (pybind11) crashes on a reused Qt thread
         self._tasks: set[Task] = set()
 
     def start(self, task: Task, priority: int = 0) -> Task:

@@ -121,17 +121,13 @@ def test_propagate_fills_the_next_frame_and_undoes(qtbot, labeled):
     editor.undo_stack.redo()
     first = editor.project.annotations("demo", 1)
     assert len(first) == count
-    for annotation in editor.project.annotations("demo", 0, "silage"):  # cows only: a second odometry run
-        editor.project.delete_annotation(annotation.id)  # in the GUI crashes Open3D (see the report)
     editor.go_to(0)
-    key(qtbot, window, Qt.Key.Key_G)  # again: replaces the first propagation's cows
+    key(qtbot, window, Qt.Key.Key_G)  # again (Open3D odometry on a second job thread): replaces the first masks
     qtbot.waitUntil(lambda: editor.undo_stack.count() == 2 and editor.index == 1, timeout=60000)
     second = editor.project.annotations("demo", 1)
-    assert len(second) == count and [a for a in first if a.class_name == "silage"] == [
-        a for a in second if a.class_name == "silage"]
-    assert {a.created for a in second if a.class_name == "cow"}.isdisjoint(a.created for a in first)
+    assert len(second) == count and {a.created for a in second}.isdisjoint(a.created for a in first)
     stored = lambda: [(a.id, a.rle, a.created) for a in editor.project.annotations("demo", 1)]  # noqa: E731
-    editor.undo_stack.undo()  # the first propagation's cows come back
+    editor.undo_stack.undo()  # the first propagation's masks come back
     assert stored() == [(a.id, a.rle, a.created) for a in first] and len(editor.annotations) == count
     editor.undo_stack.redo()
     assert stored() == [(a.id, a.rle, a.created) for a in second]
