@@ -197,7 +197,8 @@ def test_frame_stepping_never_stalls_the_event_loop(qtbot, demo):
     qtbot.waitUntil(lambda: not editor.embedder.busy() and not editor.proposer.busy(), timeout=10000)
     cached = [i for i in editor.order if editor.cache.has("demo", i)]
     assert cached[:4] == [0, 1, 2, 3]  # the current frame and the next ones were prefetched
-    assert window.embedding_bar.value() == len(cached) and window.embedding_bar.maximum() == len(DEMO_FRAMES)
+    qtbot.waitUntil(lambda: window.embedding_bar.value() == len(cached), timeout=5000)  # the bar follows its signal
+    assert window.embedding_bar.maximum() == len(DEMO_FRAMES)
     assert len(segmenter.embedded) == len(set(segmenter.embedded))  # no frame embedded twice
     window.close()
 
