@@ -153,6 +153,8 @@ def warp_static_mask(mask: np.ndarray, source_depth: np.ndarray, target_depth: n
     """
     import cv2
 
+    from labeling.mask_edit import remove_small_components
+
     h, w = mask.shape
     z = source_depth.astype(np.float32) / depth_scale
     measured = mask & (z > 0)
@@ -180,7 +182,7 @@ def warp_static_mask(mask: np.ndarray, source_depth: np.ndarray, target_depth: n
         warped &= (seen == 0) | (np.abs(seen - expected) <= tolerance)
         warped = cv2.morphologyEx(warped.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
         warped &= (seen == 0) | (seen >= expected - tolerance)  # closing must not re-cover occluders
-    return _drop_small(warped, config.min_component)
+    return remove_small_components(warped, config.min_component)
 
 
 def unseen_in_source(target_depth: np.ndarray, source_depth: np.ndarray, intrinsics: Intrinsics,
@@ -235,14 +237,6 @@ def _nearest_fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
     _, labels = cv2.distanceTransformWithLabels((~valid).astype(np.uint8), cv2.DIST_L2, 3,
                                                 labelType=cv2.DIST_LABEL_PIXEL)
     return values[valid][labels - 1]
-
-
-def _drop_small(mask: np.ndarray, min_area: int) -> np.ndarray:
-    import cv2
-
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    keep = [i for i in range(1, count) if stats[i, cv2.CC_STAT_AREA] >= min_area]
-    return np.isin(labels, keep)
 
 
 def relative_pose(run: Run, source: Frame, target: Frame, source_dynamic: np.ndarray | None,
