@@ -67,7 +67,8 @@ class AnnotationMasks:
         known = {c.name for c in project.classes()}
         unknown = [c for c in classes if c not in known]
         if unknown:
-            raise BarnlabError(f"{project.folder}: no class named {', '.join(unknown)} (classes: {', '.join(sorted(known))})")
+            raise BarnlabError(f"{project.folder}: no class named {', '.join(unknown)} "
+                               f"(classes: {', '.join(sorted(known))})")
         self.name = f"annotations({'+'.join(classes)},{missing})"
         self.missing, self.max_gap, self.growth = missing, max_gap, growth
         self._rles: dict[int, list[dict]] = {}

@@ -95,7 +95,6 @@ def camera_view(pose: np.ndarray, distance: float = 1.0) -> tuple[np.ndarray, np
     return position, position + distance * pose[:3, 2], -pose[:3, 1]
 
 
-
 def overview_direction(preview: Preview) -> tuple[np.ndarray, np.ndarray]:
     """(direction from the scene towards the viewer, view-up) for a view from behind and above the cameras."""
     forward, up = preview.poses[:, :3, 2].mean(axis=0), -preview.poses[:, :3, 1].mean(axis=0)

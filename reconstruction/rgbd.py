@@ -89,6 +89,11 @@ def undistorter_for(intrinsics: Intrinsics) -> Undistorter | None:
     return undistorter if undistorter.active else None
 
 
+def count_valid(depth: np.ndarray, depth_max: float, depth_scale: float) -> int:
+    """Number of depth pixels odometry and integration use: non-zero and nearer than ``depth_max`` metres."""
+    return int(np.count_nonzero((depth > 0) & (depth < depth_max * depth_scale)))
+
+
 @dataclass
 class PreparedFrame:
     """A frame ready for Open3D: undistorted colour, masked uint16 depth, and the dilated mask it used."""
@@ -105,8 +110,8 @@ class PreparedFrame:
         grown = dilate(mask, radius)
         depth = self.depth.copy()
         depth[grown] = 0
-        valid = int(np.count_nonzero((depth > 0) & (depth < depth_max * depth_scale)))
-        return PreparedFrame(self.color, depth, grown if self.mask is None else grown | self.mask, valid)
+        return PreparedFrame(self.color, depth, grown if self.mask is None else grown | self.mask,
+                             count_valid(depth, depth_max, depth_scale))
 
     def rgbd(self, device, float_color: bool = False):
         """``open3d.t.geometry.RGBDImage`` on ``device``; ``float_color`` gives colour as float32 in [0, 1]."""
@@ -123,8 +128,7 @@ def prepare(color: np.ndarray, depth: np.ndarray, mask: np.ndarray | None, mask_
     """Undistort, then zero the dilated ``mask`` in the depth; count the valid depth pixels left."""
     if undistorter is not None:
         color, depth, mask = undistorter.color(color), undistorter.depth(depth), undistorter.mask(mask)
-    valid = int(np.count_nonzero((depth > 0) & (depth < depth_max * depth_scale)))
-    return PreparedFrame(color, depth, None, valid).masked(mask, mask_dilation, depth_max, depth_scale)
+    return PreparedFrame(color, depth, None, count_valid(depth, depth_max, depth_scale)).masked(mask, mask_dilation, depth_max, depth_scale)
 
 
 def intrinsic_tensor(intrinsics: Intrinsics):

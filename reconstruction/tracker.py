@@ -422,7 +422,6 @@ class _Loop:
         confirmed = report.status == "tracked" and (not self.was_lost or self.streak >= cfg.confirm_frames)
         if confirmed:
             self.was_lost = False
-        self.lost_last = False
         self.integrated_last = False
         if not cfg.integrate or not confirmed or prepared.valid_pixels == 0:
             return
