@@ -19,6 +19,7 @@ from pathlib import Path, PurePosixPath
 
 from pycocotools import mask as coco_mask
 
+from labeling import masks
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 
@@ -80,7 +81,7 @@ def import_coco(project, json_path: str | Path, run: str | None = None, progress
             continue
         if rle is None:
             skipped["no segmentation"] += 1
-        elif coco_mask.area({"size": rle["size"], "counts": rle["counts"].encode("ascii")}) == 0:
+        elif masks.area(rle) == 0:
             skipped["empty mask"] += 1
         elif (frame_run, index, cls, json.dumps(rle["counts"])) in existing:
             skipped["already in the project"] += 1
@@ -152,14 +153,7 @@ def _rle(segmentation, height: int, width: int) -> dict | None:
         polygons = [[float(v) for v in p] for p in segmentation if len(p) >= 6]
         if not polygons:
             raise ValueError("no polygon has three points")
-        rle = coco_mask.merge(coco_mask.frPyObjects(polygons, height, width))
-    elif isinstance(segmentation["counts"], list):
-        if list(segmentation["size"]) != [height, width]:
-            raise ValueError("RLE size differs from the image")
-        rle = coco_mask.frPyObjects(segmentation, height, width)
-    else:
-        if list(segmentation["size"]) != [height, width]:
-            raise ValueError("RLE size differs from the image")
-        counts = segmentation["counts"]
-        rle = {"size": [height, width], "counts": counts.encode("ascii") if isinstance(counts, str) else counts}
-    return {"size": [height, width], "counts": rle["counts"].decode("ascii")}
+        return masks.normalized(coco_mask.merge(coco_mask.frPyObjects(polygons, height, width)))
+    if list(segmentation["size"]) != [height, width]:
+        raise ValueError("RLE size differs from the image")
+    return masks.normalized({"size": [height, width], "counts": segmentation["counts"]})

@@ -8,8 +8,7 @@ from pycocotools import mask as coco_mask
 
 def encode(mask: np.ndarray) -> dict:
     """H×W bool mask -> ``{"size": [h, w], "counts": str}`` (compressed COCO RLE)."""
-    rle = coco_mask.encode(np.asfortranarray(mask.astype(np.uint8)))
-    return {"size": [int(rle["size"][0]), int(rle["size"][1])], "counts": rle["counts"].decode("ascii")}
+    return normalized(coco_mask.encode(np.asfortranarray(mask.astype(np.uint8))))
 
 
 def decode(rle: dict) -> np.ndarray:
