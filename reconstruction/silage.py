@@ -26,7 +26,7 @@ def frame_poses(result) -> dict[int, np.ndarray]:
     ``result`` is a :class:`reconstruction.tracker.TrackingResult` or a stored
     result (:class:`reconstruction.results.StoredResult`).
     """
-    if hasattr(result, "status") and isinstance(result.status, dict):
+    if _is_stored(result):
         reports = [(f["index"], f["status"]) for f in result.status["frames"]]
         poses = result.trajectory.poses
     else:
@@ -35,9 +35,14 @@ def frame_poses(result) -> dict[int, np.ndarray]:
     return {index: pose for (index, status), pose in zip(reports, poses) if status != "lost"}
 
 
+def _is_stored(result) -> bool:
+    """Whether ``result`` is a stored result (its ``status`` is the ``status.json`` document) or a live one."""
+    return isinstance(getattr(result, "status", None), dict)
+
+
 def result_voxel(result) -> float:
     """The voxel size the result was built with."""
-    if isinstance(getattr(result, "status", None), dict):
+    if _is_stored(result):
         return float(result.status["config"]["voxel_size"])
     return float(result.config.voxel_size)
 
@@ -133,9 +138,8 @@ def measure_silage(project, run_name: str, result, classes: Sequence[str] = ("si
 
 def model_points(result) -> np.ndarray:
     """N×3 float64 surface points of a stored result's ``points.ply`` or a live result's model."""
-    if isinstance(getattr(result, "status", None), dict):
-        cloud = result.points()
-        return np.asarray(cloud.points, dtype=np.float64)
+    if _is_stored(result):
+        return np.asarray(result.points().points, dtype=np.float64)
     from reconstruction.tracker import extract_points
 
     return extract_points(result).point.positions.numpy().astype(np.float64)
@@ -143,15 +147,11 @@ def model_points(result) -> np.ndarray:
 
 def write_height_map(volume: VolumeResult, path) -> None:
     """Save the height map image as PNG (rows along the alley), atomically."""
-    import os
-    from pathlib import Path
-
     import cv2
 
+    from labeling.atomic import atomic_file
     from labeling.errors import InputError
 
-    path = Path(path)
-    temp = path.with_name(f".{path.stem}.writing-{os.getpid()}.png")
-    if not cv2.imwrite(str(temp), volume.height_image()[..., ::-1]):
-        raise InputError(path, "cannot write the height map image here")
-    os.replace(temp, path)
+    with atomic_file(path) as temporary:
+        if not cv2.imwrite(str(temporary), volume.height_image()[..., ::-1]):
+            raise InputError(path, "cannot write the height map image here")
