@@ -28,8 +28,7 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
         raise BarnlabError("no prompt given: pass --box x0,y0,x1,y1 and/or --point x,y,1|0")
     project.class_info(class_name)
     loaded = project.run(run)
-    if not 0 <= frame_index < len(loaded.frames):
-        raise BarnlabError(f"run {run!r} has no frame {frame_index} (it has {len(loaded.frames)} frames, 0-based)")
+    loaded.check_index(frame_index)
     frame = loaded.load(frame_index)
     h, w = frame.color.shape[:2]
     _check_inside(prompts, w, h)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from labeling import masks as rle
-from labeling.errors import BarnlabError, InputError
+from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Frame
 
@@ -136,8 +136,7 @@ def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None
     source = project.run(run)
     indices = [f.index for f in source.labeling_frames()] if frames is None else list(frames)
     for index in indices:
-        if not 0 <= index < len(source.frames):
-            raise BarnlabError(f"run {run!r} has no frame {index} (frames 0-{len(source.frames) - 1})")
+        source.check_index(index)
     sources = ("model", "propagated") if overwrite else ("model",)
     named = [c for c in model.classes if c != BACKGROUND]
     plans, skipped = [], []  # (frame, classes replaced, new items) per frame

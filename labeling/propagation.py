@@ -310,8 +310,7 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
         raise BarnlabError(f"--from and --to are both frame {from_index}; propagate needs two frames")
     the_run = project.run(run)
     for index in (from_index, to_index):
-        if not 0 <= index < len(the_run.frames):
-            raise BarnlabError(f"run {run!r} has no frame {index} (frames 0-{len(the_run.frames) - 1})")
+        the_run.check_index(index)
     motion = {c.name: c.motion for c in project.classes()}
     for name in classes or ():
         if name not in motion:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from labeling.errors import InputError
+from labeling.errors import BarnlabError, InputError
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,11 @@ class Run:
 
     def labeling_frames(self) -> list[FrameRef]:
         return [f for f in self.frames if f.labeling]
+
+    def check_index(self, index: int) -> None:
+        """Raise BarnlabError unless ``index`` names a frame of this run."""
+        if not 0 <= index < len(self.frames):
+            raise BarnlabError(f"run {self.name!r} has no frame {index} (frames 0-{len(self.frames) - 1})")
 
     def load(self, index: int) -> Frame:
         """Decode frame ``index`` (colour as RGB, depth as stored uint16)."""
