@@ -78,7 +78,8 @@ class ClassesPanel(QWidget):
         self.classes.setToolTip("Digit keys pick a class; the checkbox shows or hides it; double-click to edit")
         self.classes.currentItemChanged.connect(self._current_changed)
         self.classes.itemChanged.connect(self._item_changed)
-        self.classes.itemDoubleClicked.connect(lambda item: self.editRequested.emit(item.data(Qt.ItemDataRole.UserRole)))
+        self.classes.itemDoubleClicked.connect(
+            lambda item: self.editRequested.emit(item.data(Qt.ItemDataRole.UserRole)))
         edit = QPushButton("Edit…")
         edit.clicked.connect(self._edit_current)
         add = QPushButton("Add…")

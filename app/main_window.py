@@ -13,9 +13,9 @@ from typing import Callable
 
 from PySide6.QtCore import QSettings, Qt
 from PySide6.QtGui import QAction, QActionGroup, QIcon, QKeySequence
-from PySide6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QHBoxLayout, QLabel, QMainWindow, QMenu, QProgressBar,
-                               QPushButton, QSizePolicy, QSlider, QSpinBox, QStackedWidget, QTabWidget, QToolBar, QVBoxLayout,
-                               QWidget)
+from PySide6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QHBoxLayout, QLabel, QMainWindow, QMenu,
+                               QProgressBar, QPushButton, QSizePolicy, QSlider, QSpinBox, QStackedWidget, QTabWidget,
+                               QToolBar, QVBoxLayout, QWidget)
 
 from app.canvas import TOOLS, Canvas
 from app.classes_panel import ClassDialog, ClassesPanel
@@ -122,7 +122,8 @@ class MainWindow(QMainWindow):
             "tool.points": lambda: self.set_tool("points"), "tool.box": lambda: self.set_tool("box"),
             "tool.brush": lambda: self.set_tool("brush"), "tool.eraser": lambda: self.set_tool("eraser"),
             "tool.smaller": lambda: self.radius.setValue(max(1, round(self.radius.value() / 1.25))),
-            "tool.larger": lambda: self.radius.setValue(max(self.radius.value() + 1, round(self.radius.value() * 1.25))),
+            "tool.larger": lambda: self.radius.setValue(max(self.radius.value() + 1,
+                                                            round(self.radius.value() * 1.25))),
             "edit.accept": e.accept, "edit.clear": e.clear_prompts, "edit.delete": self.delete_annotation,
             "edit.select_next": e.select_next_annotation,
             "edit.propagate": e.propagate, "edit.undo": e.undo_stack.undo, "edit.redo": e.undo_stack.redo,

@@ -33,7 +33,8 @@ class RunBrowser(QTreeWidget):
             self.headerItem().setForeground(column, QColor(info.color))
         for info in project.runs():
             counts = project.labeled_counts(info.name)
-            item = QTreeWidgetItem([info.name, str(info.labeling_count), *[str(counts.get(c.name, 0)) for c in classes]])
+            item = QTreeWidgetItem([info.name, str(info.labeling_count),
+                                    *[str(counts.get(c.name, 0)) for c in classes]])
             item.setToolTip(0, f"{info.name}: {info.frame_count} frames ({info.labeling_count} for labeling), "
                                f"format {info.source_format}")
             for column in range(1, 2 + len(classes)):

@@ -61,7 +61,8 @@ def _info(args) -> int:
     names = [c["name"] for c in summary["classes"]]
     print(f"{'run':24} {'frames':>7} {'label':>6} {'depth':>5}  " + " ".join(f"{n:>8}" for n in names))
     for run in summary["runs"]:
-        print(f"{run['name']:24} {run['frames']:7d} {run['labeling_frames']:6d} {'yes' if run['has_depth'] else 'no':>5}  "
+        depth = "yes" if run["has_depth"] else "no"
+        print(f"{run['name']:24} {run['frames']:7d} {run['labeling_frames']:6d} {depth:>5}  "
               + " ".join(f"{run['labeled'].get(n, 0):8d}" for n in names))
     if summary["splits"]:
         print("splits: " + ", ".join(summary["splits"]))

@@ -13,7 +13,8 @@ def register(sub) -> None:
     p.add_argument("--missing-masks", choices=("skip", "nearest"), default="skip",
                    help="frames without annotations: no mask, or the nearest labeled frame's mask grown by the gap")
     p.add_argument("--model-file", help="semantic ONNX model for --mask-source model")
-    p.add_argument("--method", choices=("p2p", "hybrid", "intensity"), default="p2p", help="odometry error (default p2p)")
+    p.add_argument("--method", choices=("p2p", "hybrid", "intensity"), default="p2p",
+                   help="odometry error (default p2p)")
     p.add_argument("--mode", choices=("frame-to-model", "frame-to-frame"), default="frame-to-model")
     p.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default 0.01)")
     p.add_argument("--depth-max", type=float, default=3.0, help="ignore depth beyond this many metres (default 3)")
@@ -33,13 +34,13 @@ def _reconstruct(args) -> int:
                            device=args.device)
     classes = [c.strip() for c in args.classes.split(",") if c.strip()]
     with Project.open(args.dir) as project:
-        done = reconstruct(project, args.run_name, config, args.mask_source, classes, args.missing_masks, args.model_file,
-                           args.frames, args.out, ProgressBar(f"reconstruct {args.run_name}"))
+        done = reconstruct(project, args.run_name, config, args.mask_source, classes, args.missing_masks,
+                           args.model_file, args.frames, args.out, ProgressBar(f"reconstruct {args.run_name}"))
     result = done.result
     counts = result.status_counts()
     stages = result.stage_ms()
     print(f"{len(result.frames)} frames on {result.device}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
-    print(f"{stages['total']:.0f} ms/frame (" + ", ".join(f"{s} {stages[s]:.0f}" for s in ("raycast", "track", "integrate"))
-          + f"); masks: {', '.join(done.mask_sources) or 'none'}")
+    per_stage = ", ".join(f"{s} {stages[s]:.0f}" for s in ("raycast", "track", "integrate"))
+    print(f"{stages['total']:.0f} ms/frame ({per_stage}); masks: {', '.join(done.mask_sources) or 'none'}")
     print(f"wrote {done.folder}")
     return 0
