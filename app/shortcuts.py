@@ -54,10 +54,3 @@ def keys_text(shortcut: Shortcut) -> str:
     if shortcut.name == "class.select":
         return "1–9"
     return " / ".join(shortcut.keys) if shortcut.keys else "mouse"
-
-
-def markdown_table() -> str:
-    """The table as Markdown, for the README."""
-    rows = ["| Keys | Action |", "| --- | --- |"]
-    rows += [f"| {keys_text(s)} | {s.text} |" for s in SHORTCUTS]
-    return "\n".join(rows)
