@@ -190,7 +190,8 @@ class Project:
             raise InputError(path, f"is not a readable project database ({exc})") from None
         if version > SCHEMA_VERSION:
             db.close()
-            raise InputError(path, f"was written by a newer barnlab (schema {version}, this one knows {SCHEMA_VERSION})")
+            raise InputError(path, f"was written by a newer barnlab (schema {version}, "
+                                   f"this one knows {SCHEMA_VERSION})")
         project = cls(folder, db)
         project._migrate(version)
         (folder / CACHE_NAME).mkdir(exist_ok=True)
@@ -206,8 +207,8 @@ class Project:
                     db.execute(f"PRAGMA user_version = {target + 1}")
             except sqlite3.Error as exc:
                 self.close()
-                raise InputError(self.folder / DB_NAME,
-                                 f"cannot migrate schema {target} to {target + 1} ({exc}); the file is unchanged") from None
+                raise InputError(self.folder / DB_NAME, f"cannot migrate schema {target} to {target + 1} ({exc}); "
+                                                        "the file is unchanged") from None
 
     def close(self) -> None:
         self._db.close()

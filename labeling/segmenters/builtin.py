@@ -437,7 +437,8 @@ def _similar_region(feat: np.ndarray, x: float, y: float) -> np.ndarray:
     h, w = feat.shape[:2]
     seed = (int(np.clip(x, 0, w - 1)), int(np.clip(y, 0, h - 1)))
     flood = np.zeros((h + 2, w + 2), np.uint8)
-    cv2.floodFill(feat.copy(), flood, seed, (0, 0, 0), (SIMILAR,) * 3, (SIMILAR,) * 3, 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+    step = (SIMILAR,) * 3
+    cv2.floodFill(feat.copy(), flood, seed, (0, 0, 0), step, step, 4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
     return flood[1:-1, 1:-1].astype(bool)
 
 
