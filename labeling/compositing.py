@@ -16,6 +16,12 @@ def class_indices(classes) -> dict[str, int]:
     return {c.name: i + 1 for i, c in enumerate(classes)}
 
 
+def class_table(classes) -> list[dict]:
+    """``{"index", "name", "color", "priority"}`` of each class, as exports list them."""
+    return [{"index": i, "name": c.name, "color": c.color, "priority": c.priority}
+            for c, i in zip(classes, class_indices(classes).values())]
+
+
 def label_map(items: Iterable, classes, shape: tuple[int, int]) -> np.ndarray:
     """H×W uint8 class indices from annotations or ``(class_name, mask_or_rle)`` pairs.
 

@@ -12,6 +12,7 @@ from collections import Counter
 from pathlib import Path
 
 from labeling import export_coco, export_semantic
+from labeling.compositing import class_table
 from labeling.errors import BarnlabError
 from labeling.export_folder import export_folder, write_manifest
 from labeling.export_set import collect
@@ -42,8 +43,7 @@ def export(project, out_dir: str | Path, format: str = "coco", split: str | None
             "format": format, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "project": str(project.folder),
             "split": export_set.split_name, "split_params": params, "seed": params["seed"] if params else None,
-            "classes": [{"index": i + 1, "name": c.name, "color": c.color, "priority": c.priority}
-                        for i, c in enumerate(export_set.classes)],
+            "classes": class_table(export_set.classes),
             "counts": {"frames": len(export_set.frames), "annotations": dict(per_class), "files": files,
                        "annotated_frames_not_in_split": export_set.not_in_split},
         }, progress)

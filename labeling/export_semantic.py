@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from labeling.compositing import label_map, palette
+from labeling.compositing import class_table, label_map, palette
 from labeling.export_folder import place_file
 from labeling.export_set import ExportFrame, ExportPart, ExportSet
 from labeling.progress import Progress, silent
@@ -51,9 +51,7 @@ def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text("".join(lines), encoding="utf-8")
         counts[list_file(part)] = len(lines)
-    table = [{"index": 0, "name": "background", "color": "#000000"}] + [
-        {"index": i + 1, "name": c.name, "color": c.color, "priority": c.priority}
-        for i, c in enumerate(export.classes)]
+    table = [{"index": 0, "name": "background", "color": "#000000"}, *class_table(export.classes)]
     (folder / "classes.json").write_text(json.dumps(table, indent=2), encoding="utf-8")
     return counts
 
