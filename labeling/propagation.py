@@ -28,6 +28,7 @@ import numpy as np
 from labeling.errors import BarnlabError
 from labeling.run import Frame, Intrinsics, Run
 from labeling.segmenters.base import Prompts, Proposal, Segmenter
+from labeling.segmenters.evaluation import box_of
 
 BOX_MARGIN = 0.1  # share of the box side added on each side (the object moved a little)
 INTERIOR_POINTS = 3
@@ -57,10 +58,9 @@ def prompts_from_mask(mask: np.ndarray, margin: float = BOX_MARGIN, points: int 
     import cv2
 
     h, w = mask.shape
-    rows, cols = np.nonzero(mask)
-    if rows.size == 0:
+    if not mask.any():
         return Prompts()
-    x0, x1, y0, y1 = cols.min(), cols.max() + 1, rows.min(), rows.max() + 1
+    x0, y0, x1, y1 = box_of(mask)
     dx, dy = margin * (x1 - x0) + 2, margin * (y1 - y0) + 2
     box = (float(max(0, x0 - dx)), float(max(0, y0 - dy)), float(min(w, x1 + dx)), float(min(h, y1 + dy)))
     distance = cv2.distanceTransform(np.pad(mask, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
@@ -222,9 +222,8 @@ def extend_into_unseen(segmenter: Segmenter, target_embedding, warped: np.ndarra
     reach = np.isin(labels, touching[touching > 0])
     if not reach.any() or not warped.any():
         return warped
-    rows, cols = np.nonzero(warped | reach)
-    box = (float(cols.min()), float(rows.min()), float(cols.max() + 1), float(rows.max() + 1))
-    proposal = segmenter.propose(target_embedding, Prompts(box=box), previous_from_mask(segmenter, warped))
+    proposal = segmenter.propose(target_embedding, Prompts(box=box_of(warped | reach)),
+                                 previous_from_mask(segmenter, warped))
     return warped | (proposal.mask & reach)
 
 
