@@ -248,6 +248,9 @@ class LabelEditor(QObject):
                 return overlay.hover_outline(mask, overlay.hex_rgb(colors[annotation.class_name]))
         return None
 
+    def selected_annotation(self) -> Annotation | None:
+        return next((a for a in self.annotations if a.id == self.selected_id), None)
+
     def select_annotation(self, annotation_id: int | None) -> None:
         self.selected_id = annotation_id
         self.annotationsChanged.emit()
@@ -279,7 +282,7 @@ class LabelEditor(QObject):
     # ----- prompts and proposal -----------------------------------------------
 
     def add_point(self, x: float, y: float, positive: bool) -> None:
-        if not self._inside(x, y):
+        if not self.inside(x, y):
             return
         point = (round(x, 1), round(y, 1))
         p = self.prompts
@@ -307,7 +310,7 @@ class LabelEditor(QObject):
         if self.frame is None:
             return
         name = "Erase" if erase else "Brush"
-        selected = next((a for a in self.annotations if a.id == self.selected_id), None)
+        selected = self.selected_annotation()
         if selected is not None:
             mask = mask_edit.stroke(selected.mask(), points, self.radius, not erase)
             self.undo_stack.push(UpdateAnnotationCommand(self, selected, mask, f"{name} {selected.class_name}"))
@@ -332,7 +335,8 @@ class LabelEditor(QObject):
     def proposal_outline(self) -> list[np.ndarray]:
         return [] if self.proposal is None else overlay.mask_outline(self.proposal.mask)
 
-    def _inside(self, x: float, y: float) -> bool:
+    def inside(self, x: float, y: float) -> bool:
+        """Whether image pixel (x, y) lies on the current frame."""
         if self.frame is None:
             return False
         h, w = self.frame.color.shape[:2]
@@ -395,7 +399,6 @@ class LabelEditor(QObject):
                         continue
                 # a frame that fails to decode is reported when it is shown
                 self.decoder.start(Task(lambda _progress, i=index: self._decoded(run, i), f"decoding frame {index}"))
-
 
     def _prefetch(self) -> None:
         if self.cache is None or self.index not in self.order:

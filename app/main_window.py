@@ -552,7 +552,7 @@ class MainWindow(QMainWindow):
 
     def delete_annotation(self) -> None:
         e = self.editor
-        selected = next((a for a in e.annotations if a.id == e.selected_id), None)
+        selected = e.selected_annotation()
         if selected is None and self.canvas.underMouse():
             pos = self.canvas.mapToScene(self.canvas.mapFromGlobal(self.cursor().pos()))
             selected = e.annotation_at(pos.x(), pos.y(), self.classes_panel.hidden)
@@ -667,8 +667,7 @@ class MainWindow(QMainWindow):
         e = self.editor
         if e.frame is None:
             return
-        h, w = e.frame.color.shape[:2]
-        if not (0 <= x < w and 0 <= y < h):
+        if not e.inside(x, y):
             self._unhover()
             return
         depth = overlay.depth_at(e.frame.depth, x, y, e.run.depth_scale)
