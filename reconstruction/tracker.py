@@ -215,6 +215,7 @@ class _Loop:
         self.undistorter = undistorter_for(run.intrinsics) if self.cfg.undistort else None
         self.K = intrinsic_tensor(run.intrinsics)
         self.K_integrate = self._integration_intrinsics()
+        self.rays: np.ndarray | None = None  # H×W×3 pixel rays (z = 1), made by the first _model_masks
         blocks = self.cfg.block_count or (40000 if self.device.get_type() == o3c.Device.DeviceType.CUDA else 2000)
         self.model = slam.Model(self.cfg.voxel_size, self.cfg.block_resolution, blocks,
                                 o3c.Tensor(np.eye(4)), self.device)
@@ -277,7 +278,7 @@ class _Loop:
             self.streak, self.was_lost = 0, True
 
         clock = time.perf_counter()
-        self._integrate(report, frame, prepared, pose)
+        self._integrate(report, prepared, plain, pose)
         timings["integrate"] = time.perf_counter() - clock
 
         self.lost_last = report.status == "lost"
@@ -304,8 +305,10 @@ class _Loop:
         """
         k = self.intrinsics
         depth = prepared.depth / self.scale
-        v, u = np.indices(depth.shape)
-        points = np.stack([(u - k.cx) / k.fx * depth, (v - k.cy) / k.fy * depth, depth], axis=-1)
+        if self.rays is None:
+            v, u = np.indices(depth.shape)
+            self.rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(depth.shape)], axis=-1)
+        points = self.rays * depth[..., None]
         moved = points @ model_from_frame[:3, :3].T + model_from_frame[:3, 3]
         z = moved[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -413,10 +416,10 @@ class _Loop:
             report.jump_translation, report.jump_rotation = jump_t, jump_r
         return not failed
 
-    def _integrate(self, report: FrameReport, frame: Frame, prepared: PreparedFrame, pose: np.ndarray) -> None:
-        from open3d.t.pipelines import slam
-        import open3d as o3d
+    def _integrate(self, report: FrameReport, prepared: PreparedFrame, rgbd, pose: np.ndarray) -> None:
+        """Fuse the frame (``rgbd``: ``prepared`` on the device, uint8 colour) unless tracking is unconfirmed."""
         import open3d.core as o3c
+        from open3d.t.pipelines import slam
 
         cfg = self.cfg
         confirmed = report.status == "tracked" and (not self.was_lost or self.streak >= cfg.confirm_frames)
@@ -427,8 +430,8 @@ class _Loop:
             return
         height, width = prepared.depth.shape
         input_frame = slam.Frame(height, width, self.K_integrate, self.device)
-        input_frame.set_data_from_image("depth", o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)))
-        input_frame.set_data_from_image("color", o3d.t.geometry.Image(o3c.Tensor(prepared.color, device=self.device)))
+        input_frame.set_data_from_image("depth", rgbd.depth)
+        input_frame.set_data_from_image("color", rgbd.color)
         self.model.update_frame_pose(len(self.poses), o3c.Tensor(pose, o3c.float64))
         try:
             self.model.integrate(input_frame, self.scale, cfg.depth_max, cfg.trunc)
