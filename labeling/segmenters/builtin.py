@@ -357,16 +357,11 @@ def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarra
 def _far_side_of_steps(log_depth: np.ndarray) -> np.ndarray:
     """Pixels on the far side of a depth step to a 4-neighbour (near, thin things keep their pixels)."""
     far = np.zeros(log_depth.shape, bool)
-    for axis in (0, 1):
-        a = log_depth[:-1] if axis == 0 else log_depth[:, :-1]
-        b = log_depth[1:] if axis == 0 else log_depth[:, 1:]
+    for first, second in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):  # down, then right neighbours
+        a, b = log_depth[first], log_depth[second]
         step = np.abs(a - b) > DEPTH_STEP
-        if axis == 0:
-            far[:-1] |= step & (a > b)
-            far[1:] |= step & (b > a)
-        else:
-            far[:, :-1] |= step & (a > b)
-            far[:, 1:] |= step & (b > a)
+        far[first] |= step & (a > b)
+        far[second] |= step & (b > a)
     return far
 
 
