@@ -67,10 +67,9 @@ def register(source, target, intrinsics: Intrinsics, depth_scale: float, source_
     ``source_valid`` is the number of source pixels with usable depth: Open3D's
     fitness divides inliers by all pixels, so masking would lower it; we divide by the valid ones.
     """
+    import open3d as o3d
     import open3d.core as o3c
     from open3d.t.pipelines import odometry
-
-    import open3d as o3d
 
     init = np.eye(4) if init is None else np.asarray(init, float)
     criteria = [odometry.OdometryConvergenceCriteria(int(n)) for n in config.iterations]

@@ -98,8 +98,9 @@ def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
         plane = -plane
     normal = plane[:3]
     heights = silage @ normal + plane[3]
-    origin = (silage - np.outer(heights, normal)).mean(axis=0)
-    _, _, axes = np.linalg.svd(silage - np.outer(heights, normal) - origin, full_matrices=False)
+    on_floor = silage - np.outer(heights, normal)
+    origin = on_floor.mean(axis=0)
+    _, _, axes = np.linalg.svd(on_floor - origin, full_matrices=False)
     frame = np.stack([axes[0], np.cross(normal, axes[0])])  # along, across the alley
     coords = (silage - origin) @ frame.T
     margin = int(np.ceil(wall_reach / cell_size))
