@@ -29,15 +29,10 @@ class Task(QRunnable):
         self.what = what
         self.signals = TaskSignals()
         self._cancel = threading.Event()
-        self.started = threading.Event()
         self.done = threading.Event()
 
     def cancel(self) -> None:
         self._cancel.set()
-
-    @property
-    def cancelled(self) -> bool:
-        return self._cancel.is_set()
 
     def _progress(self, done: int, total: int, text: str = "") -> None:
         if self._cancel.is_set():
@@ -45,7 +40,6 @@ class Task(QRunnable):
         self.signals.progress.emit(done, total, text)
 
     def run(self) -> None:
-        self.started.set()
         try:
             if self._cancel.is_set():
                 raise Cancelled(self.what)
