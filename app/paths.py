@@ -27,3 +27,10 @@ def default_demo_dir() -> Path:
 def default_models_dir() -> Path:
     """Default folder searched for SAM ONNX models (``NAME.encoder.onnx`` + ``NAME.decoder.onnx``)."""
     return user_data_dir() / "models"
+
+
+def models_dir_for(explicit: str | None) -> Path:
+    """The models folder of a command: ``--models``, else ``$BARNLAB_MODELS``, else the default one."""
+    from labeling.segmenters.catalog import models_dir
+
+    return models_dir(explicit) or default_models_dir()

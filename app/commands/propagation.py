@@ -35,14 +35,13 @@ def register(sub) -> None:
 
 
 def _propagate(args) -> int:
-    from app.paths import default_models_dir
+    from app.paths import models_dir_for
     from labeling.project import Project
     from labeling.propagation import propagate
-    from labeling.segmenters.catalog import models_dir
 
     with Project.open(args.dir) as project:
         made = propagate(project, args.run_name, args.source, args.target, classes=args.classes,
-                         segmenter_name=args.model, models_dir=models_dir(args.models, default_models_dir()),
+                         segmenter_name=args.model, models_dir=models_dir_for(args.models),
                          overwrite=args.overwrite)
     counts: dict[str, int] = {}
     for annotation in made.created:

@@ -59,22 +59,12 @@ def _point(text: str) -> tuple[float, float, bool]:
     return x, y, label == 1.0
 
 
-def _models_dir(explicit: str | None):
-    from labeling.segmenters.catalog import models_dir
-
-    def default():
-        from app.paths import default_models_dir
-
-        return default_models_dir()
-
-    return models_dir(explicit) or default()
-
-
 def _models(args) -> int:
+    from app.paths import models_dir_for
     from labeling.segmenters.catalog import execution_provider, find_models, load_segmenter
     from labeling.segmenters.onnx_sam import CONTRACTS, providers
 
-    folder = _models_dir(args.models)
+    folder = models_dir_for(args.models)
     print(f"models folder: {folder}")
     print(f"{'name':28} {'contract':18} runs on")
     print(f"{'builtin':28} {'colour+depth':18} {execution_provider(load_segmenter('builtin'))}")
@@ -93,6 +83,7 @@ def _models(args) -> int:
 
 
 def _embed(args) -> int:
+    from app.paths import models_dir_for
     from app.progress_bar import ProgressBar
     from labeling.labeling_ops import embed_run
     from labeling.project import Project
@@ -102,19 +93,20 @@ def _embed(args) -> int:
         names = [args.run_name] if args.run_name else [r.name for r in project.runs()]
         if not names:
             raise BarnlabError(f"{project.folder}: the project has no runs to embed")
-        segmenter = load_segmenter(args.model, _models_dir(args.models) if args.model != "builtin" else None)
+        segmenter = load_segmenter(args.model, models_dir_for(args.models) if args.model != "builtin" else None)
         print(f"embedding with {segmenter.name} on {execution_provider(segmenter)}")
         for name in names:
             try:
                 computed, skipped = embed_run(project, name, segmenter, ProgressBar(f"embed {name}"))
             except KeyboardInterrupt:
-                print(f"\nstopped; the frames embedded so far are kept (run `barnlab embed` again to resume)")
+                print("\nstopped; the frames embedded so far are kept (run `barnlab embed` again to resume)")
                 return 130
             print(f"{name}: {computed} embedded, {skipped} already cached")
     return 0
 
 
 def _label(args) -> int:
+    from app.paths import models_dir_for
     from labeling.labeling_ops import label_frame
     from labeling.project import Project
     from labeling.segmenters.base import Prompts
@@ -124,7 +116,7 @@ def _label(args) -> int:
     with Project.open(args.dir) as project:
         annotation = label_frame(project, args.run_name, args.frame, args.class_name, prompts,
                                  segmenter_name=args.model,
-                                 models_dir=_models_dir(args.models) if args.model != "builtin" else None,
+                                 models_dir=models_dir_for(args.models) if args.model != "builtin" else None,
                                  write_mask=args.write_mask)
     print(f"saved annotation {annotation.id}: {annotation.class_name} on {annotation.run} frame "
           f"{annotation.frame_index}, {annotation.area} pixels"
