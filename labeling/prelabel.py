@@ -24,10 +24,9 @@ from labeling import masks as rle
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Frame
+from labeling.segmenters.onnx_sam import IMAGENET_MEAN, IMAGENET_STD, open_session
 
 BACKGROUND = "background"
-IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
-IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 MIN_INSTANCE_AREA = 50  # pixels; smaller components of a moving class are dropped as noise
 
 
@@ -35,16 +34,11 @@ class SemanticModel:
     """An ONNX semantic segmentation model and its class list (``classes[i]`` names output channel i)."""
 
     def __init__(self, path: str | Path):
-        import onnxruntime as ort
-
         self.path = Path(path)
         if not self.path.is_file():
             raise InputError(self.path, "model file is missing")
         self.classes, json_size = _read_class_file(self.path)
-        try:
-            self._session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own exception types for unreadable models
-            raise InputError(self.path, f"is not a loadable ONNX model ({exc})") from None
+        self._session = open_session(self.path)
         inputs, outputs = self._session.get_inputs(), self._session.get_outputs()
         shape = inputs[0].shape
         if len(inputs) != 1 or len(shape) != 4 or shape[1] != 3:
