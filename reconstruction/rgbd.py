@@ -128,7 +128,8 @@ def prepare(color: np.ndarray, depth: np.ndarray, mask: np.ndarray | None, mask_
     """Undistort, then zero the dilated ``mask`` in the depth; count the valid depth pixels left."""
     if undistorter is not None:
         color, depth, mask = undistorter.color(color), undistorter.depth(depth), undistorter.mask(mask)
-    return PreparedFrame(color, depth, None, count_valid(depth, depth_max, depth_scale)).masked(mask, mask_dilation, depth_max, depth_scale)
+    unmasked = PreparedFrame(color, depth, None, count_valid(depth, depth_max, depth_scale))
+    return unmasked.masked(mask, mask_dilation, depth_max, depth_scale)
 
 
 def intrinsic_tensor(intrinsics: Intrinsics):
