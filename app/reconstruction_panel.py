@@ -13,10 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from PySide6.QtCore import QEvent, Qt, Signal
-from PySide6.QtGui import QImage, QPixmap, QTransform
+from PySide6.QtGui import QPixmap, QTransform
 from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayout, QLabel, QProgressBar,
                                QPushButton, QVBoxLayout, QWidget)
 
+from app.canvas import to_qimage
 from app.workers import Task, TaskRunner
 from labeling.errors import BarnlabError, Cancelled
 
@@ -304,9 +305,7 @@ class ReconstructionPanel(QWidget):
                                   f"<b>{volume.volume_per_m:.3f} m³/m</b>, highest "
                                   f"{volume.summary()['max_height_m']:.2f} m ({volume.cell_size * 100:g} cm grid)<br>"
                                   "height map (alley left to right):")
-        image = volume.height_image()
-        qimage = QImage(image.data, image.shape[1], image.shape[0], 3 * image.shape[1], QImage.Format.Format_RGB888)
-        pixmap = QPixmap.fromImage(qimage.copy()).transformed(QTransform().rotate(-90))
+        pixmap = QPixmap.fromImage(to_qimage(volume.height_image())).transformed(QTransform().rotate(-90))
         self.height_map.setPixmap(pixmap.scaled(280, 120, Qt.AspectRatioMode.KeepAspectRatio,
                                                 Qt.TransformationMode.SmoothTransformation))
 
