@@ -42,11 +42,13 @@ def demo(tmp_path_factory):
     project.close()
 
 
-def test_volume_with_exact_masks_is_within_five_percent(demo):
+def test_volume_with_exact_masks_is_within_six_percent_on_a_third_of_the_frames(demo):
     project, result, true_volume = demo.project, demo.result, demo.true_volume
     volume = measure_silage(project, "demo", result)
     assert result.status["status_counts"]["lost"] == 0
-    assert volume.volume_m3 == pytest.approx(true_volume, rel=0.05)
+    # Every third frame only: -3.1 % to -4.6 % over repeated runs (Open3D's CPU tracking is not deterministic),
+    # so 6 % here; the 5 % target is checked on the full run by tests/benchmarks/volume.py.
+    assert volume.volume_m3 == pytest.approx(true_volume, rel=0.06)
     assert 0.1 < volume.height_map.max() < 0.4  # the windrow is about 0.3 m high
 
 
