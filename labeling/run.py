@@ -26,8 +26,19 @@ class Intrinsics:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
+class _DepthStamped:
+    """``depth_stamp``: the depth image's timestamp (poses come from depth), else the colour one."""
+
+    timestamp: float
+    depth_timestamp: float | None
+
+    @property
+    def depth_stamp(self) -> float:
+        return self.depth_timestamp if self.depth_timestamp is not None else self.timestamp
+
+
 @dataclass(frozen=True)
-class FrameRef:
+class FrameRef(_DepthStamped):
     """Where one frame's images live; ``index`` is its position in the run (0-based)."""
 
     index: int
@@ -39,7 +50,7 @@ class FrameRef:
 
 
 @dataclass
-class Frame:
+class Frame(_DepthStamped):
     """One decoded frame: H×W×3 uint8 RGB colour, H×W uint16 depth (or None)."""
 
     index: int

@@ -183,7 +183,7 @@ def composite_run(run: Run, out: str | Path, config: CompositeConfig = Composite
 
     groundtruth = read_tum(run.groundtruth)
     refs = run.frames[:frames] if frames else run.frames
-    stamps = np.array([_depth_stamp(f) for f in refs])
+    stamps = np.array([f.depth_stamp for f in refs])
     times = np.concatenate([stamps, [f.timestamp for f in refs]])
     if times.min() < groundtruth.timestamps[0] or times.max() > groundtruth.timestamps[-1]:
         raise InputError(run.groundtruth, f"covers {groundtruth.timestamps[0]:.3f}..{groundtruth.timestamps[-1]:.3f} "
@@ -239,17 +239,13 @@ class CompositedMasks:
         return read_mask(Path(self._run.source), self._run.frames[context.frame.index])
 
 
-def _depth_stamp(ref: FrameRef) -> float:
-    return ref.depth_timestamp if ref.depth_timestamp is not None else ref.timestamp
-
-
 def _composite_frame(run: Run, ref: FrameRef, objects: list[PlacedCow], groundtruth: Trajectory,
                      rays: np.ndarray, light: np.ndarray, folder: Path, seed: int) -> FrameRef:
     import cv2
 
     rng = np.random.default_rng([seed, ref.index])
     layers = [render_objects(objects, t, interpolate_pose(groundtruth, t), rays, light, run.depth_scale, rng)
-              for t in (ref.timestamp, _depth_stamp(ref))]
+              for t in (ref.timestamp, ref.depth_stamp)]
     color, depth, mask = composite(read_color(ref.color_path), read_depth(ref.depth_path), *layers,
                                    run.depth_scale)
     color_path = folder / "rgb" / ref.color_path.name
@@ -266,7 +262,7 @@ def _write_lists(folder: Path, refs: list[FrameRef]) -> None:
         return f"{t:.6f}"
 
     rgb = [f"{stamp(r.timestamp)} rgb/{r.color_path.name}" for r in refs]
-    depth = [f"{stamp(_depth_stamp(r))} depth/{r.depth_path.name}" for r in refs]
+    depth = [f"{stamp(r.depth_stamp)} depth/{r.depth_path.name}" for r in refs]
     (folder / "rgb.txt").write_text("# timestamp filename\n" + "\n".join(rgb) + "\n")
     (folder / "depth.txt").write_text("# timestamp filename\n" + "\n".join(depth) + "\n")
     (folder / "associations.txt").write_text("\n".join(f"{a} {b}" for a, b in zip(rgb, depth)) + "\n")

@@ -238,8 +238,7 @@ class _Loop:
         if frame.depth is None:
             raise BarnlabError(f"run {self.run.name!r}: frame {index} has no depth image")
         timings["load"] = time.perf_counter() - clock
-        stamp = frame.depth_timestamp if frame.depth_timestamp is not None else frame.timestamp
-        report = FrameReport(index, stamp, "tracked", timings=timings)
+        report = FrameReport(index, frame.depth_stamp, "tracked", timings=timings)
         last = self.poses[-1] if self.poses else np.eye(4)
         predicted = last @ self.velocity if cfg.motion_prior else last
 
