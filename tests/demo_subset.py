@@ -7,6 +7,7 @@ The run has the demo layout (``color``, ``depth``, ``labels`` folders, format
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import cv2
@@ -52,3 +53,15 @@ def demo_subset_project(folder: Path, demo_indices: list[int], seed: int = 0,
 def relative(poses: list[np.ndarray], source: int, target: int) -> np.ndarray:
     """target_from_source from world_from_camera poses."""
     return np.linalg.inv(poses[target]) @ poses[source]
+
+
+def demo_subset_template(folder: Path, demo_indices: list[int], labeled: tuple[int, ...] = ()) -> Path:
+    """Build a subset project once and close it; tests take a :func:`fresh_copy` of it."""
+    project, _ = demo_subset_project(folder, demo_indices, labeled=labeled)
+    project.close()
+    return folder
+
+
+def fresh_copy(template: Path, tmp_path: Path) -> Path:
+    """A copy of ``template`` under ``tmp_path`` that a test may change."""
+    return Path(shutil.copytree(template, tmp_path / "project"))

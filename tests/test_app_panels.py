@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -17,7 +16,7 @@ from app.classes_panel import ClassDialog
 from app.import_dialog import ImportDialog
 from labeling import overlay
 from labeling.project import Project
-from tests.demo_subset import demo_subset_project
+from tests.demo_subset import demo_subset_project, demo_subset_template, fresh_copy
 from tests.doubles.segmenters import DiscSegmenterDouble
 from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture)
 from tests.app_gui import double_loader, interior_point, key, make_window
@@ -27,17 +26,12 @@ from tests.app_gui import double_loader, interior_point, key, make_window
 @pytest.fixture(scope="module")
 def labeled_template(tmp_path_factory) -> Path:
     """Three demo frames; frame 0 carries the exact masks."""
-    folder = tmp_path_factory.mktemp("labeled") / "project"
-    project, _ = demo_subset_project(folder, [0, 4, 8], labeled=(0,))
-    project.close()
-    return folder
+    return demo_subset_template(tmp_path_factory.mktemp("labeled") / "project", [0, 4, 8], labeled=(0,))
 
 
 @pytest.fixture
 def labeled(labeled_template, tmp_path) -> Path:
-    folder = tmp_path / "project"
-    shutil.copytree(labeled_template, folder)
-    return folder
+    return fresh_copy(labeled_template, tmp_path)
 
 
 def test_import_dialog_imports_a_tum_run_in_the_background(qtbot, tmp_path, fr1_rpy, monkeypatch):

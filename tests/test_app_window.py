@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import threading
 import time
 from pathlib import Path
@@ -18,7 +17,7 @@ from labeling.demo.demo_run import exact_masks
 from labeling.project import Project
 from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture)
 from tests.app_gui import click, double_loader, drag, interior_point, key, make_window, settle
-from tests.demo_subset import demo_subset_project
+from tests.demo_subset import demo_subset_template, fresh_copy
 from tests.doubles.segmenters import DiscSegmenterDouble
 
 DEMO_FRAMES = [0, 8, 16, 24, 32, 40]
@@ -27,17 +26,12 @@ DEMO_FRAMES = [0, 8, 16, 24, 32, 40]
 @pytest.fixture(scope="module")
 def demo_template(tmp_path_factory) -> Path:
     """A few frames of the demo scene (demo layout, exact masks available), rendered once per module."""
-    folder = tmp_path_factory.mktemp("demo") / "project"
-    project, _ = demo_subset_project(folder, DEMO_FRAMES, labeled=())
-    project.close()
-    return folder
+    return demo_subset_template(tmp_path_factory.mktemp("demo") / "project", DEMO_FRAMES)
 
 
 @pytest.fixture
 def demo(demo_template, tmp_path) -> Path:
-    folder = tmp_path / "project"
-    shutil.copytree(demo_template, folder)
-    return folder
+    return fresh_copy(demo_template, tmp_path)
 
 
 def test_label_undo_redo_step_and_reopen_on_the_demo(qtbot, demo):
