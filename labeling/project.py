@@ -476,6 +476,15 @@ class Project:
             (self._run_id(run),))
         return dict(rows.fetchall())
 
+    def class_areas(self) -> dict[tuple[str, int], dict[str, int]]:
+        """Annotated pixels per class of every annotated frame, keyed by ``(run, frame_index)`` (no RLE decoded)."""
+        areas: dict[tuple[str, int], dict[str, int]] = {}
+        for run, index, class_name, area in self._db.execute(
+                "SELECT r.name, f.idx, c.name, SUM(a.area) FROM annotations a JOIN frames f ON f.id = a.frame_id"
+                " JOIN runs r ON r.id = f.run_id JOIN classes c ON c.id = a.class_id GROUP BY a.frame_id, a.class_id"):
+            areas.setdefault((run, index), {})[class_name] = area
+        return areas
+
     def labeled_frames(self, run: str) -> list[int]:
         """Indices of the frames of ``run`` that carry at least one annotation."""
         rows = self._db.execute(

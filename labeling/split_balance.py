@@ -33,19 +33,10 @@ class BalanceReport:
         return {"classes": self.classes, "rows": [asdict(r) for r in self.rows], "warnings": self.warnings}
 
 
-def frame_class_areas(project) -> dict[tuple[str, int], dict[str, int]]:
-    """Annotated pixels per class of every annotated frame, keyed by ``(run, frame_index)``."""
-    areas: dict[tuple[str, int], dict[str, int]] = {}
-    for a in project.iter_annotations():
-        per_class = areas.setdefault((a.run, a.frame_index), {})
-        per_class[a.class_name] = per_class.get(a.class_name, 0) + a.area
-    return areas
-
-
 def balance_report(project, result: SplitResult) -> BalanceReport:
     """Balance of ``result`` over the project's current annotations, with warnings for missing classes."""
     classes = [c.name for c in project.classes()]
-    areas = frame_class_areas(project)
+    areas = project.class_areas()
     groups: list[tuple[int | None, str, list[tuple[str, int]]]] = [
         (fold, role, result.frames(fold, role)) for fold in range(result.folds) for role in ("train", "val", "buffer")]
     groups.append((None, "test", result.frames(0, "test")))
