@@ -8,6 +8,7 @@ from typing import Iterable
 import numpy as np
 
 from labeling.run import Intrinsics
+from reconstruction.projection import project_points
 
 
 @dataclass(frozen=True)
@@ -46,17 +47,10 @@ def point_votes(points: np.ndarray, views: Iterable[LabeledView], intrinsics: In
     for view in views:
         camera_from_world = np.linalg.inv(view.world_from_camera)
         local = homogeneous @ camera_from_world.T
-        z = local[:, 2]
-        front = z > 1e-6
-        u = np.full(len(points), -1, dtype=np.int64)
-        v = np.full(len(points), -1, dtype=np.int64)
-        u[front] = np.round(intrinsics.fx * local[front, 0] / z[front] + intrinsics.cx).astype(np.int64)
-        v[front] = np.round(intrinsics.fy * local[front, 1] / z[front] + intrinsics.cy).astype(np.int64)
-        height, width = view.labels.shape
-        inside = front & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+        u, v, inside = project_points(local[:, :3], intrinsics, view.labels.shape)
         index = np.flatnonzero(inside)
         measured = view.depth_m[v[index], u[index]]
-        visible = index[(measured > 0) & (np.abs(measured - z[index]) < depth_tolerance)]
+        visible = index[(measured > 0) & (np.abs(measured - local[index, 2]) < depth_tolerance)]
         cells = visible * votes.shape[1] + view.labels[v[visible], u[visible]].astype(np.int64)
         votes += np.bincount(cells, minlength=votes.size).reshape(votes.shape).astype(np.int32)
     return votes

@@ -41,6 +41,7 @@ from labeling.progress import Progress, silent
 from labeling.run import Frame, Run
 from reconstruction.mask_sources import MaskContext, MaskSource, union
 from reconstruction.odometry import OdometryConfig, OdometryEstimate, register
+from reconstruction.projection import project_points
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
 
 MODES = ("frame-to-model", "frame-to-frame")
@@ -309,14 +310,11 @@ class _Loop:
             self.rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(depth.shape)], axis=-1)
         points = self.rays * depth[..., None]
         moved = points @ model_from_frame[:3, :3].T + model_from_frame[:3, 3]
-        z = moved[..., 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            mu = np.round(moved[..., 0] / z * k.fx + k.cx)
-            mv = np.round(moved[..., 1] / z * k.fy + k.cy)
-        inside = (depth > 0) & (z > 0) & (mu >= 0) & (mv >= 0) & (mu < k.width) & (mv < k.height)
+        mu, mv, inside = project_points(moved, k, model_depth.shape)
+        inside &= depth > 0
         rendered = np.zeros_like(depth)
-        rendered[inside] = model_depth[mv[inside].astype(int), mu[inside].astype(int)]
-        context = MaskContext(frame, np.where(inside, z, 0.0), rendered)
+        rendered[inside] = model_depth[mv[inside], mu[inside]]
+        context = MaskContext(frame, np.where(inside, moved[..., 2], 0.0), rendered)
         extra = union([s.mask(context) for s in self.model_sources])
         return prepared.masked(extra, self.cfg.mask_dilation, self.cfg.depth_max, self.scale)
 
