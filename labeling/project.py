@@ -98,6 +98,27 @@ MIGRATIONS: tuple[str, ...] = (
     ALTER TABLE classes ADD COLUMN motion TEXT NOT NULL DEFAULT 'moving';
     UPDATE classes SET motion = 'static' WHERE name = 'silage';
     """,
+    # Annotation ids are never reused (exports, undo and outside tools refer to them): rebuild the table with
+    # AUTOINCREMENT. Copying the rows with their ids sets sqlite_sequence to the largest one.
+    """
+    CREATE TABLE annotations_v3 (
+        id INTEGER PRIMARY KEY AUTOINCREMENT,
+        frame_id INTEGER NOT NULL REFERENCES frames(id) ON DELETE CASCADE,
+        class_id INTEGER NOT NULL REFERENCES classes(id) ON DELETE CASCADE,
+        rle TEXT NOT NULL,
+        area INTEGER NOT NULL,
+        source TEXT NOT NULL,
+        prompts TEXT NOT NULL DEFAULT '{}',
+        created REAL NOT NULL,
+        updated REAL NOT NULL
+    );
+    INSERT INTO annotations_v3 (id, frame_id, class_id, rle, area, source, prompts, created, updated)
+        SELECT id, frame_id, class_id, rle, area, source, prompts, created, updated FROM annotations;
+    DROP TABLE annotations;
+    ALTER TABLE annotations_v3 RENAME TO annotations;
+    CREATE INDEX annotations_frame ON annotations(frame_id);
+    CREATE INDEX annotations_class ON annotations(class_id);
+    """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 

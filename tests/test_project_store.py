@@ -1,4 +1,4 @@
-"""Project store robustness: SIGKILL mid-write, two writing processes, schema migration."""
+"""Project store robustness: SIGKILL mid-write, two writing processes, stable ids, schema migration."""
 
 from __future__ import annotations
 
@@ -134,6 +134,91 @@ def test_failed_migration_keeps_old_version(tmp_path: Path, monkeypatch) -> None
     assert db.execute("PRAGMA user_version").fetchone()[0] == len(store.MIGRATIONS) - 1
     assert "x" not in [row[1] for row in db.execute("PRAGMA table_info(runs)")]
     db.close()
+
+
+def make_v2_project(folder: Path, monkeypatch) -> list[int]:
+    """A project written by the store at schema 2 (plain INTEGER PRIMARY KEY ids); one annotation deleted."""
+    with monkeypatch.context() as patch:
+        patch.setattr(store, "MIGRATIONS", store.MIGRATIONS[:2])
+        patch.setattr(store, "SCHEMA_VERSION", 2)
+        with Project.open(make_project(folder)) as project:
+            ids = [project.add_annotation("run", i % 5, ("cow", "silage")[i % 2], expected_mask(i),
+                                          store.SOURCES[i % 4], {"points": [[i, 240]], "note": "kuh ü"}).id
+                   for i in range(8)]
+            project.delete_annotation(ids[3])
+    return [i for i in ids if i != ids[3]]
+
+
+def snapshot(folder: Path) -> dict:
+    """Schema version, annotation rows, the annotations table's indexes and foreign keys, and the whole dump."""
+    db = sqlite3.connect(folder / "barnlab.sqlite")
+    state = {"version": db.execute("PRAGMA user_version").fetchone()[0],
+             "rows": db.execute("SELECT * FROM annotations ORDER BY id").fetchall(),
+             "indexes": db.execute("SELECT name, sql FROM sqlite_master WHERE type = 'index'"
+                                   " AND tbl_name = 'annotations' ORDER BY name").fetchall(),
+             "foreign_keys": db.execute("PRAGMA foreign_key_list(annotations)").fetchall(),
+             "table": db.execute("SELECT sql FROM sqlite_master WHERE name = 'annotations'").fetchone()[0],
+             "dump": list(db.iterdump())}
+    db.close()
+    return state
+
+
+def test_deleted_annotation_ids_are_never_reused(tmp_path: Path) -> None:
+    folder = make_project(tmp_path / "project")
+    with Project.open(folder) as project:
+        first = [project.add_annotation("run", i, "cow", expected_mask(i), "manual") for i in range(3)]
+        project.delete_annotation(first[-1].id)
+        later = project.add_annotation("run", 3, "cow", expected_mask(3), "manual")
+        assert later.id == first[-1].id + 1  # a plain INTEGER PRIMARY KEY hands out max(id) + 1 again
+        project.restore_annotation(first[-1])  # undo of the delete: its id is still free
+        removed, added = project.replace_annotations("run", 3, ["cow"], ["manual"],
+                                                     [("cow", expected_mask(4), "propagated", {})])
+        assert [a.id for a in removed] == [later.id] and added[0].id == later.id + 1
+    with Project.open(folder) as project:
+        project.delete_annotation(added[0].id)
+    with Project.open(folder) as project:
+        reopened = project.add_annotation("run", 5, "silage", expected_mask(5), "manual")
+        assert reopened.id == added[0].id + 1
+        assert [a.id for a in project.annotations("run")] == [a.id for a in first] + [reopened.id]
+    assert snapshot(folder)["version"] == store.SCHEMA_VERSION == 3
+
+
+def test_v2_project_migrates_to_stable_ids(tmp_path: Path, monkeypatch) -> None:
+    folder = tmp_path / "project"
+    ids = make_v2_project(folder, monkeypatch)
+    before = snapshot(folder)
+    assert before["version"] == 2 and "AUTOINCREMENT" not in before["table"]
+    assert [row[0] for row in before["rows"]] == ids
+
+    with Project.open(folder) as project:
+        assert project.integrity_check() == "ok"
+        assert project._db.execute("PRAGMA foreign_key_check").fetchall() == []
+        assert project._db.execute("SELECT seq FROM sqlite_sequence WHERE name = 'annotations'").fetchone() == (
+            max(ids),)
+        stored = {a.id: a for a in project.annotations("run")}
+    after = snapshot(folder)
+    assert after["version"] == 3 and "AUTOINCREMENT" in after["table"]
+    assert after["rows"] == before["rows"]  # same ids, same bytes in every column
+    assert after["indexes"] == before["indexes"] and len(after["indexes"]) == 2
+    assert after["foreign_keys"] == before["foreign_keys"] and len(after["foreign_keys"]) == 2
+    for i, aid in zip([0, 1, 2, 4, 5, 6, 7], ids):
+        np.testing.assert_array_equal(stored[aid].mask(), expected_mask(i))
+    assert snapshot(make_project(tmp_path / "new"))["table"] == after["table"]  # new projects: the same table
+
+    with Project.open(folder) as project:
+        project.delete_annotation(max(ids))
+        assert project.add_annotation("run", 0, "cow", expected_mask(9), "manual").id == max(ids) + 1
+
+
+def test_failed_v3_migration_leaves_v2_file_unchanged(tmp_path: Path, monkeypatch) -> None:
+    folder = tmp_path / "project"
+    make_v2_project(folder, monkeypatch)
+    before = snapshot(folder)
+    # the real rebuild runs (new table, copy, drop, rename, indexes), then a statement fails
+    monkeypatch.setattr(store, "MIGRATIONS", (*store.MIGRATIONS[:2], store.MIGRATIONS[2] + "; SELECT nope"))
+    with pytest.raises(InputError, match="cannot migrate schema 2 to 3 .* the file is unchanged"):
+        Project.open(folder)
+    assert snapshot(folder) == before
 
 
 def test_newer_schema_is_refused(tmp_path: Path) -> None:
