@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from PySide6.QtCore import QEvent, Qt, Signal
 from PySide6.QtGui import QPixmap, QTransform
@@ -20,6 +21,9 @@ from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayo
 from app.canvas import to_qimage
 from app.workers import Task, TaskRunner
 from labeling.errors import BarnlabError, Cancelled
+
+if TYPE_CHECKING:
+    from reconstruction.comparison import Comparison
 
 MASKINGS = {  # label: (mask sources, policy for frames without annotations)
     "cow annotations (nearest labeled frame between)": ("annotations", "nearest"),
@@ -44,57 +48,15 @@ class Settings:
         return TrackerConfig(method=self.method, voxel_size=self.voxel)
 
 
-@dataclass
-class Shown:
-    """What a job hands back: both previews with class colours and legends, and the volume (or why none)."""
-
-    previews: list
-    class_colors: list
-    legends: list
-    volume: object | None
-    volume_problem: str
-
-
-def load_or_reconstruct(folder: Path, settings: Settings, build: bool, progress) -> Shown | None:
-    """Open (and with ``build`` first compute) the masked and unmasked results; None when not cached."""
+def load_or_reconstruct(folder: Path, settings: Settings, build: bool, progress) -> Comparison | None:
+    """The worker's job: open the project on this thread and compare (with ``build``, reconstruct) its run."""
     from labeling.project import Project
-    from reconstruction.cache import cached_result
-    from reconstruction.pipeline import reconstruct
-    from reconstruction.preview import class_colors, load_preview
-    from reconstruction.silage import measure_silage
+    from reconstruction.comparison import masked_vs_unmasked
 
     sources, missing = MASKINGS[settings.masking]
-    config = settings.config()
-    sides = ((sources, missing), ("none", "skip"))
     with Project.open(folder) as project:
-        stored = []
-        for side, (spec, policy) in enumerate(sides):
-            found = cached_result(project, settings.run, config, spec, ("cow",), policy)
-            if found is None and build:
-                def scaled(done, total, text, side=side):
-                    progress(side * total + done, 2 * total, f"{'masked' if side == 0 else 'unmasked'}: {text}")
-
-                reconstruct(project, settings.run, config, spec, ("cow",), policy, progress=scaled)
-                found = cached_result(project, settings.run, config, spec, ("cow",), policy)
-            if found is None:
-                return None
-            stored.append(found)
-        progress(1, 1, "loading the models")
-        truth = project.run(settings.run).groundtruth
-        previews = [load_preview(s, truth) for s in stored]
-        colors, legends, volume, problem = [], [], None, ""
-        for result, preview in zip(stored, previews):
-            try:
-                c, legend = class_colors(project, settings.run, result, preview.vertices)
-            except BarnlabError:
-                c, legend = None, []
-            colors.append(c)
-            legends.append(legend)
-        try:
-            volume = measure_silage(project, settings.run, stored[0])
-        except BarnlabError as exc:
-            problem = str(exc)
-    return Shown(previews, colors, legends, volume, problem)
+        return masked_vs_unmasked(project, settings.run, settings.config(), sources, missing, build=build,
+                                  progress=progress)
 
 
 class ReconstructionPanel(QWidget):
@@ -108,7 +70,7 @@ class ReconstructionPanel(QWidget):
         self.folder: Path | None = None
         self.view = None  # ModelView, created on first show
         self._creating_view = False
-        self.current: Shown | None = None
+        self.current: Comparison | None = None
         self.current_settings: Settings | None = None
         self.task: Task | None = None
         self.jobs = TaskRunner(1, self)
@@ -244,7 +206,7 @@ class ReconstructionPanel(QWidget):
             self.progress.setValue(done)
             self.status.setText(text)
 
-    def _finished(self, task: Task, settings: Settings, shown: Shown | None) -> None:
+    def _finished(self, task: Task, settings: Settings, shown: Comparison | None) -> None:
         if task is not self.task:
             return
         self.task = None
