@@ -27,7 +27,8 @@ COMMAND_MODULES = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The ``barnlab`` parser and its commands' parsers by name."""
     parser = argparse.ArgumentParser(
         prog="barnlab",
         description="Label cows and silage in RGB-D barn runs, build leak-free splits, export training sets "
@@ -36,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(f"app.commands.{name}").register(sub)
-    return parser
+    return parser, sub.choices
 
 
 def _version() -> str:
@@ -50,8 +51,8 @@ def _version() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    parser = build_parser()
-    if not argv or (not argv[0].startswith("-") and argv[0] not in parser._subparsers._group_actions[0].choices):
+    parser, commands = build_parser()
+    if not argv or (not argv[0].startswith("-") and argv[0] not in commands):
         argv = ["gui", *argv]
     args = parser.parse_args(argv)
     try:

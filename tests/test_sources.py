@@ -482,3 +482,14 @@ def test_parser_imports_no_heavy_library() -> None:
             "print([m for m in ('open3d', 'PySide6', 'vtk', 'onnxruntime') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_an_argument_that_is_no_command_opens_the_app(tmp_path: Path, monkeypatch) -> None:
+    from app import cli
+    from app.commands import project as project_commands
+
+    opened = []
+    monkeypatch.setattr(project_commands, "_gui", lambda args: opened.append(args.project) or 0)
+    assert cli.main([str(tmp_path)]) == 0 and cli.main([]) == 0
+    assert cli.main(["new", str(tmp_path / "made")]) == 0 and (tmp_path / "made" / "barnlab.sqlite").is_file()
+    assert opened == [str(tmp_path), None]
