@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from labeling import masks as rle
+from labeling.depth_steps import far_side_of_steps, log_depth
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Frame
@@ -28,6 +29,7 @@ from labeling.segmenters.onnx_sam import IMAGENET_MEAN, IMAGENET_STD, open_sessi
 
 BACKGROUND = "background"
 MIN_INSTANCE_AREA = 50  # pixels; smaller components of a moving class are dropped as noise
+MIN_PIECE_SHARE = 0.15  # a piece cut off by depth steps is an instance if it holds this share of its component
 
 
 class SemanticModel:
@@ -111,8 +113,9 @@ def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None
              progress: Progress = silent, overwrite: bool = False) -> Prelabeled:
     """Store the model's masks for ``frames`` of ``run`` (default: its labeling frames) as source ``model``.
 
-    Static classes get one annotation per frame, moving classes one per connected
-    component (instance). On each frame they replace the earlier ``model``
+    Static classes get one annotation per frame, moving classes one per instance
+    (connected component, split along depth steps where the frame has depth, see
+    :func:`instances`). On each frame they replace the earlier ``model``
     annotations of the model's classes; a class a person labeled there (source
     ``prompt`` or ``manual``) is skipped, unless ``overwrite``: then ``model`` and
     ``propagated`` annotations are replaced and the person's kept. Nothing is
@@ -139,10 +142,12 @@ def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None
         human = {a.class_name for a in project.annotations(run, index) if a.source in HUMAN_SOURCES}
         classes = [c for c in named if overwrite or c not in human]
         skipped += [(index, c) for c in named if c not in classes]
-        found = model.masks(source.load(index)) if classes else {}
+        frame = source.load(index) if classes else None
+        found = model.masks(frame) if classes else {}
         items = [(name, rle.encode(part), "model", {"model": model.path.name})
                  for name in classes if name in found
-                 for part in (instances(found[name]) if known[name].motion == "moving" else [found[name]])]
+                 for part in (instances(found[name], depth=frame.depth) if known[name].motion == "moving"
+                              else [found[name]])]
         plans.append((index, classes, items))
     stored = replaced = 0
     for index, classes, items in plans:
@@ -152,10 +157,51 @@ def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None
     return Prelabeled(stored, replaced, skipped)
 
 
-def instances(mask: np.ndarray, min_area: int = MIN_INSTANCE_AREA) -> list[np.ndarray]:
-    """Connected components (8-connected) of a bool mask with at least ``min_area`` pixels, largest first."""
+def instances(mask: np.ndarray, min_area: int = MIN_INSTANCE_AREA, depth: np.ndarray | None = None
+              ) -> list[np.ndarray]:
+    """Instances of a bool mask with at least ``min_area`` pixels, largest first.
+
+    Without ``depth``: its connected components (8-connected). With an H×W depth
+    image (any unit, 0 = unmeasured): each component is cut along depth steps and
+    where depth is missing; the 4-connected pieces holding at least
+    ``MIN_PIECE_SHARE`` of their component are instances, and the cut lines and
+    smaller pieces go to the nearest instance within the mask. A component
+    without such a piece stays whole.
+    """
     import cv2
 
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    order = sorted(range(1, count), key=lambda i: -stats[i, cv2.CC_STAT_AREA])
-    return [labels == i for i in order if stats[i, cv2.CC_STAT_AREA] >= min_area]
+    if depth is None:
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+        areas = stats[:, cv2.CC_STAT_AREA]
+    else:
+        labels = _depth_pieces(mask, depth, min_area)
+        areas = np.bincount(labels.ravel())
+    order = sorted(range(1, len(areas)), key=lambda i: -areas[i])
+    return [labels == i for i in order if areas[i] >= min_area]
+
+
+def _depth_pieces(mask: np.ndarray, depth: np.ndarray, min_area: int) -> np.ndarray:
+    """uint16 label image of :func:`instances` with depth (0 outside the mask)."""
+    import cv2
+
+    log = log_depth(depth)
+    cut = far_side_of_steps(log) | np.isnan(log)
+    _, whole = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    count, pieces, stats, _ = cv2.connectedComponentsWithStats((mask & ~cut).astype(np.uint8), connectivity=4)
+    area = stats[:, cv2.CC_STAT_AREA]
+    component = np.zeros(count, np.int64)
+    component[pieces.ravel()] = whole.ravel()
+    kept = (area >= min_area) & (area >= MIN_PIECE_SHARE * np.bincount(whole.ravel())[component])
+    kept[0] = False
+    number = np.zeros(count, np.uint16)
+    number[kept] = np.arange(1, np.count_nonzero(kept) + 1)
+    labels = number[pieces]
+    kernel = np.ones((3, 3), np.uint8)
+    while True:  # grow the instances into the rest of the mask, one pixel a round
+        grown = cv2.dilate(labels, kernel)
+        taken = mask & (labels == 0) & (grown > 0)
+        if not taken.any():
+            break
+        labels[taken] = grown[taken]
+    _, rest = cv2.connectedComponents((mask & (labels == 0)).astype(np.uint8), connectivity=8)
+    return np.where(rest > 0, rest + np.count_nonzero(kept), labels).astype(np.uint16)

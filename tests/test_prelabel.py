@@ -18,6 +18,8 @@ import onnx
 import pytest
 from onnx import TensorProto, helper
 
+from labeling.demo import DemoScene, render_frame
+from labeling.demo.scene import FIRST_COW
 from labeling.errors import InputError
 from labeling.prelabel import IMAGENET_MEAN, IMAGENET_STD, SemanticModel, instances, prelabel
 from labeling.project import Project
@@ -138,6 +140,61 @@ def test_instances_splits_components_and_drops_specks():
     parts = instances(mask)
     assert [int(p.sum()) for p in parts] == [250, 225]
     assert not np.logical_and(parts[0], parts[1]).any()
+
+
+def test_instances_with_depth_cut_along_steps_and_keep_holes_and_flat_masks():
+    mask = np.zeros((40, 60), bool)
+    mask[5:35, 5:55] = True
+    depth = np.full(mask.shape, 2000, np.uint16)
+    depth[:, 30:] = 2200  # a 10 % step between two halves that touch
+    depth[10:14, 10:14] = 0  # unmeasured pixels go to the instance around them
+    parts = instances(mask, depth=depth)
+    left = mask.copy()
+    left[:, 30:] = False
+    assert sorted(_iou(p, left) for p in parts) == [0.0, 1.0] and not (parts[0] & parts[1]).any()
+    assert parts[0].sum() + parts[1].sum() == mask.sum()
+    assert [int(p.sum()) for p in instances(mask, depth=np.full(mask.shape, 2000, np.uint16))] == [1500]
+    assert [int(p.sum()) for p in instances(mask, depth=np.zeros(mask.shape, np.uint16))] == [1500]
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.logical_and(a, b).sum() / np.logical_or(a, b).sum())
+
+
+def _touching_cows(labels: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """The one connected part of the cow map holding more than one cow (500+ pixels each), and those cows."""
+    count, blob = cv2.connectedComponents((labels >= FIRST_COW).astype(np.uint8), connectivity=8)
+    found = []
+    for b in range(1, count):
+        ids, sizes = np.unique(labels[blob == b], return_counts=True)
+        cows = [int(v) for v, n in zip(ids, sizes) if v >= FIRST_COW and n >= 500]
+        if len(cows) > 1:
+            found.append((blob == b, cows))
+    assert len(found) == 1
+    return found[0]
+
+
+def test_instances_with_depth_separate_touching_demo_cows():
+    """Frames 0-42 of the demo: two cows touch at the left; the class map is the exact cow labels.
+
+    Measured (large frames 0-42): connected components count the two as 1 (count error 43 over the 43
+    frames), depth-split instances as 2 in 29 frames (error 14). Up to frame 15 each cow is one instance
+    with IoU 0.62-0.77 (connected components: 0.43-0.57); from frame 19 on the cow behind is mostly seen
+    in fragments between the front cow's legs and is not recovered (IoU 0.13-0.48).
+    """
+    scene = DemoScene.build(0)
+    errors = {"components": 0, "depth": 0}
+    for index in range(0, 43, 3):
+        frame = render_frame(scene, index, "large")
+        cows = frame.labels >= FIRST_COW
+        blob, touching = _touching_cows(frame.labels)
+        for method, parts in (("components", instances(cows)), ("depth", instances(cows, depth=frame.depth))):
+            inside = [p for p in parts if np.count_nonzero(p & blob) > 0.5 * p.sum()]
+            errors[method] += abs(len(inside) - len(touching))
+            if method == "depth" and index <= 15:
+                assert len(inside) == 2, index
+                assert all(max(_iou(p, frame.labels == cow) for p in inside) > 0.6 for cow in touching), index
+    assert errors["depth"] < errors["components"]
 
 
 @pytest.fixture

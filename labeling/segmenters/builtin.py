@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from labeling.depth_steps import DEPTH_STEP, far_side_of_steps
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Prompts, Proposal
 from labeling.segmenters.geodesic import distance, step_costs
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive) in working pixels
 FAR = 1.5  # wide unmeasured areas (out of range) are placed this many times beyond the farthest measurement
-DEPTH_STEP = 0.02  # largest depth change between neighbouring pixels of one surface, in log depth (2 %)
 DEPTH_LEVELS = 6.0  # grey levels of the depth feature per DEPTH_STEP
 SPILL = 0.5  # an object's surface has at most this much of its area in the margin around its box
 MIN_FILL = 0.25  # the kept surfaces must fill this much of the box
@@ -339,7 +339,7 @@ def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarra
             if (sides, part_area) > best:
                 fallback, best = part, (sides, part_area)
     seed = kept if np.count_nonzero(kept) >= MIN_FILL * np.count_nonzero(inside) else fallback
-    count, labels = cv2.connectedComponents((~_far_side_of_steps(roi)).astype(np.uint8), connectivity=4)
+    count, labels = cv2.connectedComponents((~far_side_of_steps(roi)).astype(np.uint8), connectivity=4)
     size = np.maximum(np.bincount(labels.ravel(), minlength=count), 1)
     level = np.bincount(labels.ravel(), roi.ravel(), minlength=count) / size
     object_level = float(np.median(roi[seed])) if seed.any() else float(np.median(roi[inside]))
@@ -352,17 +352,6 @@ def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarra
     out_seed, out_occluders = np.zeros((h, w), bool), np.zeros((h, w), bool)
     out_seed[ry0:ry1, rx0:rx1], out_occluders[ry0:ry1, rx0:rx1] = seed, occluders
     return out_seed, out_occluders
-
-
-def _far_side_of_steps(log_depth: np.ndarray) -> np.ndarray:
-    """Pixels on the far side of a depth step to a 4-neighbour (near, thin things keep their pixels)."""
-    far = np.zeros(log_depth.shape, bool)
-    for first, second in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):  # down, then right neighbours
-        a, b = log_depth[first], log_depth[second]
-        step = np.abs(a - b) > DEPTH_STEP
-        far[first] |= step & (a > b)
-        far[second] |= step & (b > a)
-    return far
 
 
 def _features(lab: np.ndarray, log_depth: np.ndarray | None, seed: np.ndarray) -> np.ndarray:

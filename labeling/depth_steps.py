@@ -1,0 +1,26 @@
+"""Depth steps: neighbouring pixels on different surfaces, where depth changes by more than a few percent."""
+
+from __future__ import annotations
+
+import numpy as np
+
+DEPTH_STEP = 0.02  # largest depth change between neighbouring pixels of one surface, in log depth (2 %)
+
+
+def log_depth(depth: np.ndarray) -> np.ndarray:
+    """float32 log of a depth image in any unit; unmeasured pixels (0) are NaN, so they make no step."""
+    valid = depth > 0
+    out = np.full(depth.shape, np.nan, np.float32)
+    out[valid] = np.log(depth[valid].astype(np.float32))
+    return out
+
+
+def far_side_of_steps(log_depth: np.ndarray, step: float = DEPTH_STEP) -> np.ndarray:
+    """Pixels on the far side of a depth step to a 4-neighbour (near, thin things keep their pixels)."""
+    far = np.zeros(log_depth.shape, bool)
+    for first, second in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):  # down, then right neighbours
+        a, b = log_depth[first], log_depth[second]
+        jump = np.abs(a - b) > step
+        far[first] |= jump & (a > b)
+        far[second] |= jump & (b > a)
+    return far
