@@ -92,6 +92,19 @@ def test_a_click_gives_a_mask_at_the_click_in_original_pixels(models, contract, 
             assert proposal.score == pytest.approx(max(doubles.SAM2_IOU))
 
 
+def test_choices_walk_the_decoders_masks_by_predicted_iou(models):
+    segmenter = _segmenter(models, "sam2")
+    embedding = segmenter.embed(_frame(240, 320))
+    click = Prompts(positive=((100.0, 120.0),))
+    by_choice = [segmenter.propose(embedding, Prompts(click.positive, choice=k)) for k in range(4)]
+    assert [p.choices for p in by_choice] == [3, 3, 3, 3]
+    assert [p.score for p in by_choice] == pytest.approx(sorted(doubles.SAM2_IOU, reverse=True) + [0.8])
+    assert by_choice[0].mask[120, 100] and not by_choice[1].mask.any() and not by_choice[2].mask.any()
+    assert np.array_equal(by_choice[3].mask, by_choice[0].mask)  # past the last choice it starts over
+    sam1 = _segmenter(models, "sam1")  # its double returns one mask
+    assert sam1.propose(sam1.embed(_frame(240, 320)), click).choices == 1
+
+
 @pytest.mark.parametrize("contract", CONTRACTS)
 def test_box_corners_labels_padding_and_mask_input_are_fed_as_specified(models, contract):
     h, w = 300, 200

@@ -14,25 +14,31 @@ Point = tuple[float, float]
 
 @dataclass(frozen=True)
 class Prompts:
-    """Clicks and an optional box, in original image pixels (x right, y down)."""
+    """Clicks and an optional box, in original image pixels (x right, y down).
+
+    ``choice`` picks among the masks a segmenter offers for the same prompts (SAM's multimask output,
+    the built-in segmenter's alternative reading); 0 is the segmenter's best guess. ``Proposal.choices``
+    says how many there are.
+    """
 
     positive: tuple[Point, ...] = ()
     negative: tuple[Point, ...] = ()
     box: tuple[float, float, float, float] | None = None  # x0, y0, x1, y1
+    choice: int = 0
 
     def is_empty(self) -> bool:
         return not self.positive and not self.negative and self.box is None
 
     def to_json(self) -> dict:
         return {"positive": [list(p) for p in self.positive], "negative": [list(p) for p in self.negative],
-                "box": list(self.box) if self.box is not None else None}
+                "box": list(self.box) if self.box is not None else None, "choice": self.choice}
 
     @classmethod
     def from_json(cls, data: dict) -> "Prompts":
         box = data.get("box")
         return cls(tuple(tuple(p) for p in data.get("positive", ())),
                    tuple(tuple(p) for p in data.get("negative", ())),
-                   tuple(box) if box is not None else None)
+                   tuple(box) if box is not None else None, int(data.get("choice", 0)))
 
 
 @dataclass
@@ -46,11 +52,13 @@ class Embedding:
 
 @dataclass
 class Proposal:
-    """A mask proposal: H×W bool, a quality score in [0, 1], and low-res logits to refine from."""
+    """A mask proposal: H×W bool, a quality score in [0, 1], low-res logits to refine from, and how many
+    choices (``Prompts.choice``) the segmenter offers for these prompts."""
 
     mask: np.ndarray
     score: float
     low_res_logits: np.ndarray | None = None
+    choices: int = 1
 
 
 class Segmenter(Protocol):

@@ -141,7 +141,8 @@ class OnnxSamSegmenter:
         names = [o.name for o in self._decoder.get_outputs()]
         out = dict(zip(names, self._decoder.run(None, feed)))
         scores = np.asarray(out["iou_predictions"]).reshape(-1)
-        best = int(np.argmax(scores))
+        ranked = np.argsort(-scores, kind="stable")  # the decoder's masks, best predicted IoU first
+        best = int(ranked[prompts.choice % len(ranked)])
         if self.contract == "sam2":
             low = np.asarray(out["masks"])[0, best]
             logits = _resize(low, w, h)
@@ -150,7 +151,7 @@ class OnnxSamSegmenter:
             logits = np.asarray(out["masks"])[0, best]
             if logits.shape != (h, w):
                 logits = _resize(logits, w, h)
-        return Proposal(logits > 0.0, float(np.clip(scores[best], 0.0, 1.0)), low.astype(np.float32))
+        return Proposal(logits > 0.0, float(np.clip(scores[best], 0.0, 1.0)), low.astype(np.float32), len(ranked))
 
 
 def encoder_input(color: np.ndarray, contract: str) -> np.ndarray:
