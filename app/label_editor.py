@@ -69,6 +69,7 @@ class LabelEditor(QObject):
         self.hovered_id: int | None = None  # the annotation under the cursor
         self.prompts = Prompts()
         self.proposal: Proposal | None = None
+        self.refined_from: Proposal | None = None  # the proposal the current one was computed from
         self.class_name: str | None = None
         self.radius = 8
         self.segmenter: Segmenter | None = None
@@ -81,7 +82,8 @@ class LabelEditor(QObject):
         self._embed_locks_guard = threading.Lock()
         self._frames: OrderedDict[tuple[str, int], Frame] = OrderedDict()  # (run, frame) -> decoded frame
         self._frames_lock = threading.Lock()
-        self._generation = 0
+        self._generation = 0  # bumped by every prompt change: proposals computed for older prompts are dropped
+        self._answered = 0  # the generation whose proposal is shown (another one is still being computed)
         self._reported: set[str] = set()
         self.stopped = False
 
@@ -93,7 +95,7 @@ class LabelEditor(QObject):
             self.project.close()
         self.project, self.run, self.index, self.frame = project, None, None, None
         self.order, self.states, self.annotations, self.masks = [], {}, [], []
-        self.prompts, self.proposal, self.selected_id = Prompts(), None, None
+        self.prompts, self.proposal, self.refined_from, self.selected_id = Prompts(), None, None, None
         self.undo_stack.clear()
         classes = self.classes()
         self.class_name = classes[0].name if classes else None
@@ -157,7 +159,8 @@ class LabelEditor(QObject):
     def go_to(self, index: int) -> None:
         """Show frame ``index`` (prompts are cleared); an unreadable frame is reported and shown empty."""
         self.index = index
-        self.prompts, self.proposal, self.selected_id, self.hovered_id = Prompts(), None, None, None
+        self.prompts, self.proposal, self.refined_from = Prompts(), None, None
+        self.selected_id, self.hovered_id = None, None
         self._generation += 1
         try:
             self.frame = self._decoded(self.run, index)
@@ -286,10 +289,11 @@ class LabelEditor(QObject):
             return
         point = (round(x, 1), round(y, 1))
         p = self.prompts
-        prompts = (dataclasses.replace(p, positive=p.positive + (point,)) if positive
-                   else dataclasses.replace(p, negative=p.negative + (point,)))
+        # new prompts start from the segmenter's best guess, refined from the mask shown (whichever choice)
+        prompts = (dataclasses.replace(p, positive=p.positive + (point,), choice=0) if positive
+                   else dataclasses.replace(p, negative=p.negative + (point,), choice=0))
         self.undo_stack.push(PromptCommand(self, "Add positive point" if positive else "Add negative point",
-                                           prompts, None, recompute=True))
+                                           prompts, None, recompute=True, previous=self.proposal))
 
     def set_box(self, x0: float, y0: float, x1: float, y1: float) -> None:
         if self.frame is None:
@@ -298,8 +302,21 @@ class LabelEditor(QObject):
         box = (max(0.0, x0), max(0.0, y0), min(float(w), x1), min(float(h), y1))
         if box[2] - box[0] < 2 or box[3] - box[1] < 2:
             return
-        prompts = dataclasses.replace(self.prompts, box=tuple(round(v, 1) for v in box))
-        self.undo_stack.push(PromptCommand(self, "Draw box", prompts, None, recompute=True))
+        prompts = dataclasses.replace(self.prompts, box=tuple(round(v, 1) for v in box), choice=0)
+        self.undo_stack.push(PromptCommand(self, "Draw box", prompts, None, recompute=True, previous=self.proposal))
+
+    def next_choice(self) -> None:
+        """Propose the segmenter's next mask for the same prompts, from what the current one was refined from."""
+        proposal = self.proposal
+        if proposal is None or proposal.choices < 2:
+            self.message.emit("The segmenter offers no other mask for these prompts")
+            return
+        if self._answered != self._generation:
+            self.message.emit("The proposal is still being computed")
+            return
+        prompts = dataclasses.replace(self.prompts, choice=(self.prompts.choice + 1) % proposal.choices)
+        self.undo_stack.push(PromptCommand(self, f"Mask choice {prompts.choice + 1} of {proposal.choices}", prompts,
+                                           proposal, recompute=True, previous=self.refined_from))
 
     def clear_prompts(self) -> None:
         if not self.prompts.is_empty() or self.proposal is not None:
@@ -319,17 +336,25 @@ class LabelEditor(QObject):
         mask = mask_edit.stroke(base, points, self.radius, not erase)
         proposal = (Proposal(mask, 1.0) if self.proposal is None
                     else dataclasses.replace(self.proposal, mask=mask))
-        self.undo_stack.push(PromptCommand(self, f"{name} proposal", self.prompts, proposal, recompute=False))
+        self.undo_stack.push(PromptCommand(self, f"{name} proposal", self.prompts, proposal, recompute=False,
+                                           previous=self.refined_from))
 
-    def set_prompt_state(self, prompts: Prompts, proposal: Proposal | None, recompute: bool,
-                         previous: Proposal | None = None) -> None:
-        self.prompts = prompts
+    def prompt_state(self) -> tuple[Prompts, Proposal | None, Proposal | None]:
+        """What undo restores: the prompts, the proposal and the proposal it was refined from."""
+        return self.prompts, self.proposal, self.refined_from
+
+    def set_prompt_state(self, prompts: Prompts, proposal: Proposal | None, previous: Proposal | None = None,
+                         recompute: bool = False) -> None:
+        """Show ``prompts`` and ``proposal``, refined from ``previous``; with ``recompute`` a new proposal is
+        computed from ``previous`` (``proposal``, else ``previous``, is shown meanwhile)."""
+        self.prompts, self.refined_from = prompts, previous
         self._generation += 1
         if recompute and not prompts.is_empty():
-            self.proposal = previous
+            self.proposal = proposal if proposal is not None else previous
             self._request_proposal(previous)
         else:
             self.proposal = proposal
+            self._answered = self._generation
         self.proposalChanged.emit()
 
     def proposal_outline(self) -> list[np.ndarray]:
@@ -363,7 +388,7 @@ class LabelEditor(QObject):
 
     def _proposal_done(self, generation: int, proposal: Proposal) -> None:
         if generation == self._generation and not self.stopped:
-            self.proposal = proposal
+            self.proposal, self._answered = proposal, generation
             self.proposalChanged.emit()
 
     # ----- background decoding and embeddings ----------------------------------

@@ -124,7 +124,8 @@ class MainWindow(QMainWindow):
             "tool.smaller": lambda: self.radius.setValue(max(1, round(self.radius.value() / 1.25))),
             "tool.larger": lambda: self.radius.setValue(max(self.radius.value() + 1,
                                                             round(self.radius.value() * 1.25))),
-            "edit.accept": e.accept, "edit.clear": e.clear_prompts, "edit.delete": self.delete_annotation,
+            "edit.accept": e.accept, "edit.clear": e.clear_prompts, "edit.next_choice": e.next_choice,
+            "edit.delete": self.delete_annotation,
             "edit.select_next": e.select_next_annotation,
             "edit.propagate": e.propagate, "edit.undo": e.undo_stack.undo, "edit.redo": e.undo_stack.redo,
             "view.depth": self.toggle_depth, "view.masks": self.toggle_masks,
@@ -138,6 +139,10 @@ class MainWindow(QMainWindow):
         for number, key in enumerate(BY_NAME["class.select"].keys, start=1):
             self._add_action(f"class.select.{number}", f"Class {number}", (key,),
                              lambda n=number: self.select_class_number(n))
+        # Tab picks a mask only while the frame has the keyboard focus; elsewhere (the 3D tab's form) it moves it
+        next_choice = self.actions_by_name["edit.next_choice"]
+        next_choice.setShortcutContext(Qt.ShortcutContext.WidgetShortcut)
+        self.canvas.addAction(next_choice)
         tools = QActionGroup(self)
         for tool in TOOLS:
             action = self.actions_by_name[f"tool.{tool}"]
@@ -164,8 +169,8 @@ class MainWindow(QMainWindow):
         a = self.actions_by_name
         groups = {
             "Project": ["project.new", "project.open", None, "project.import", None, "project.quit"],
-            "Edit": ["edit.undo", "edit.redo", None, "edit.accept", "edit.clear", "edit.select_next", "edit.delete",
-                     None, "edit.propagate"],
+            "Edit": ["edit.undo", "edit.redo", None, "edit.accept", "edit.clear", "edit.next_choice",
+                     "edit.select_next", "edit.delete", None, "edit.propagate"],
             "Frame": ["frame.prev", "frame.next", "frame.next_unlabeled", None, "frame.done", "frame.skip"],
             "Tools": ["tool.points", "tool.box", "tool.brush", "tool.eraser", None, "tool.smaller", "tool.larger"],
             "Classes": [],
@@ -247,6 +252,8 @@ class MainWindow(QMainWindow):
         self.position_label = QLabel()
         self.position_label.setMinimumWidth(260)
         self.segmenter_label = QLabel("Segmenter: loading…")
+        self.choice_label = QLabel()  # which of the segmenter's masks for these prompts is shown
+        self.choice_label.hide()
         self.embedding_bar = QProgressBar()
         self.embedding_bar.setFixedWidth(170)
         self.embedding_bar.setFormat("Embeddings %v/%m")
@@ -260,7 +267,7 @@ class MainWindow(QMainWindow):
         self.cancel_button.clicked.connect(self.editor.jobs.cancel_all)
         for widget in (self.busy_label, self.busy_bar, self.cancel_button):
             widget.hide()
-        for widget in (self.position_label, self.busy_label, self.busy_bar, self.cancel_button,
+        for widget in (self.choice_label, self.position_label, self.busy_label, self.busy_bar, self.cancel_button,
                        self.segmenter_label, self.embedding_bar):
             bar.addPermanentWidget(widget)
 
@@ -642,6 +649,15 @@ class MainWindow(QMainWindow):
         colors = {c.name: c.color for c in self.editor.classes()}
         self.canvas.set_proposal(self.editor.proposal_outline(), colors.get(self.editor.class_name, "#ffffff"))
         self.canvas.set_prompts(self.editor.prompts)
+        self._show_choice()
+
+    def _show_choice(self) -> None:
+        proposal, choice = self.editor.proposal, self.editor.prompts.choice
+        offered = proposal is not None and proposal.choices > 1
+        self.choice_label.setVisible(offered)
+        if offered:
+            keys = BY_NAME["edit.next_choice"].keys[0]
+            self.choice_label.setText(f"mask {choice % proposal.choices + 1} of {proposal.choices} ({keys}: next)")
 
     def _show_classes(self) -> None:
         e = self.editor

@@ -31,6 +31,7 @@ SHORTCUTS: tuple[Shortcut, ...] = (
     Shortcut("tool.larger", "Larger brush", ("]",), "Tools"),
     Shortcut("edit.accept", "Accept proposal into the current class", ("Return", "Enter"), "Edit"),
     Shortcut("edit.clear", "Clear prompts and proposal", ("Esc",), "Edit"),
+    Shortcut("edit.next_choice", "Next mask choice for the same prompts", ("Tab",), "Edit"),
     Shortcut("edit.select_next", "Select the next mask on this frame", ("N",), "Edit"),
     Shortcut("edit.delete", "Delete selected (or hovered) annotation", ("Del", "Backspace"), "Edit"),
     Shortcut("edit.propagate", "Propagate this frame's masks to the next frame", ("G",), "Edit"),

@@ -15,20 +15,24 @@ if TYPE_CHECKING:
 
 
 class PromptCommand(QUndoCommand):
-    """A prompt change (point, box, clear) or a brush stroke on the pending proposal."""
+    """A prompt change (point, box, mask choice, clear) or a brush stroke on the pending proposal.
+
+    ``previous`` is the proposal the new one refines from; with ``recompute`` ``proposal`` is shown until
+    the new one arrives (None: ``previous`` is).
+    """
 
     def __init__(self, editor: "LabelEditor", text: str, prompts: Prompts, proposal: Proposal | None,
-                 recompute: bool):
+                 recompute: bool, previous: Proposal | None = None):
         super().__init__(text)
         self.editor = editor
         self.where = (editor.run.name, editor.index)
-        self.before = (editor.prompts, editor.proposal)
-        self.after = (prompts, proposal)
+        self.before = editor.prompt_state()
+        self.after = (prompts, proposal, previous)
         self.recompute = recompute
 
     def redo(self) -> None:
         self.editor.show_frame(*self.where)
-        self.editor.set_prompt_state(*self.after, recompute=self.recompute, previous=self.before[1])
+        self.editor.set_prompt_state(*self.after, recompute=self.recompute)
 
     def undo(self) -> None:
         self.editor.show_frame(*self.where)
@@ -43,7 +47,7 @@ class AddAnnotationCommand(QUndoCommand):
         self.editor = editor
         self.where = (editor.run.name, editor.index)
         self.class_name, self.mask, self.source = class_name, mask, source
-        self.prompt_state = (editor.prompts, editor.proposal)
+        self.prompt_state = editor.prompt_state()
         self.old_status = editor.project.frame_statuses(editor.run.name).get(editor.index, "todo")
         self.annotation: Annotation | None = None
 
