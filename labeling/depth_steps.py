@@ -24,3 +24,18 @@ def far_side_of_steps(log_depth: np.ndarray, step: float = DEPTH_STEP) -> np.nda
         far[first] |= jump & (a > b)
         far[second] |= jump & (b > a)
     return far
+
+
+def creases(log_depth: np.ndarray, bend: float, sigma: float = 1.5) -> np.ndarray:
+    """Pixels where the surface bends: the slope of (smoothed) log depth along x or y changes by more than
+    ``bend`` between neighbours, as where a leg meets the floor. Needs a depth without holes."""
+    import cv2
+
+    smooth = cv2.GaussianBlur(log_depth, (0, 0), sigma)
+    out = np.zeros(log_depth.shape, bool)
+    for axis, (first, second) in ((1, (np.s_[:, :-1], np.s_[:, 1:])), (0, (np.s_[:-1], np.s_[1:]))):
+        slope = cv2.Sobel(smooth, cv2.CV_32F, int(axis == 1), int(axis == 0), ksize=3) / 8
+        bent = np.abs(slope[first] - slope[second]) > bend
+        out[first] |= bent
+        out[second] |= bent
+    return out

@@ -19,7 +19,8 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
                 write_mask: str | Path | None = None, segmenter: Segmenter | None = None) -> Annotation:
     """Propose a mask for ``prompts`` on one frame (embedding it first if it is not cached) and store it.
 
-    The annotation has source ``prompt`` and keeps the prompts; ``write_mask``
+    The annotation has source ``prompt`` and keeps the prompts (with the choice made and how many the
+    segmenter offered); ``write_mask``
     also writes the mask as a PNG (uint8, 255 = object), atomically.
     """
     from labeling.segmenters.catalog import load_segmenter
@@ -40,7 +41,8 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
     if write_mask is not None:
         write_mask_png(Path(write_mask), proposal.mask)
     return project.add_annotation(run, frame_index, class_name, proposal.mask, "prompt",
-                                  {**prompts.to_json(), "segmenter": segmenter.name, "score": proposal.score})
+                                  {**prompts.to_json(), "segmenter": segmenter.name, "score": proposal.score,
+                                   "choices": proposal.choices})
 
 
 def embed_run(project: Project, run: str, segmenter: Segmenter, progress: Progress = silent,

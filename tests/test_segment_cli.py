@@ -48,6 +48,24 @@ def test_label_embeds_on_demand_and_writes_the_mask(fr3_project, fr3_walking, tm
         assert EmbeddingCache(project.cache_dir, BuiltinSegmenter()).has("fr3", 0)
 
 
+def test_label_keeps_the_chosen_mask(fr3_project, capsys):
+    box = "520,100,620,470"
+    with Project.open(fr3_project) as project:
+        project.add_class("person", "#ffe119", 3)
+    for choice in (1, 2):
+        assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
+                     "--box", box, "--choice", str(choice)]) == 0
+        assert f"mask {choice} of 2" in capsys.readouterr().out
+    with Project.open(fr3_project) as project:
+        first, second = sorted(project.annotations("fr3", 0, "person"), key=lambda a: a.id)
+        assert (first.prompts["choice"], second.prompts["choice"]) == (0, 1)
+        assert first.prompts["choices"] == second.prompts["choices"] == 2
+        assert not np.array_equal(first.mask(), second.mask())
+    assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
+                 "--box", box, "--choice", "0"]) != 0
+    assert "--choice counts from 1" in capsys.readouterr().err
+
+
 def test_label_reports_user_errors(fr3_project, capsys):
     assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow"]) == 1
     assert "no prompt given" in capsys.readouterr().err

@@ -94,6 +94,7 @@ def test_works_without_depth_and_with_empty_prompts():
     truth = np.zeros((120, 200), bool)
     truth[30:90, 50:120] = True
     assert iou(proposal.mask, truth) > 0.9
+    assert proposal.choices == 1  # the second reading needs depth
     assert not segmenter.propose(embedding, Prompts()).mask.any()
 
 
@@ -139,3 +140,31 @@ def test_clicks_needed_on_a_demo_frame():
         else:
             cows.append(clicks_needed(ious, 0.85, 10))
     assert len(cows) >= 3 and np.mean(cows) <= 4.0 and max(cows) <= 6
+
+
+def test_the_enclosed_reading_is_a_second_choice_that_separates_overlapping_cows():
+    """Frames 6, 30 and 36 have cows in front of others at the frame's edge; measured mean IoU 0.59 for the
+    first choice and 0.67 for the second (the silage stays at 0.985)."""
+    from labeling.demo import DemoScene, render_frame
+    from labeling.demo.scene import SILAGE
+    from labeling.segmenters.evaluation import box_of
+
+    scene, segmenter = DemoScene.build(0), BuiltinSegmenter()
+    cows, silage = [], []
+    for index in (6, 30, 36):
+        rendered = render_frame(scene, index, "large")
+        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
+        for value in np.unique(rendered.labels):
+            truth = rendered.labels == value
+            if value == 0 or np.count_nonzero(truth) < 0.005 * truth.size:
+                continue
+            first, second = (segmenter.propose(embedding, Prompts(box=box_of(truth), choice=k)) for k in (0, 1))
+            assert first.choices == second.choices == 2
+            third = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=2))
+            assert np.array_equal(third.mask, first.mask)  # past the last choice it starts over
+            (silage if value == SILAGE else cows).append((iou(first.mask, truth), iou(second.mask, truth)))
+            refined = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=1), second)
+            assert refined.choices == 1  # refining follows the previous mask: nothing to choose
+    cows, silage = np.array(cows), np.array(silage)
+    assert len(cows) >= 8 and cows[:, 1].mean() > cows[:, 0].mean() + 0.05
+    assert silage[:, 1].min() > 0.97

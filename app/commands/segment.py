@@ -26,6 +26,9 @@ def register(sub) -> None:
     p.add_argument("--box", type=_box, metavar="x0,y0,x1,y1", help="box around the object, in pixels")
     p.add_argument("--point", type=_point, action="append", default=[], metavar="x,y,1|0",
                    help="click: 1 inside the object, 0 outside it (repeatable)")
+    p.add_argument("--choice", type=int, default=1, metavar="N",
+                   help="which of the segmenter's masks for these prompts to keep (1 = its best guess, the default; "
+                        "the app's Tab key steps through them)")
     _model_args(p)
     p.add_argument("--write-mask", metavar="FILE.png", help="also write the mask (uint8, 255 = object)")
     p.set_defaults(run=_label)
@@ -111,14 +114,19 @@ def _label(args) -> int:
     from labeling.project import Project
     from labeling.segmenters.base import Prompts
 
+    if args.choice < 1:
+        raise BarnlabError(f"--choice counts from 1 (the segmenter's best guess), got {args.choice}")
     prompts = Prompts(tuple((x, y) for x, y, positive in args.point if positive),
-                      tuple((x, y) for x, y, positive in args.point if not positive), args.box)
+                      tuple((x, y) for x, y, positive in args.point if not positive), args.box, args.choice - 1)
     with Project.open(args.dir) as project:
         annotation = label_frame(project, args.run_name, args.frame, args.class_name, prompts,
                                  segmenter_name=args.model,
                                  models_dir=models_dir_for(args.models) if args.model != "builtin" else None,
                                  write_mask=args.write_mask)
+    choices = annotation.prompts.get("choices", 1)
     print(f"saved annotation {annotation.id}: {annotation.class_name} on {annotation.run} frame "
           f"{annotation.frame_index}, {annotation.area} pixels"
+          + (f", mask {(args.choice - 1) % choices + 1} of {choices}"
+             if choices > 1 else "")
           + (f", mask written to {args.write_mask}" if args.write_mask else ""))
     return 0

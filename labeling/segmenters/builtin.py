@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from labeling.depth_steps import DEPTH_STEP, far_side_of_steps
+from labeling.depth_steps import DEPTH_STEP, creases, far_side_of_steps
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Prompts, Proposal
 from labeling.segmenters.geodesic import distance, step_costs
@@ -43,6 +43,11 @@ GROW_NEGATIVE = 6.0  # without positive clicks, a negative click competes with t
 COLOUR_WEIGHT, COLOUR_FLOOR = 0.5, 3.0  # geodesic cost per Lab unit of colour change above the floor
 DEPTH_WEIGHT, DEPTH_FLOOR = 1000.0, 0.012  # geodesic cost per log-depth unit of depth change above the floor
 GUIDE_RADIUS, GUIDE_EPS = 3, 1e-4  # the guided filter's window radius (frame pixels) and regularisation
+ENTRY_SPATIAL, ENTRY_COLOUR = 0.05, 0.3  # the enclosed reading: cost per step into the box, per Lab unit
+BEND_WEIGHT, BEND_FLOOR, BEND_SMOOTH = 3000.0, 0.002, 1.5  # cost per unit of log-depth slope change, its floor, blur
+ENCLOSED, REACHED = 20.0, 5.0  # the enclosed reading: seed beyond this path cost, certain background below that
+ENCLOSED_ITERATIONS = 2  # GrabCut rounds for the enclosed reading, whose seed is the better part of the answer
+PIECE_BEND, PIECE_BAND = 0.004, 3  # a click's piece ends at this slope change; boundary px this near join it
 LOGIT = 4.0  # magnitude of the low-res logits handed back as ``previous``
 
 
@@ -81,13 +86,15 @@ class BuiltinSegmenter:
         negative = [(x * sx, y * sy) for x, y in prompts.negative]
         box = None if prompts.box is None else _clip_box(
             (prompts.box[0] * sx, prompts.box[1] * sy, prompts.box[2] * sx, prompts.box[3] * sy), ww, wh)
-        seed, occluders, edited = None, np.zeros((wh, ww), bool), None
+        seed, occluders, edited, choices = None, np.zeros((wh, ww), bool), None, 1
         if previous is not None and previous.low_res_logits is not None:
             seed = cv2.resize(previous.low_res_logits.astype(np.float32), (ww, wh)) > 0
         if seed is None or not seed.any():
             if box is None and not positive:
                 return Proposal(np.zeros((h, w), bool), 0.0, np.full((wh, ww), -LOGIT, np.float32))
-            seed, occluders = _seed_region(log_depth, lab, box, positive, ww, wh)
+            choices = 1 if log_depth is None else 2  # the second reading: what depth encloses
+            enclosed = prompts.choice % choices == 1
+            seed, occluders = _seed_region(log_depth, lab, box, positive, ww, wh, enclosed)
         else:
             edited = _edited(seed, lab, log_depth, positive, negative)
             if edited is not None:
@@ -111,7 +118,8 @@ class BuiltinSegmenter:
             bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
             cv2.setRNGSeed(0)  # GrabCut seeds its colour models by k-means on OpenCV's global RNG: be repeatable
             try:
-                cv2.grabCut(feat, trimap, None, bgd, fgd, self.iterations, cv2.GC_INIT_WITH_MASK)
+                iterations = ENCLOSED_ITERATIONS if choices == 2 and enclosed else self.iterations
+                cv2.grabCut(feat, trimap, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
                 fg = np.isin(trimap, (cv2.GC_FGD, cv2.GC_PR_FGD))
             except cv2.error:  # a colour model with too few samples: keep the seed
                 pass
@@ -125,10 +133,10 @@ class BuiltinSegmenter:
         work[y0:y1, x0:x1] = fg
         if edited is not None and box is not None:  # a boxed mask is good already: clicks change it near them
             work = np.where(edited[3], work, edited[0])
-        return _proposal(work, embedding.arrays.get("grey"), h, w, _agreement(fg, initial))
+        return _proposal(work, embedding.arrays.get("grey"), h, w, _agreement(fg, initial), choices)
 
 
-def _proposal(work: np.ndarray, grey: np.ndarray | None, h: int, w: int, score: float) -> Proposal:
+def _proposal(work: np.ndarray, grey: np.ndarray | None, h: int, w: int, score: float, choices: int) -> Proposal:
     """The working-size mask as a proposal at the frame's size, with smooth logits to refine from.
 
     At the frame's size the mask's edge snaps to the grey image's edges (a guided filter), where there is one.
@@ -138,11 +146,11 @@ def _proposal(work: np.ndarray, grey: np.ndarray | None, h: int, w: int, score: 
     logits = (cv2.GaussianBlur(work.astype(np.float32), (0, 0), 0.7) * 2.0 - 1.0) * LOGIT
     soft = cv2.resize(logits, (w, h), interpolation=cv2.INTER_LINEAR)
     if grey is None:
-        return Proposal(soft > 0, score, logits)
+        return Proposal(soft > 0, score, logits, choices)
     mask = _guided_filter(grey.astype(np.float32) / 255.0, 1.0 / (1.0 + np.exp(-soft)), GUIDE_RADIUS, GUIDE_EPS) > 0.5
     work_size = (logits.shape[1], logits.shape[0])  # the logits follow the snapped mask, so clicks refine what is shown
     logits = (cv2.resize(mask.astype(np.float32), work_size, interpolation=cv2.INTER_AREA) * 2.0 - 1.0) * LOGIT
-    return Proposal(mask, score, logits)
+    return Proposal(mask, score, logits, choices)
 
 
 def _guided_filter(guide: np.ndarray, values: np.ndarray, radius: int, eps: float) -> np.ndarray:
@@ -254,20 +262,72 @@ def _roi(box: Box | None, positive, negative, seed: np.ndarray, w: int, h: int) 
     return _clip_box((x0 - margin, y0 - margin, x1 + margin, y1 + margin), w, h)
 
 
-def _seed_region(log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None, positive, w: int, h: int
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def _seed_region(log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None, positive, w: int, h: int,
+                 enclosed: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Where the object probably is, from depth alone (the surfaces filling the box and those under
-    clicks), and what is in front of it."""
+    clicks), and what is in front of it. ``enclosed`` reads the box as what depth encloses in it
+    (``_enclosed``) and a lone click as the smooth piece of surface under it (``_piece``)."""
     seed, occluders = np.zeros((h, w), bool), np.zeros((h, w), bool)
     if box is not None:
         if log_depth is None:
             seed[box[1]:box[3], box[0]:box[2]] = True
         else:
             seed, occluders = _box_surface(log_depth, box)
+            if enclosed:
+                inside, reached = _enclosed(lab, log_depth, box)
+                seed = (seed | inside) & ~reached
+                occluders |= reached
     for x, y in positive:
         if not seed[int(np.clip(y, 0, h - 1)), int(np.clip(x, 0, w - 1))]:
-            seed |= _click_surface(log_depth, lab, x, y, box, w, h)
+            seed |= _click_surface(log_depth, lab, x, y, box, w, h, enclosed)
     return seed, occluders & ~seed
+
+
+def _enclosed(lab: np.ndarray, log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:
+    """What a path from outside the box must climb onto to reach (the object), and what it reaches freely.
+
+    The geodesic distance from the box's surroundings and from unmeasured far pixels uses directed costs
+    (``_entry_costs``): stepping onto something nearer, over a bend or across a colour edge costs, stepping
+    behind does not. Things that continue out of the box (a rail, a cow cut by the box, the floor) are
+    reached cheaply; the boxed object, ringed by its silhouette, is not.
+    """
+    h, w = log_depth.shape
+    x0, y0, x1, y1 = box
+    rx0, ry0, rx1, ry1 = _roi(box, (), (), np.zeros((1, 1), bool), w, h)
+    roi_depth = log_depth[ry0:ry1, rx0:rx1]
+    outside = np.ones(roi_depth.shape, bool)
+    outside[y0 - ry0:y1 - ry0, x0 - rx0:x1 - rx0] = False
+    outside |= roi_depth >= log_depth.max() - 1e-6  # wide unmeasured areas, filled as far (``_filled_depth``)
+    right, down, left, up = _entry_costs(lab[ry0:ry1, rx0:rx1], roi_depth)
+    near = distance(right, down, outside, left=left, up=up)
+    inside, reached = np.zeros((h, w), bool), np.zeros((h, w), bool)
+    inside[ry0:ry1, rx0:rx1], reached[ry0:ry1, rx0:rx1] = near > ENCLOSED, near < REACHED
+    box_mask = np.zeros((h, w), bool)
+    box_mask[y0:y1, x0:x1] = True
+    return inside & box_mask, reached & box_mask
+
+
+def _entry_costs(lab: np.ndarray, log_depth: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Directed step costs (right, down, left, up) for ``geodesic.distance``: ENTRY_SPATIAL per step, plus
+    ENTRY_COLOUR per Lab unit above COLOUR_FLOOR, plus, unless the step goes behind (farther by more than
+    DEPTH_STEP), DEPTH_WEIGHT per log-depth unit nearer than DEPTH_STEP and BEND_WEIGHT per unit of slope
+    change along the step above BEND_FLOOR (where a leg meets the floor)."""
+    import cv2
+
+    smooth = cv2.GaussianBlur(lab.astype(np.float32), (0, 0), 1.0)
+    smooth_depth = cv2.GaussianBlur(log_depth, (0, 0), BEND_SMOOTH)
+    forward, backward = [], []
+    for axis in (1, 0):
+        colour = np.linalg.norm(np.diff(smooth, axis=axis), axis=-1)
+        base = ENTRY_SPATIAL + ENTRY_COLOUR * np.maximum(colour - COLOUR_FLOOR, 0.0)
+        slope = cv2.Sobel(smooth_depth, cv2.CV_32F, int(axis == 1), int(axis == 0), ksize=3) / 8
+        bend = BEND_WEIGHT * np.maximum(np.abs(np.diff(slope, axis=axis)) - BEND_FLOOR, 0.0)
+        step = np.diff(log_depth, axis=axis)  # the next pixel's log depth minus this one's
+        for sign, out in ((1.0, forward), (-1.0, backward)):
+            rise = -sign * step  # how much nearer the pixel stepped onto is
+            out.append((base + np.where(rise < -DEPTH_STEP, 0.0, bend)
+                        + DEPTH_WEIGHT * np.maximum(rise - DEPTH_STEP, 0.0)).astype(np.float32))
+    return forward[0], forward[1], backward[0], backward[1]
 
 
 def _surface(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
@@ -281,11 +341,16 @@ def _surface(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
 
 
 def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: float, box: Box | None,
-                   w: int, h: int) -> np.ndarray:
+                   w: int, h: int, piece: bool = False) -> np.ndarray:
     """The depth surface under a click, within the box if any. A surface too large to be one object (silage
-    lying on the floor) is cut down to the part that looks like the click; a window around the click without depth."""
+    lying on the floor) is cut down to the part that looks like the click; a window around the click without depth.
+    With ``piece`` and no box, the smooth piece under the click (``_piece``) where it is not too large."""
     bx0, by0, bx1, by1 = box if box is not None else (0, 0, w, h)
     cx, cy = int(np.clip(x, bx0, bx1 - 1)), int(np.clip(y, by0, by1 - 1))
+    if piece and log_depth is not None and box is None:
+        found = _piece(log_depth, cx, cy)
+        if 9 <= np.count_nonzero(found) <= BIG_SURFACE * w * h:
+            return found
     out = np.zeros((h, w), bool)
     if log_depth is not None:
         out[by0:by1, bx0:bx1] = _surface(np.ascontiguousarray(log_depth[by0:by1, bx0:bx1]), cx - bx0, cy - by0)
@@ -298,6 +363,25 @@ def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: f
     x0, y0, x1, y1 = _clip_box((cx - half, cy - half, cx + half, cy + half), w, h)
     out[y0:y1, x0:x1] = True
     return out
+
+
+def _piece(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
+    """The smooth piece of surface under (x, y): bounded by depth steps and bends, with the boundary pixels
+    next to it; a click on a boundary takes the nearest piece."""
+    import cv2
+
+    boundary = far_side_of_steps(log_depth) | creases(log_depth, PIECE_BEND, BEND_SMOOTH)
+    _, labels = cv2.connectedComponents((~boundary).astype(np.uint8), connectivity=4)
+    if labels[y, x] == 0:
+        if boundary.all():
+            return np.zeros(log_depth.shape, bool)
+        _, nearest = cv2.distanceTransformWithLabels(boundary.astype(np.uint8), cv2.DIST_L2, 3,
+                                                     labelType=cv2.DIST_LABEL_PIXEL)
+        rows, cols = np.nonzero(~boundary)
+        y, x = rows[nearest[y, x] - 1], cols[nearest[y, x] - 1]
+    found = labels == labels[y, x]
+    band = cv2.dilate(found.astype(np.uint8), np.ones((2 * PIECE_BAND + 1,) * 2, np.uint8)).astype(bool)
+    return found | (band & boundary)
 
 
 def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:

@@ -23,18 +23,25 @@ def step_costs(lab: np.ndarray, log_depth: np.ndarray | None, colour_weight: flo
     return costs[0], costs[1]
 
 
-def distance(right: np.ndarray, down: np.ndarray, seeds: np.ndarray, passes: int = PASSES) -> np.ndarray:
-    """Geodesic distance from the ``seeds`` (H×W bool) along 4-neighbour steps with the given costs."""
+def distance(right: np.ndarray, down: np.ndarray, seeds: np.ndarray, passes: int = PASSES,
+             left: np.ndarray | None = None, up: np.ndarray | None = None) -> np.ndarray:
+    """Geodesic distance from the ``seeds`` (H×W bool) along 4-neighbour steps with the given costs.
+
+    ``right[y, x]`` is the cost of stepping from (x, y) to (x + 1, y) and ``down[y, x]`` from (x, y) to
+    (x, y + 1); ``left`` and ``up`` cost the steps back where they differ (directed costs).
+    """
+    left = right if left is None else left
+    up = down if up is None else up
     h, w = seeds.shape
     d = np.where(seeds, 0.0, np.inf).astype(np.float32)
-    columns, right_t = d.T, right.T
+    columns, right_t, left_t = d.T, right.T, left.T
     for _ in range(passes):
         for y in range(1, h):
             np.minimum(d[y], d[y - 1] + down[y - 1], out=d[y])
         for y in range(h - 2, -1, -1):
-            np.minimum(d[y], d[y + 1] + down[y], out=d[y])
+            np.minimum(d[y], d[y + 1] + up[y], out=d[y])
         for x in range(1, w):
             np.minimum(columns[x], columns[x - 1] + right_t[x - 1], out=columns[x])
         for x in range(w - 2, -1, -1):
-            np.minimum(columns[x], columns[x + 1] + right_t[x], out=columns[x])
+            np.minimum(columns[x], columns[x + 1] + left_t[x], out=columns[x])
     return d

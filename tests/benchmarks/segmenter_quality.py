@@ -8,7 +8,9 @@ Demo: the labeling frames of the large (640x480) demo run, rendered in memory
 box of its exact mask (objects under 0.5 % of the frame are left out). Real:
 the TUM fr3 walking frame, each person prompted by the box of its Mask R-CNN
 mask. That reference is dilated by some 12 px around the person, so the table
-also gives the IoU of our mask dilated by 12 px. NoC follows the standard
+also gives the IoU of our mask dilated by 12 px. A segmenter that offers
+several masks for one box (``Proposal.choices``, the Tab key in the app) also
+gets its second choice and the best of its choices scored. NoC follows the standard
 protocol (labeling.segmenters.evaluation): clicks at the centre of the largest
 error region, each refining the last proposal, 20 at most.
 """
@@ -76,6 +78,15 @@ def measure(segmenter, frame: Frame, masks: list[np.ndarray], with_noc: bool, ro
         proposal = segmenter.propose(embedding, Prompts(box=box_of(truth)))
         rows.setdefault("time", []).append(time.perf_counter() - start)
         rows.setdefault(f"{key} iou", []).append(iou(proposal.mask, truth))
+        others = []
+        for k in range(1, proposal.choices):
+            start = time.perf_counter()
+            other = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=k))
+            rows.setdefault("choice time", []).append(time.perf_counter() - start)
+            others.append(iou(other.mask, truth))
+        if others:
+            rows.setdefault(f"{key} iou choice 2", []).append(others[0])
+            rows.setdefault(f"{key} iou best choice", []).append(max(rows[f"{key} iou"][-1], *others))
         if key == "fr3":
             kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * REFERENCE_DILATION + 1,) * 2)
             dilated = cv2.dilate(proposal.mask.astype(np.uint8), kernel) > 0
@@ -104,19 +115,26 @@ def main(argv: list[str] | None = None) -> int:
         measure(segmenter, frame, people, True, rows, "fr3")
 
     print(f"segmenter {segmenter.name} on {execution_provider(segmenter)}")
-    print(f"{'measure':34} {'n':>4} {'value':>12}")
+    print(f"{'measure':46} {'n':>4} {'value':>12}")
     for key, label in (("demo cow", "demo cows"), ("demo silage", "demo silage"), ("fr3", "fr3 persons (real)")):
         if f"{key} iou" in rows:
             values = rows[f"{key} iou"]
-            print(f"{label + ', IoU from one box':34} {len(values):4d} {np.mean(values):12.3f}")
+            print(f"{label + ', IoU from one box':46} {len(values):4d} {np.mean(values):12.3f}")
+        for suffix, text in (("choice 2", "IoU, second choice"), ("best choice", "IoU, best of the choices")):
+            if f"{key} iou {suffix}" in rows:
+                values = rows[f"{key} iou {suffix}"]
+                print(f"{label + ', ' + text:46} {len(values):4d} {np.mean(values):12.3f}")
         if f"{key} iou dilated" in rows:
             values = rows[f"{key} iou dilated"]
-            print(f"{label + f', IoU dilated {REFERENCE_DILATION}px':34} {len(values):4d} {np.mean(values):12.3f}")
+            print(f"{label + f', IoU dilated {REFERENCE_DILATION}px':46} {len(values):4d} {np.mean(values):12.3f}")
         if f"{key} noc" in rows:
             nocs = np.array(rows[f"{key} noc"])
-            print(f"{label + ', NoC@85 / NoC@90':34} {len(nocs):4d} {nocs[:, 0].mean():5.2f} / {nocs[:, 1].mean():4.2f}")
-    times = np.array(rows["time"]) * 1000
-    print(f"{'box proposal time, median / p95':34} {len(times):4d} {np.median(times):4.0f} / {np.percentile(times, 95):3.0f} ms")
+            print(f"{label + ', NoC@85 / NoC@90':46} {len(nocs):4d} {nocs[:, 0].mean():5.2f} / {nocs[:, 1].mean():4.2f}")
+    for key, label in (("time", "box proposal time"), ("choice time", "other choices' time")):
+        if key in rows:
+            times = np.array(rows[key]) * 1000
+            print(f"{label + ', median / p95':46} {len(times):4d} {np.median(times):4.0f} / "
+                  f"{np.percentile(times, 95):3.0f} ms")
     return 0
 
 
