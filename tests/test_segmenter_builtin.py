@@ -168,3 +168,30 @@ def test_the_enclosed_reading_is_a_second_choice_that_separates_overlapping_cows
     cows, silage = np.array(cows), np.array(silage)
     assert len(cows) >= 8 and cows[:, 1].mean() > cows[:, 0].mean() + 0.05
     assert silage[:, 1].min() > 0.97
+
+
+def test_neck_rails_and_posts_are_found_and_kept_out_of_proposals():
+    """Measured on frames 0, 36 and 72: precision 1.00, recall 0.52-0.83 of the steel's pixels."""
+    from labeling.demo import DemoScene, render_frame
+    from labeling.demo.raycast import cast
+    from labeling.demo.render import camera_rays, intrinsics
+    from labeling.demo.scene import FIRST_COW, Cylinder
+    from labeling.segmenters.evaluation import box_of
+
+    scene, segmenter = DemoScene.build(0), BuiltinSegmenter()
+    steel = [p for p in scene.static if isinstance(p, Cylinder)]
+    for index in (0, 36, 72):
+        rendered = render_frame(scene, index, "large")
+        hits = cast(steel, scene.world_from_camera(float(scene.times()[index])), camera_rays(intrinsics("large")))
+        truth = np.isfinite(hits.depth) & (np.abs(hits.depth - rendered.true_depth) < 1e-4)
+        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
+        found = embedding.arrays["rails"].astype(bool)
+        truth = cv2.resize(truth.astype(np.uint8), found.shape[::-1], interpolation=cv2.INTER_NEAREST) > 0
+        assert np.count_nonzero(found & truth) >= 0.98 * np.count_nonzero(found)
+        assert np.count_nonzero(found & truth) >= 0.45 * np.count_nonzero(truth)
+        on_rail = cv2.resize(found.astype(np.uint8), rendered.labels.shape[::-1], interpolation=cv2.INTER_NEAREST) > 0
+        ys, xs = np.nonzero(on_rail)
+        assert segmenter.propose(embedding, Prompts(positive=((xs[0], ys[0]),))).mask[ys[0], xs[0]]  # asked for
+        for value in np.unique(rendered.labels[rendered.labels >= FIRST_COW]):
+            proposal = segmenter.propose(embedding, Prompts(box=box_of(rendered.labels == value)))
+            assert not np.any(proposal.mask & cv2.erode(on_rail.astype(np.uint8), np.ones((5, 5))).astype(bool))

@@ -47,6 +47,8 @@ ENTRY_SPATIAL, ENTRY_COLOUR = 0.05, 0.3  # the enclosed reading: cost per step i
 BEND_WEIGHT, BEND_FLOOR, BEND_SMOOTH = 3000.0, 0.002, 1.5  # cost per unit of log-depth slope change, its floor, blur
 ENCLOSED, REACHED = 20.0, 5.0  # the enclosed reading: seed beyond this path cost, certain background below that
 ENCLOSED_ITERATIONS = 2  # GrabCut rounds for the enclosed reading, whose seed is the better part of the answer
+RAIL_REACH, RAIL_STEP = (3, 6, 10, 14), 0.04  # rails: px to the sides that are farther, by this log depth
+RAIL_LENGTH, POST_LENGTH = 0.2, 0.12  # a rail runs straight over this share of the width, a post of the height
 PIECE_BEND, PIECE_BAND = 0.004, 3  # a click's piece ends at this slope change; boundary px this near join it
 LOGIT = 4.0  # magnitude of the low-res logits handed back as ``previous``
 
@@ -55,7 +57,7 @@ class BuiltinSegmenter:
     """Colour- and depth-aware GrabCut. ``work_side`` is the longest side of the working image."""
 
     name = "builtin"
-    cache_key = "builtin-3"  # bump when ``embed`` changes what it stores
+    cache_key = "builtin-4"  # bump when ``embed`` changes what it stores
 
     def __init__(self, work_side: int = 480, iterations: int = 4):
         self.work_side = work_side
@@ -72,6 +74,7 @@ class BuiltinSegmenter:
         if frame.depth is not None and np.any(frame.depth):
             depth = _filled_depth(cv2.resize(frame.depth, size, interpolation=cv2.INTER_NEAREST))
             arrays["log_depth"] = np.log(depth).astype(np.float32)
+            arrays["rails"] = _rails(arrays["log_depth"])
         return Embedding(self.name, (h, w), arrays)
 
     def propose(self, embedding: Embedding, prompts: Prompts, previous: Proposal | None = None) -> Proposal:
@@ -100,6 +103,9 @@ class BuiltinSegmenter:
             if edited is not None:
                 seed = edited[0]
 
+        rails = _unclicked(embedding.arrays.get("rails"), positive, wh, ww)
+        seed &= ~rails
+        occluders |= rails
         x0, y0, x1, y1 = _roi(box, positive, negative, seed, ww, wh)
         local = lambda pts: [(x - x0, y - y0) for x, y in pts]  # noqa: E731
         lbox = None if box is None else (box[0] - x0, box[1] - y0, box[2] - x0, box[3] - y0)
@@ -133,6 +139,7 @@ class BuiltinSegmenter:
         work[y0:y1, x0:x1] = fg
         if edited is not None and box is not None:  # a boxed mask is good already: clicks change it near them
             work = np.where(edited[3], work, edited[0])
+        work &= ~rails
         return _proposal(work, embedding.arrays.get("grey"), h, w, _agreement(fg, initial), choices)
 
 
@@ -213,6 +220,41 @@ def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, pos
         window[:] = (window | region) if is_positive else (window & ~region)
         cv2.circle(near_clicks, (x, y), int(np.ceil(LOCAL * reach)), 1, -1)
     return mask, added, removed, near_clicks.astype(bool) | added | removed
+
+
+def _rails(log_depth: np.ndarray) -> np.ndarray:
+    """Neck rails and the posts holding them: thin things in front of what lies on both sides of them
+    (within RAIL_REACH pixels, by more than RAIL_STEP in log depth) that run straight across much of the
+    frame (RAIL_LENGTH of its width), with the upright ones (POST_LENGTH of its height) that meet them.
+    Legs are thin and in front too, but short and not joined to a rail."""
+    import cv2
+
+    h, w = log_depth.shape
+    padded = np.pad(log_depth, max(RAIL_REACH), mode="edge")
+    thin = np.zeros((h, w), bool)
+    for reach in RAIL_REACH:
+        for dy, dx in ((reach, 0), (0, reach)):
+            side = lambda sy, sx: padded[max(RAIL_REACH) + sy:max(RAIL_REACH) + sy + h,  # noqa: E731
+                                         max(RAIL_REACH) + sx:max(RAIL_REACH) + sx + w]
+            thin |= (side(dy, dx) - log_depth > RAIL_STEP) & (side(-dy, -dx) - log_depth > RAIL_STEP)
+    thin = cv2.morphologyEx(thin.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    rails = cv2.morphologyEx(thin, cv2.MORPH_OPEN, np.ones((1, max(1, int(RAIL_LENGTH * w))), np.uint8))
+    _, uprights = cv2.connectedComponents(
+        cv2.morphologyEx(thin, cv2.MORPH_OPEN, np.ones((max(1, int(POST_LENGTH * h)), 1), np.uint8)))
+    meeting = np.unique(uprights[cv2.dilate(rails, np.ones((5, 5), np.uint8)).astype(bool)])
+    return rails.astype(bool) | np.isin(uprights, meeting[meeting > 0])
+
+
+def _unclicked(rails: np.ndarray | None, positive, h: int, w: int) -> np.ndarray:
+    """The rails, less any rail a positive click is on (then the rail is what the user wants)."""
+    import cv2
+
+    if rails is None or not rails.any():
+        return np.zeros((h, w), bool)
+    rails = rails.astype(bool)
+    _, parts = cv2.connectedComponents(rails.astype(np.uint8), connectivity=8)
+    clicked = {parts[int(np.clip(y, 0, h - 1)), int(np.clip(x, 0, w - 1))] for x, y in positive} - {0}
+    return rails & ~np.isin(parts, list(clicked)) if clicked else rails
 
 
 def _agreement(a: np.ndarray, b: np.ndarray) -> float:
