@@ -15,6 +15,8 @@ import numpy as np
 
 from labeling.errors import BarnlabError
 
+RANSAC_ITERATIONS, RANSAC_SUBSET = 2000, 5000  # floor fit: random planes tried, points each is scored on
+
 
 @dataclass
 class VolumeResult:
@@ -54,26 +56,49 @@ def fit_floor(points: np.ndarray, distance: float, seed: int = 0, up: np.ndarray
     wall or curb face that outnumbers the visible floor is not taken for it;
     the normal then points along ``up``.
     """
-    import open3d as o3d
-
     if len(points) < 3:
         raise BarnlabError("too few non-silage points to fit the floor plane")
-    o3d.utility.random.seed(seed)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+    rng = np.random.default_rng(seed)
+    left = points.astype(np.float64)
     for _ in range(candidates if up is not None else 1):
-        if len(cloud.points) < 3:
+        if len(left) < 3:
             break
-        plane, inliers = cloud.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=2000)
-        plane = np.asarray(plane, dtype=np.float64)
-        plane /= np.linalg.norm(plane[:3])
+        plane, inliers = _ransac_plane(left, distance, rng)
         if up is None:
             return plane
         alignment = float(plane[:3] @ up) / float(np.linalg.norm(up))
         if abs(alignment) >= np.cos(np.radians(max_tilt)):
             return plane if alignment > 0 else -plane
-        cloud = cloud.select_by_index(inliers, invert=True)
+        left = left[~inliers]
     raise BarnlabError(f"no plane within {max_tilt:g} degrees of the up direction among the {candidates} largest "
                        "planes of the non-silage surface: the floor is not in view")
+
+
+def _ransac_plane(points: np.ndarray, distance: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The plane ``(a, b, c, d)`` through the most points, and its inliers (within ``distance``).
+
+    Planes through RANSAC_ITERATIONS random point triples are scored on a fixed random subset of
+    RANSAC_SUBSET points; the best is refitted to all its inliers by least squares. Seeded, so the same
+    points always give the same plane (Open3D's ``segment_plane`` does not when its threads race).
+    """
+    subset = points[rng.choice(len(points), min(len(points), RANSAC_SUBSET), replace=False)]
+    triples = points[rng.integers(0, len(points), (RANSAC_ITERATIONS, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    lengths = np.linalg.norm(normals, axis=1)
+    usable = lengths > 1e-12
+    normals, triples = normals[usable] / lengths[usable, None], triples[usable]
+    if not len(normals):
+        raise BarnlabError("the points to fit the floor plane to lie on one line")
+    offsets = -np.einsum("ij,ij->i", normals, triples[:, 0])
+    counts = np.concatenate([(np.abs(subset @ normals[i:i + 256].T + offsets[i:i + 256]) < distance).sum(axis=0)
+                             for i in range(0, len(normals), 256)])
+    best = int(np.argmax(counts))
+    inliers = np.abs(points @ normals[best] + offsets[best]) < distance
+    centre = points[inliers].mean(axis=0)
+    normal = np.linalg.svd(points[inliers] - centre, full_matrices=False)[2][2]
+    normal = normal if normal @ normals[best] >= 0 else -normal
+    plane = np.append(normal, -normal @ centre)
+    return plane, np.abs(points @ plane[:3] + plane[3]) < distance
 
 
 def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
