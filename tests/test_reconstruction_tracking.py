@@ -65,13 +65,15 @@ def _with_bad_depth(tmp_path, run, index: int, kind: str) -> Run:
     if kind == "empty":
         depth = np.zeros((run.intrinsics.height, run.intrinsics.width), np.uint16)
     elif kind == "noise":
-        depth = np.random.default_rng(1).integers(1000, 15000, (run.intrinsics.height, run.intrinsics.width)).astype(np.uint16)
+        shape = (run.intrinsics.height, run.intrinsics.width)
+        depth = np.random.default_rng(1).integers(1000, 15000, shape).astype(np.uint16)
     else:  # a jump: the camera seemingly turned away by 70 degrees
         far = room.pose(0.5, 20.0 + 70.0)
         depth = np.round(room.render(run.intrinsics, far)[1] * room.DEPTH_SCALE).astype(np.uint16)
     cv2.imwrite(str(path), depth)
     frames = list(run.frames)
-    frames[index] = FrameRef(index, frames[index].timestamp, frames[index].color_path, path, frames[index].depth_timestamp)
+    frames[index] = FrameRef(index, frames[index].timestamp, frames[index].color_path, path,
+                             frames[index].depth_timestamp)
     return Run(run.name, run.intrinsics, run.depth_scale, frames)
 
 

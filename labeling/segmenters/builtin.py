@@ -304,6 +304,14 @@ def _roi(box: Box | None, positive, negative, seed: np.ndarray, w: int, h: int) 
     return _clip_box((x0 - margin, y0 - margin, x1 + margin, y1 + margin), w, h)
 
 
+def _box_window(box: Box, w: int, h: int) -> tuple[Box, np.ndarray]:
+    """The box's working region (the box with a margin, ``_roi``) and, within it, the box's pixels."""
+    rx0, ry0, rx1, ry1 = region = _roi(box, (), (), np.zeros((1, 1), bool), w, h)
+    in_box = np.zeros((ry1 - ry0, rx1 - rx0), bool)
+    in_box[box[1] - ry0:box[3] - ry0, box[0] - rx0:box[2] - rx0] = True
+    return region, in_box
+
+
 def _seed_region(log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None, positive, w: int, h: int,
                  enclosed: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Where the object probably is, from depth alone (the surfaces filling the box and those under
@@ -334,19 +342,15 @@ def _enclosed(lab: np.ndarray, log_depth: np.ndarray, box: Box) -> tuple[np.ndar
     reached cheaply; the boxed object, ringed by its silhouette, is not.
     """
     h, w = log_depth.shape
-    x0, y0, x1, y1 = box
-    rx0, ry0, rx1, ry1 = _roi(box, (), (), np.zeros((1, 1), bool), w, h)
+    (rx0, ry0, rx1, ry1), in_box = _box_window(box, w, h)
     roi_depth = log_depth[ry0:ry1, rx0:rx1]
-    outside = np.ones(roi_depth.shape, bool)
-    outside[y0 - ry0:y1 - ry0, x0 - rx0:x1 - rx0] = False
-    outside |= roi_depth >= log_depth.max() - 1e-6  # wide unmeasured areas, filled as far (``_filled_depth``)
+    # outside: around the box, and wide unmeasured areas (filled as the farthest depth, ``_filled_depth``)
+    outside = ~in_box | (roi_depth >= log_depth.max() - 1e-6)
     right, down, left, up = _entry_costs(lab[ry0:ry1, rx0:rx1], roi_depth)
     near = distance(right, down, outside, left=left, up=up)
     inside, reached = np.zeros((h, w), bool), np.zeros((h, w), bool)
-    inside[ry0:ry1, rx0:rx1], reached[ry0:ry1, rx0:rx1] = near > ENCLOSED, near < REACHED
-    box_mask = np.zeros((h, w), bool)
-    box_mask[y0:y1, x0:x1] = True
-    return inside & box_mask, reached & box_mask
+    inside[ry0:ry1, rx0:rx1], reached[ry0:ry1, rx0:rx1] = (near > ENCLOSED) & in_box, (near < REACHED) & in_box
+    return inside, reached
 
 
 def _entry_costs(lab: np.ndarray, log_depth: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -443,10 +447,8 @@ def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarra
 
     h, w = log_depth.shape
     x0, y0, x1, y1 = box
-    rx0, ry0, rx1, ry1 = _roi(box, (), (), np.zeros((1, 1), bool), w, h)
+    (rx0, ry0, rx1, ry1), inside = _box_window(box, w, h)
     roi = log_depth[ry0:ry1, rx0:rx1]
-    inside = np.zeros(roi.shape, bool)
-    inside[y0 - ry0:y1 - ry0, x0 - rx0:x1 - rx0] = True
     claimed = np.zeros(roi.shape, bool)
     kept, fallback, best = np.zeros(roi.shape, bool), inside, (-1, -1)
     for fy in np.linspace(0.1, 0.9, 5):
