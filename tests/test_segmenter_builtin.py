@@ -98,23 +98,30 @@ def test_works_without_depth_and_with_empty_prompts():
     assert not segmenter.propose(embedding, Prompts()).mask.any()
 
 
-def test_one_box_per_object_on_demo_frames():
+def demo_objects(segmenter, indices):
+    """(embedding, label value, exact mask) of each object over 0.5 % of the frame on the large demo frames."""
     from labeling.demo import DemoScene, render_frame
-    from labeling.demo.scene import FIRST_COW, SILAGE
-    from labeling.segmenters.evaluation import box_of
 
-    scene, segmenter = DemoScene.build(0), BuiltinSegmenter()
-    scores = {"cow": [], "silage": []}
-    for index in (0, 24, 48):
+    scene = DemoScene.build(0)
+    for index in indices:
         rendered = render_frame(scene, index, "large")
         embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
         for value in np.unique(rendered.labels):
             truth = rendered.labels == value
-            if value == 0 or np.count_nonzero(truth) < 0.005 * truth.size:
-                continue
-            proposal = segmenter.propose(embedding, Prompts(box=box_of(truth)))
-            scores["silage" if value == SILAGE else "cow"].append(iou(proposal.mask, truth))
-            assert value == SILAGE or value >= FIRST_COW
+            if value != 0 and np.count_nonzero(truth) >= 0.005 * truth.size:
+                yield embedding, value, truth
+
+
+def test_one_box_per_object_on_demo_frames():
+    from labeling.demo.scene import FIRST_COW, SILAGE
+    from labeling.segmenters.evaluation import box_of
+
+    segmenter = BuiltinSegmenter()
+    scores = {"cow": [], "silage": []}
+    for embedding, value, truth in demo_objects(segmenter, (0, 24, 48)):
+        proposal = segmenter.propose(embedding, Prompts(box=box_of(truth)))
+        scores["silage" if value == SILAGE else "cow"].append(iou(proposal.mask, truth))
+        assert value == SILAGE or value >= FIRST_COW
     assert len(scores["cow"]) >= 5 and np.mean(scores["cow"]) >= 0.78
     assert np.mean(scores["silage"]) >= 0.99
 
@@ -122,18 +129,12 @@ def test_one_box_per_object_on_demo_frames():
 def test_clicks_needed_on_a_demo_frame():
     """The standard protocol (clicks at the centre of the largest error, each refining the last proposal):
     one click segments the silage, and the cows need few clicks."""
-    from labeling.demo import DemoScene, render_frame
     from labeling.demo.scene import SILAGE
     from labeling.segmenters.evaluation import click_ious, clicks_needed
 
-    rendered = render_frame(DemoScene.build(0), 18, "large")
     segmenter = BuiltinSegmenter()
-    embedding = segmenter.embed(Frame(18, 0.0, rendered.color, rendered.depth))
     cows = []
-    for value in np.unique(rendered.labels):
-        truth = rendered.labels == value
-        if value == 0 or np.count_nonzero(truth) < 0.005 * truth.size:
-            continue
+    for embedding, value, truth in demo_objects(segmenter, (18,)):
         ious = click_ious(segmenter, embedding, truth, max_clicks=10, stop_at=0.9)
         if value == SILAGE:
             assert clicks_needed(ious, 0.9, 10) == 1
@@ -143,28 +144,21 @@ def test_clicks_needed_on_a_demo_frame():
 
 
 def test_the_enclosed_reading_is_a_second_choice_that_separates_overlapping_cows():
-    """Frames 6, 30 and 36 have cows in front of others at the frame's edge; measured mean IoU 0.59 for the
-    first choice and 0.67 for the second (the silage stays at 0.985)."""
-    from labeling.demo import DemoScene, render_frame
+    """Frames 6, 30 and 36 have cows in front of others at the frame's edge; measured mean IoU 0.60 for the
+    first choice and 0.72 for the second (the silage stays at 0.985)."""
     from labeling.demo.scene import SILAGE
     from labeling.segmenters.evaluation import box_of
 
-    scene, segmenter = DemoScene.build(0), BuiltinSegmenter()
+    segmenter = BuiltinSegmenter()
     cows, silage = [], []
-    for index in (6, 30, 36):
-        rendered = render_frame(scene, index, "large")
-        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
-        for value in np.unique(rendered.labels):
-            truth = rendered.labels == value
-            if value == 0 or np.count_nonzero(truth) < 0.005 * truth.size:
-                continue
-            first, second = (segmenter.propose(embedding, Prompts(box=box_of(truth), choice=k)) for k in (0, 1))
-            assert first.choices == second.choices == 2
-            third = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=2))
-            assert np.array_equal(third.mask, first.mask)  # past the last choice it starts over
-            (silage if value == SILAGE else cows).append((iou(first.mask, truth), iou(second.mask, truth)))
-            refined = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=1), second)
-            assert refined.choices == 1  # refining follows the previous mask: nothing to choose
+    for embedding, value, truth in demo_objects(segmenter, (6, 30, 36)):
+        first, second = (segmenter.propose(embedding, Prompts(box=box_of(truth), choice=k)) for k in (0, 1))
+        assert first.choices == second.choices == 2
+        third = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=2))
+        assert np.array_equal(third.mask, first.mask)  # past the last choice it starts over
+        (silage if value == SILAGE else cows).append((iou(first.mask, truth), iou(second.mask, truth)))
+        refined = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=1), second)
+        assert refined.choices == 1  # refining follows the previous mask: nothing to choose
     cows, silage = np.array(cows), np.array(silage)
     assert len(cows) >= 8 and cows[:, 1].mean() > cows[:, 0].mean() + 0.05
     assert silage[:, 1].min() > 0.97
