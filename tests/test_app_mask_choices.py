@@ -61,6 +61,15 @@ def demo(demo_template, tmp_path) -> Path:
     return fresh_copy(demo_template, tmp_path)
 
 
+def clicked_window(qtbot, demo: Path, segmenter):
+    """The window on the demo project with ``segmenter``, after one click at (100, 100) was proposed for."""
+    window = make_window(qtbot, double_loader(segmenter))
+    assert window.open_project(demo)
+    click(qtbot, window, 100, 100)
+    settle(qtbot, window.editor)
+    return window
+
+
 def tab(qtbot, window) -> None:
     key(qtbot, window, Qt.Key.Key_Tab)
     settle(qtbot, window.editor)
@@ -68,11 +77,8 @@ def tab(qtbot, window) -> None:
 
 def test_tab_cycles_the_choices_undoably_and_accept_stores_the_chosen_mask(qtbot, demo):
     segmenter = ChoiceSegmenterDouble()
-    window = make_window(qtbot, double_loader(segmenter))
-    assert window.open_project(demo)
+    window = clicked_window(qtbot, demo, segmenter)
     editor, label = window.editor, window.choice_label
-    click(qtbot, window, 100, 100)
-    settle(qtbot, editor)
     clicked = editor.proposal
     assert radius_at(clicked.mask, 100, 100) == 10
     assert not label.isHidden() and label.text() == "mask 1 of 3 (Tab: next)"
@@ -126,11 +132,8 @@ def test_tab_cycles_the_choices_undoably_and_accept_stores_the_chosen_mask(qtbot
 
 def test_tab_moves_the_focus_outside_the_frame(qtbot, demo):
     """Off the canvas (the 3D tab's form) Tab keeps moving the keyboard focus and leaves the choice alone."""
-    window = make_window(qtbot, double_loader(ChoiceSegmenterDouble()))
-    assert window.open_project(demo)
+    window = clicked_window(qtbot, demo, ChoiceSegmenterDouble())
     editor = window.editor
-    click(qtbot, window, 100, 100)
-    settle(qtbot, editor)
     panel = window.reconstruction_panel
     window.tabs.setCurrentWidget(panel)
     panel.run_box.setFocus()
@@ -145,11 +148,8 @@ def test_tab_moves_the_focus_outside_the_frame(qtbot, demo):
 
 
 def test_tab_does_nothing_when_the_segmenter_offers_one_mask(qtbot, demo):
-    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
-    assert window.open_project(demo)
+    window = clicked_window(qtbot, demo, DiscSegmenterDouble())
     editor = window.editor
-    click(qtbot, window, 100, 100)
-    settle(qtbot, editor)
     steps, shown = editor.undo_stack.count(), editor.proposal
     key(qtbot, window, Qt.Key.Key_Tab)
     assert editor.undo_stack.count() == steps and editor.proposal is shown and editor.prompts.choice == 0
