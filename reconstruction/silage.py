@@ -99,15 +99,17 @@ def model_classes(project, run_name: str, result, points: np.ndarray, depth_tole
 
 
 def _nearest(dataset: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Index into ``dataset`` of each query's (approximately) nearest point, and the distance to it.
+    """Index into ``dataset`` of each query's nearest point, and the distance to it.
 
-    OpenCV's FLANN k-d tree: unlike Open3D's NearestNeighborSearch it is safe on
-    any thread (the app labels models on a worker thread).
+    OpenCV's FLANN single k-d tree: exact and deterministic (the randomised trees
+    drew from a shared random state, so the same model could get other classes),
+    and unlike Open3D's NearestNeighborSearch safe on any thread (the app labels
+    models on a worker thread).
     """
     import cv2
 
-    index = cv2.flann_Index(np.ascontiguousarray(dataset, dtype=np.float32), {"algorithm": 1, "trees": 4})
-    nearest, squared = index.knnSearch(np.ascontiguousarray(queries, dtype=np.float32), 1, params={"checks": 64})
+    index = cv2.flann_Index(np.ascontiguousarray(dataset, dtype=np.float32), {"algorithm": 4, "leaf_max_size": 10})
+    nearest, squared = index.knnSearch(np.ascontiguousarray(queries, dtype=np.float32), 1, params={})
     return nearest[:, 0].astype(np.int64), np.sqrt(squared[:, 0])
 
 
