@@ -388,8 +388,9 @@ def _surface(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
 
 def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: float, box: Box | None,
                    w: int, h: int, piece: bool = False) -> np.ndarray:
-    """The depth surface under a click, within the box if any. A surface too large to be one object (silage
-    lying on the floor) is cut down to the part that looks like the click; a window around the click without depth.
+    """The depth surface under a click, within the box if any. A surface too large to be one object (a cow
+    standing on the floor, silage lying on it) is cut down to the smooth piece under the click (``_piece``), then
+    if need be to the part that looks like the click; a window around the click without depth.
     With ``piece`` and no box, the smooth piece under the click (``_piece``) where it is not too large."""
     bx0, by0, bx1, by1 = box if box is not None else (0, 0, w, h)
     cx, cy = int(np.clip(x, bx0, bx1 - 1)), int(np.clip(y, by0, by1 - 1))
@@ -400,6 +401,8 @@ def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: f
     out = np.zeros((h, w), bool)
     if log_depth is not None:
         out[by0:by1, bx0:bx1] = _surface(np.ascontiguousarray(log_depth[by0:by1, bx0:bx1]), cx - bx0, cy - by0)
+        if np.count_nonzero(out) > BIG_SURFACE * w * h:  # cut where it bends, as where legs stand on the floor
+            out &= _piece(log_depth, cx, cy)
         if np.count_nonzero(out) > BIG_SURFACE * w * h:
             out &= _colour_region(lab, cx, cy, out)
         if 9 <= np.count_nonzero(out) <= BIG_SURFACE * w * h:
