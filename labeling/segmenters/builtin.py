@@ -1,10 +1,13 @@
 """The built-in segmenter: GrabCut on colour plus depth, seeded by the prompts; needs no model file.
 
 ``embed`` downsizes the frame once to 480 px (Lab colour, log depth without
-holes) and keeps the full-size grey image.
+holes), finds the neck rails and their posts, and keeps the full-size grey image.
 ``propose`` first finds where the object probably is from depth alone: the
 depth surfaces (regions without depth steps) that fill the box, or the surface
-under a click (cut down to the colour near the click's when it is too large).
+under a click (seen through the rails, and cut down to the smooth piece under
+the click, then to the colour near the click's, when it is too large). Rails
+are certain background unless clicked. The second choice for a first prompt
+reads a box as what depth encloses in it and a click as its smooth piece.
 It then runs OpenCV's GrabCut in a region around the prompts on a three-channel
 feature image (the region's two main colour axes and its depth), so a depth
 step is as strong an edge as a colour edge and the colour models also see how
@@ -89,6 +92,8 @@ class BuiltinSegmenter:
         negative = [(x * sx, y * sy) for x, y in prompts.negative]
         box = None if prompts.box is None else _clip_box(
             (prompts.box[0] * sx, prompts.box[1] * sy, prompts.box[2] * sx, prompts.box[3] * sy), ww, wh)
+        rails = _unclicked(embedding.arrays.get("rails"), positive, wh, ww)
+        surfaces = None if log_depth is None else _behind(log_depth, rails)  # for clicks: rails do not cut cows
         seed, occluders, edited, choices = None, np.zeros((wh, ww), bool), None, 1
         if previous is not None and previous.low_res_logits is not None:
             seed = cv2.resize(previous.low_res_logits.astype(np.float32), (ww, wh)) > 0
@@ -97,13 +102,12 @@ class BuiltinSegmenter:
                 return Proposal(np.zeros((h, w), bool), 0.0, np.full((wh, ww), -LOGIT, np.float32))
             choices = 1 if log_depth is None else 2  # the second reading: what depth encloses
             enclosed = prompts.choice % choices == 1
-            seed, occluders = _seed_region(log_depth, lab, box, positive, ww, wh, enclosed)
+            seed, occluders = _seed_region(log_depth, surfaces, lab, box, positive, ww, wh, enclosed)
         else:
-            edited = _edited(seed, lab, log_depth, positive, negative)
+            edited = _edited(seed, lab, surfaces, positive, negative)
             if edited is not None:
                 seed = edited[0]
 
-        rails = _unclicked(embedding.arrays.get("rails"), positive, wh, ww)
         seed &= ~rails
         occluders |= rails
         x0, y0, x1, y1 = _roi(box, positive, negative, seed, ww, wh)
@@ -245,6 +249,21 @@ def _rails(log_depth: np.ndarray) -> np.ndarray:
     return rails.astype(bool) | np.isin(uprights, meeting[meeting > 0])
 
 
+def _behind(log_depth: np.ndarray, rails: np.ndarray) -> np.ndarray:
+    """The depth with the rails taken out: each rail pixel takes the depth of the nearest pixel beside the
+    rail, so a cow the rail crosses is one surface again."""
+    import cv2
+
+    if not rails.any():
+        return log_depth
+    _, nearest = cv2.distanceTransformWithLabels(rails.astype(np.uint8), cv2.DIST_L2, 3,
+                                                 labelType=cv2.DIST_LABEL_PIXEL)
+    rows, cols = np.nonzero(~rails)
+    out = log_depth.copy()
+    out[rails] = log_depth[rows[nearest[rails] - 1], cols[nearest[rails] - 1]]
+    return out
+
+
 def _unclicked(rails: np.ndarray | None, positive, h: int, w: int) -> np.ndarray:
     """The rails, less any rail a positive click is on (then the rail is what the user wants)."""
     import cv2
@@ -312,10 +331,10 @@ def _box_window(box: Box, w: int, h: int) -> tuple[Box, np.ndarray]:
     return region, in_box
 
 
-def _seed_region(log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None, positive, w: int, h: int,
-                 enclosed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _seed_region(log_depth: np.ndarray | None, surfaces: np.ndarray | None, lab: np.ndarray, box: Box | None,
+                 positive, w: int, h: int, enclosed: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Where the object probably is, from depth alone (the surfaces filling the box and those under
-    clicks), and what is in front of it. ``enclosed`` reads the box as what depth encloses in it
+    clicks, found in ``surfaces``: the depth without the rails), and what is in front of it. ``enclosed`` reads the box as what depth encloses in it
     (``_enclosed``) and a lone click as the smooth piece of surface under it (``_piece``)."""
     seed, occluders = np.zeros((h, w), bool), np.zeros((h, w), bool)
     if box is not None:
@@ -329,7 +348,7 @@ def _seed_region(log_depth: np.ndarray | None, lab: np.ndarray, box: Box | None,
                 occluders |= reached
     for x, y in positive:
         if not seed[int(np.clip(y, 0, h - 1)), int(np.clip(x, 0, w - 1))]:
-            seed |= _click_surface(log_depth, lab, x, y, box, w, h, enclosed)
+            seed |= _click_surface(surfaces, lab, x, y, box, w, h, enclosed)
     return seed, occluders & ~seed
 
 
