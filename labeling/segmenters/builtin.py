@@ -234,13 +234,13 @@ def _rails(log_depth: np.ndarray) -> np.ndarray:
     import cv2
 
     h, w = log_depth.shape
-    padded = np.pad(log_depth, max(RAIL_REACH), mode="edge")
+    pad = max(RAIL_REACH)
+    padded = np.pad(log_depth, pad, mode="edge")
+    farther = lambda dy, dx: padded[pad + dy:pad + dy + h, pad + dx:pad + dx + w] - log_depth > RAIL_STEP  # noqa: E731
     thin = np.zeros((h, w), bool)
     for reach in RAIL_REACH:
         for dy, dx in ((reach, 0), (0, reach)):
-            side = lambda sy, sx: padded[max(RAIL_REACH) + sy:max(RAIL_REACH) + sy + h,  # noqa: E731
-                                         max(RAIL_REACH) + sx:max(RAIL_REACH) + sx + w]
-            thin |= (side(dy, dx) - log_depth > RAIL_STEP) & (side(-dy, -dx) - log_depth > RAIL_STEP)
+            thin |= farther(dy, dx) & farther(-dy, -dx)
     thin = cv2.morphologyEx(thin.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     rails = cv2.morphologyEx(thin, cv2.MORPH_OPEN, np.ones((1, max(1, int(RAIL_LENGTH * w))), np.uint8))
     _, uprights = cv2.connectedComponents(
@@ -333,9 +333,9 @@ def _box_window(box: Box, w: int, h: int) -> tuple[Box, np.ndarray]:
 
 def _seed_region(log_depth: np.ndarray | None, surfaces: np.ndarray | None, lab: np.ndarray, box: Box | None,
                  positive, w: int, h: int, enclosed: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Where the object probably is, from depth alone (the surfaces filling the box and those under
-    clicks, found in ``surfaces``: the depth without the rails), and what is in front of it. ``enclosed`` reads the box as what depth encloses in it
-    (``_enclosed``) and a lone click as the smooth piece of surface under it (``_piece``)."""
+    """Where the object probably is, from depth alone (the surfaces filling the box, and those under clicks
+    found in ``surfaces``, the depth without the rails), and what is in front of it. ``enclosed`` reads the
+    box as what depth encloses in it (``_enclosed``) and a lone click as the smooth piece under it (``_piece``)."""
     seed, occluders = np.zeros((h, w), bool), np.zeros((h, w), bool)
     if box is not None:
         if log_depth is None:
