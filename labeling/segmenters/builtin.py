@@ -41,6 +41,7 @@ SIMILAR = 6  # largest feature step between neighbouring pixels of the similar-l
 EDGE = 2  # width of the region's edge that is background when there is no box
 LOST_SEED = 0.3  # when GrabCut keeps less of the seed than this, it failed and the seed is taken
 LOCAL = 4.0  # with a box, refining changes the mask only this many times a click's reach around it
+SMALL_SURFACE = 0.03  # a positive click's depth surface up to this share of the frame is added whole (near it)
 GROW = 3.0  # a positive click adds what lies geodesically within this many times its distance to the mask
 GROW_NEGATIVE = 6.0  # without positive clicks, a negative click competes with the mask beyond this many times its reach
 COLOUR_WEIGHT, COLOUR_FLOOR = 0.5, 3.0  # geodesic cost per Lab unit of colour change above the floor
@@ -181,8 +182,9 @@ def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, pos
 
     Distances are geodesic on colour and depth (labeling.segmenters.geodesic), so the changed region
     looks and lies like the click. A positive click adds what is nearer to it than GROW times its
-    distance to the mask, a negative click removes the part of the mask nearer to it than to any
-    positive click: each changes about as much as the error it marks.
+    distance to the mask, and the depth surface under it where that is small (a leg); a negative click
+    removes the part of the mask nearer to it than to any positive click: each changes about as much as
+    the error it marks.
     """
     import cv2
 
@@ -208,6 +210,10 @@ def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, pos
         roi_right, roi_down = right[y0:y1, x0:x1 - 1], down[y0:y1 - 1, x0:x1]
         near = distance(roi_right, roi_down, seeds)
         region = (near < limit) & same[y0:y1, x0:x1]
+        if is_positive and log_depth is not None:  # a small surface under the click (a leg, a head) joins whole
+            found = _click_surface(log_depth, lab, x, y, None, w, h)
+            if np.count_nonzero(found) <= SMALL_SURFACE * h * w:
+                region |= found[y0:y1, x0:x1] & same[y0:y1, x0:x1]
         others = np.zeros_like(seeds)
         for px, py in (negative if is_positive else positive):
             oy, ox = pixel((px, py))
