@@ -15,6 +15,17 @@ def log_depth(depth: np.ndarray) -> np.ndarray:
     return out
 
 
+def nearest_fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """``values`` with every pixel outside ``valid`` set to the value of the nearest valid pixel (some must be)."""
+    import cv2
+
+    if valid.all():
+        return values
+    _, nearest = cv2.distanceTransformWithLabels((~valid).astype(np.uint8), cv2.DIST_L2, 3,
+                                                 labelType=cv2.DIST_LABEL_PIXEL)
+    return values[valid][nearest - 1]
+
+
 def far_side_of_steps(log_depth: np.ndarray, step: float = DEPTH_STEP) -> np.ndarray:
     """Pixels on the far side of a depth step to a 4-neighbour (near, thin things keep their pixels)."""
     far = np.zeros(log_depth.shape, bool)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labeling.depth_steps import nearest_fill
 from labeling.errors import BarnlabError
 from labeling.run import Frame, Intrinsics, Run
 from labeling.segmenters.base import Prompts, Proposal, Segmenter
@@ -160,7 +161,7 @@ def warp_static_mask(mask: np.ndarray, source_depth: np.ndarray, target_depth: n
     measured = mask & (z > 0)
     if not measured.any():
         return np.zeros((h, w), bool)
-    z = _nearest_fill(z, measured)
+    z = nearest_fill(z, measured)
     v, u = np.nonzero(mask)
     zs = z[v, u]
     points = np.stack([(u - intrinsics.cx) / intrinsics.fx * zs, (v - intrinsics.cy) / intrinsics.fy * zs, zs])
@@ -176,7 +177,7 @@ def warp_static_mask(mask: np.ndarray, source_depth: np.ndarray, target_depth: n
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.closing, config.closing))
     warped = cv2.morphologyEx(hit.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
     if target_depth is not None and hit.any():
-        expected = _nearest_fill(np.where(hit, warped_z, 0), hit)
+        expected = nearest_fill(np.where(hit, warped_z, 0), hit)
         seen = target_depth.astype(np.float32) / depth_scale
         tolerance = config.depth_tolerance + config.relative_tolerance * expected
         warped &= (seen == 0) | (np.abs(seen - expected) <= tolerance)
@@ -225,17 +226,6 @@ def extend_into_unseen(segmenter: Segmenter, target_embedding, warped: np.ndarra
     proposal = segmenter.propose(target_embedding, Prompts(box=box_of(warped | reach)),
                                  previous_from_mask(segmenter, warped))
     return warped | (proposal.mask & reach)
-
-
-def _nearest_fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """``values`` with every pixel outside ``valid`` set to the value of the nearest valid pixel."""
-    import cv2
-
-    if valid.all():
-        return values
-    _, labels = cv2.distanceTransformWithLabels((~valid).astype(np.uint8), cv2.DIST_L2, 3,
-                                                labelType=cv2.DIST_LABEL_PIXEL)
-    return values[valid][labels - 1]
 
 
 def relative_pose(run: Run, source: Frame, target: Frame, source_dynamic: np.ndarray | None,

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from labeling.depth_steps import DEPTH_STEP, creases, far_side_of_steps
+from labeling.depth_steps import DEPTH_STEP, creases, far_side_of_steps, nearest_fill
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Prompts, Proposal
 from labeling.segmenters.geodesic import distance, step_costs
@@ -94,7 +94,9 @@ class BuiltinSegmenter:
         box = None if prompts.box is None else _clip_box(
             (prompts.box[0] * sx, prompts.box[1] * sy, prompts.box[2] * sx, prompts.box[3] * sy), ww, wh)
         rails = _unclicked(embedding.arrays.get("rails"), positive, wh, ww)
-        surfaces = None if log_depth is None else _behind(log_depth, rails)  # for clicks: rails do not cut cows
+        # for clicks, the depth behind the rails (each rail pixel takes the nearest depth beside it): a cow the
+        # rail crosses is one surface
+        surfaces = None if log_depth is None else nearest_fill(log_depth, ~rails)
         seed, occluders, edited, choices = None, np.zeros((wh, ww), bool), None, 1
         if previous is not None and previous.low_res_logits is not None:
             seed = cv2.resize(previous.low_res_logits.astype(np.float32), (ww, wh)) > 0
@@ -255,21 +257,6 @@ def _rails(log_depth: np.ndarray) -> np.ndarray:
     return rails.astype(bool) | np.isin(uprights, meeting[meeting > 0])
 
 
-def _behind(log_depth: np.ndarray, rails: np.ndarray) -> np.ndarray:
-    """The depth with the rails taken out: each rail pixel takes the depth of the nearest pixel beside the
-    rail, so a cow the rail crosses is one surface again."""
-    import cv2
-
-    if not rails.any():
-        return log_depth
-    _, nearest = cv2.distanceTransformWithLabels(rails.astype(np.uint8), cv2.DIST_L2, 3,
-                                                 labelType=cv2.DIST_LABEL_PIXEL)
-    rows, cols = np.nonzero(~rails)
-    out = log_depth.copy()
-    out[rails] = log_depth[rows[nearest[rails] - 1], cols[nearest[rails] - 1]]
-    return out
-
-
 def _unclicked(rails: np.ndarray | None, positive, h: int, w: int) -> np.ndarray:
     """The rails, less any rail a positive click is on (then the rail is what the user wants)."""
     import cv2
@@ -296,12 +283,7 @@ def _filled_depth(depth: np.ndarray) -> np.ndarray:
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     wide = cv2.morphologyEx(holes.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
     depth[wide] = FAR * depth.max()
-    holes &= ~wide
-    if not holes.any():
-        return depth
-    _, labels = cv2.distanceTransformWithLabels(holes.astype(np.uint8), cv2.DIST_L2, 3,
-                                                labelType=cv2.DIST_LABEL_PIXEL)
-    return depth[~holes][labels - 1]
+    return nearest_fill(depth, ~holes | wide)
 
 
 def _clip_box(box: tuple[float, float, float, float], w: int, h: int) -> Box:
@@ -446,14 +428,9 @@ def _piece(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
 
     boundary = far_side_of_steps(log_depth) | creases(log_depth, PIECE_BEND, BEND_SMOOTH)
     _, labels = cv2.connectedComponents((~boundary).astype(np.uint8), connectivity=4)
-    if labels[y, x] == 0:
-        if boundary.all():
-            return np.zeros(log_depth.shape, bool)
-        _, nearest = cv2.distanceTransformWithLabels(boundary.astype(np.uint8), cv2.DIST_L2, 3,
-                                                     labelType=cv2.DIST_LABEL_PIXEL)
-        rows, cols = np.nonzero(~boundary)
-        y, x = rows[nearest[y, x] - 1], cols[nearest[y, x] - 1]
-    found = labels == labels[y, x]
+    if boundary.all():
+        return np.zeros(log_depth.shape, bool)
+    found = labels == (labels[y, x] or nearest_fill(labels, ~boundary)[y, x])
     band = cv2.dilate(found.astype(np.uint8), np.ones((2 * PIECE_BAND + 1,) * 2, np.uint8)).astype(bool)
     return found | (band & boundary)
 
