@@ -37,16 +37,22 @@ def far_side_of_steps(log_depth: np.ndarray, step: float = DEPTH_STEP) -> np.nda
     return far
 
 
-def creases(log_depth: np.ndarray, bend: float, sigma: float = 1.5) -> np.ndarray:
-    """Pixels where the surface bends: the slope of (smoothed) log depth along x or y changes by more than
-    ``bend`` between neighbours, as where a leg meets the floor. Needs a depth without holes."""
+def bends(log_depth: np.ndarray, sigma: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
+    """How much the slope of (smoothed) log depth changes between neighbours: along x (H×W-1) and along y
+    (H-1×W). Large where a surface bends, as where a leg meets the floor. Needs a depth without holes."""
     import cv2
 
     smooth = cv2.GaussianBlur(log_depth, (0, 0), sigma)
+    return tuple(np.abs(np.diff(cv2.Sobel(smooth, cv2.CV_32F, int(axis == 1), int(axis == 0), ksize=3) / 8,
+                                axis=axis)) for axis in (1, 0))
+
+
+def creases(log_depth: np.ndarray, bend: float, sigma: float = 1.5) -> np.ndarray:
+    """Pixels on either side of a bend (:func:`bends`) larger than ``bend``."""
+    along_x, along_y = bends(log_depth, sigma)
     out = np.zeros(log_depth.shape, bool)
-    for axis, (first, second) in ((1, (np.s_[:, :-1], np.s_[:, 1:])), (0, (np.s_[:-1], np.s_[1:]))):
-        slope = cv2.Sobel(smooth, cv2.CV_32F, int(axis == 1), int(axis == 0), ksize=3) / 8
-        bent = np.abs(slope[first] - slope[second]) > bend
+    for bent, (first, second) in ((along_x > bend, (np.s_[:, :-1], np.s_[:, 1:])),
+                                  (along_y > bend, (np.s_[:-1], np.s_[1:]))):
         out[first] |= bent
         out[second] |= bent
     return out

@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from labeling.depth_steps import DEPTH_STEP, creases, far_side_of_steps, nearest_fill
+from labeling.depth_steps import DEPTH_STEP, bends, creases, far_side_of_steps, nearest_fill
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Prompts, Proposal
-from labeling.segmenters.geodesic import distance, step_costs
+from labeling.segmenters.geodesic import colour_steps, distance, step_costs
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive) in working pixels
 FAR = 1.5  # wide unmeasured areas (out of range) are placed this many times beyond the farthest measurement
@@ -365,16 +365,10 @@ def _entry_costs(lab: np.ndarray, log_depth: np.ndarray) -> tuple[np.ndarray, ..
     ENTRY_COLOUR per Lab unit above COLOUR_FLOOR, plus, unless the step goes behind (farther by more than
     DEPTH_STEP), DEPTH_WEIGHT per log-depth unit nearer than DEPTH_STEP and BEND_WEIGHT per unit of slope
     change along the step above BEND_FLOOR (where a leg meets the floor)."""
-    import cv2
-
-    smooth = cv2.GaussianBlur(lab.astype(np.float32), (0, 0), 1.0)
-    smooth_depth = cv2.GaussianBlur(log_depth, (0, 0), BEND_SMOOTH)
     forward, backward = [], []
-    for axis in (1, 0):
-        colour = np.linalg.norm(np.diff(smooth, axis=axis), axis=-1)
+    for axis, colour, slope_change in zip((1, 0), colour_steps(lab), bends(log_depth, BEND_SMOOTH)):
         base = ENTRY_SPATIAL + ENTRY_COLOUR * np.maximum(colour - COLOUR_FLOOR, 0.0)
-        slope = cv2.Sobel(smooth_depth, cv2.CV_32F, int(axis == 1), int(axis == 0), ksize=3) / 8
-        bend = BEND_WEIGHT * np.maximum(np.abs(np.diff(slope, axis=axis)) - BEND_FLOOR, 0.0)
+        bend = BEND_WEIGHT * np.maximum(slope_change - BEND_FLOOR, 0.0)
         step = np.diff(log_depth, axis=axis)  # the next pixel's log depth minus this one's
         for sign, out in ((1.0, forward), (-1.0, backward)):
             rise = -sign * step  # how much nearer the pixel stepped onto is

@@ -10,17 +10,21 @@ PASSES = 2  # rounds of the four raster sweeps; two follow paths that turn up to
 def step_costs(lab: np.ndarray, log_depth: np.ndarray | None, colour_weight: float, colour_floor: float,
                depth_weight: float, depth_floor: float) -> tuple[np.ndarray, np.ndarray]:
     """Costs of the steps right (H×W-1) and down (H-1×W): 1 + weight × (change above its noise floor)."""
-    import cv2
-
-    smooth = cv2.GaussianBlur(lab.astype(np.float32), (0, 0), 1.0)
     costs = []
-    for axis in (1, 0):
-        colour = np.linalg.norm(np.diff(smooth, axis=axis), axis=-1)
+    for axis, colour in zip((1, 0), colour_steps(lab)):
         cost = 1.0 + colour_weight * np.maximum(colour - colour_floor, 0.0)
         if log_depth is not None:
             cost += depth_weight * np.maximum(np.abs(np.diff(log_depth, axis=axis)) - depth_floor, 0.0)
         costs.append(cost.astype(np.float32))
     return costs[0], costs[1]
+
+
+def colour_steps(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The Lab colour change (slightly smoothed) of the steps right (H×W-1) and down (H-1×W)."""
+    import cv2
+
+    smooth = cv2.GaussianBlur(lab.astype(np.float32), (0, 0), 1.0)
+    return tuple(np.linalg.norm(np.diff(smooth, axis=axis), axis=-1) for axis in (1, 0))
 
 
 def distance(right: np.ndarray, down: np.ndarray, seeds: np.ndarray, passes: int = PASSES,
