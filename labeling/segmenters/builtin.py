@@ -97,7 +97,7 @@ class BuiltinSegmenter:
         # for clicks, the depth behind the rails (each rail pixel takes the nearest depth beside it): a cow the
         # rail crosses is one surface
         surfaces = None if log_depth is None else nearest_fill(log_depth, ~rails)
-        seed, occluders, edited, choices = None, np.zeros((wh, ww), bool), None, 1
+        seed, occluders, edited, choices, enclosed = None, np.zeros((wh, ww), bool), None, 1, False
         if previous is not None and previous.low_res_logits is not None:
             seed = cv2.resize(previous.low_res_logits.astype(np.float32), (ww, wh)) > 0
         if seed is None or not seed.any():
@@ -131,7 +131,7 @@ class BuiltinSegmenter:
             bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
             cv2.setRNGSeed(0)  # GrabCut seeds its colour models by k-means on OpenCV's global RNG: be repeatable
             try:
-                iterations = ENCLOSED_ITERATIONS if choices == 2 and enclosed else self.iterations
+                iterations = ENCLOSED_ITERATIONS if enclosed else self.iterations
                 cv2.grabCut(feat, trimap, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
                 fg = np.isin(trimap, (cv2.GC_FGD, cv2.GC_PR_FGD))
             except cv2.error:  # a colour model with too few samples: keep the seed
