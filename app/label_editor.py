@@ -314,7 +314,7 @@ class LabelEditor(QObject):
         if self._answered != self._generation:
             self.message.emit("The proposal is still being computed")
             return
-        prompts = dataclasses.replace(self.prompts, choice=(self.prompts.choice + 1) % proposal.choices)
+        prompts = dataclasses.replace(self.prompts, choice=(proposal.choice + 1) % proposal.choices)
         self.undo_stack.push(PromptCommand(self, f"Mask choice {prompts.choice + 1} of {proposal.choices}", prompts,
                                            proposal, recompute=True, previous=self.refined_from))
 

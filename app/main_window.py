@@ -652,12 +652,12 @@ class MainWindow(QMainWindow):
         self._show_choice()
 
     def _show_choice(self) -> None:
-        proposal, choice = self.editor.proposal, self.editor.prompts.choice
+        proposal = self.editor.proposal
         offered = proposal is not None and proposal.choices > 1
         self.choice_label.setVisible(offered)
         if offered:
             keys = BY_NAME["edit.next_choice"].keys[0]
-            self.choice_label.setText(f"mask {choice % proposal.choices + 1} of {proposal.choices} ({keys}: next)")
+            self.choice_label.setText(f"mask {proposal.choice + 1} of {proposal.choices} ({keys}: next)")
 
     def _show_classes(self) -> None:
         e = self.editor

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,7 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
     if write_mask is not None:
         write_mask_png(Path(write_mask), proposal.mask)
     return project.add_annotation(run, frame_index, class_name, proposal.mask, "prompt",
-                                  {**prompts.to_json(), "segmenter": segmenter.name, "score": proposal.score,
+                                  {**dataclasses.replace(prompts, choice=proposal.choice).to_json(), "segmenter": segmenter.name, "score": proposal.score,
                                    "choices": proposal.choices})
 
 

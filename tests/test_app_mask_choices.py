@@ -41,9 +41,10 @@ class ChoiceSegmenterDouble:
         else:
             x0, y0, x1, y1 = prompts.box
             x, y = (x0 + x1) / 2, (y0 + y1) / 2
-        radius = 10 * (prompts.choice % self.choices + 1)
+        choice = prompts.choice % self.choices
+        radius = 10 * (choice + 1)
         yy, xx = np.mgrid[0:h, 0:w]
-        return Proposal((xx - int(x)) ** 2 + (yy - int(y)) ** 2 <= radius ** 2, 0.9, None, self.choices)
+        return Proposal((xx - int(x)) ** 2 + (yy - int(y)) ** 2 <= radius ** 2, 0.9, None, self.choices, choice)
 
 
 def radius_at(mask: np.ndarray, x: int, y: int) -> int:

@@ -52,15 +52,16 @@ def test_label_keeps_the_chosen_mask(fr3_project, capsys):
     box = "520,100,620,470"
     with Project.open(fr3_project) as project:
         project.add_class("person", "#ffe119", 3)
-    for choice in (1, 2):
+    for choice, shown in ((1, 1), (2, 2), (3, 1)):  # past the last choice it starts over
         assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
                      "--box", box, "--choice", str(choice)]) == 0
-        assert f"mask {choice} of 2" in capsys.readouterr().out
+        assert f"mask {shown} of 2" in capsys.readouterr().out
     with Project.open(fr3_project) as project:
-        first, second = sorted(project.annotations("fr3", 0, "person"), key=lambda a: a.id)
-        assert (first.prompts["choice"], second.prompts["choice"]) == (0, 1)
+        first, second, third = sorted(project.annotations("fr3", 0, "person"), key=lambda a: a.id)
+        assert [a.prompts["choice"] for a in (first, second, third)] == [0, 1, 0]  # the mask stored is kept
         assert first.prompts["choices"] == second.prompts["choices"] == 2
         assert not np.array_equal(first.mask(), second.mask())
+        assert np.array_equal(first.mask(), third.mask())
     assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
                  "--box", box, "--choice", "0"]) != 0
     assert "--choice counts from 1" in capsys.readouterr().err

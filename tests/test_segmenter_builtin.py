@@ -153,9 +153,9 @@ def test_the_enclosed_reading_is_a_second_choice_that_separates_overlapping_cows
     cows, silage = [], []
     for embedding, value, truth in demo_objects(segmenter, (6, 30, 36)):
         first, second = (segmenter.propose(embedding, Prompts(box=box_of(truth), choice=k)) for k in (0, 1))
-        assert first.choices == second.choices == 2
+        assert first.choices == second.choices == 2 and (first.choice, second.choice) == (0, 1)
         third = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=2))
-        assert np.array_equal(third.mask, first.mask)  # past the last choice it starts over
+        assert third.choice == 0 and np.array_equal(third.mask, first.mask)  # past the last choice it starts over
         (silage if value == SILAGE else cows).append((iou(first.mask, truth), iou(second.mask, truth)))
         refined = segmenter.propose(embedding, Prompts(box=box_of(truth), choice=1), second)
         assert refined.choices == 1  # refining follows the previous mask: nothing to choose

@@ -98,6 +98,7 @@ def test_choices_walk_the_decoders_masks_by_predicted_iou(models):
     click = Prompts(positive=((100.0, 120.0),))
     by_choice = [segmenter.propose(embedding, Prompts(click.positive, choice=k)) for k in range(4)]
     assert [p.choices for p in by_choice] == [3, 3, 3, 3]
+    assert [p.choice for p in by_choice] == [0, 1, 2, 0]
     assert [p.score for p in by_choice] == pytest.approx(sorted(doubles.SAM2_IOU, reverse=True) + [0.8])
     assert by_choice[0].mask[120, 100] and not by_choice[1].mask.any() and not by_choice[2].mask.any()
     assert np.array_equal(by_choice[3].mask, by_choice[0].mask)  # past the last choice it starts over

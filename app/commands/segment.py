@@ -123,10 +123,9 @@ def _label(args) -> int:
                                  segmenter_name=args.model,
                                  models_dir=models_dir_for(args.models) if args.model != "builtin" else None,
                                  write_mask=args.write_mask)
-    choices = annotation.prompts.get("choices", 1)
+    choices, choice = annotation.prompts.get("choices", 1), annotation.prompts.get("choice", 0)
     print(f"saved annotation {annotation.id}: {annotation.class_name} on {annotation.run} frame "
           f"{annotation.frame_index}, {annotation.area} pixels"
-          + (f", mask {(args.choice - 1) % choices + 1} of {choices}"
-             if choices > 1 else "")
+          + (f", mask {choice + 1} of {choices}" if choices > 1 else "")
           + (f", mask written to {args.write_mask}" if args.write_mask else ""))
     return 0

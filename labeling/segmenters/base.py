@@ -52,13 +52,15 @@ class Embedding:
 
 @dataclass
 class Proposal:
-    """A mask proposal: H×W bool, a quality score in [0, 1], low-res logits to refine from, and how many
-    choices (``Prompts.choice``) the segmenter offers for these prompts."""
+    """A mask proposal: H×W bool, a quality score in [0, 1], low-res logits to refine from, how many
+    choices (``Prompts.choice``) the segmenter offers for these prompts and which of them this is
+    (``Prompts.choice`` modulo ``choices``)."""
 
     mask: np.ndarray
     score: float
     low_res_logits: np.ndarray | None = None
     choices: int = 1
+    choice: int = 0
 
 
 class Segmenter(Protocol):

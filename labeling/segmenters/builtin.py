@@ -147,10 +147,12 @@ class BuiltinSegmenter:
         if edited is not None and box is not None:  # a boxed mask is good already: clicks change it near them
             work = np.where(edited[3], work, edited[0])
         work &= ~rails
-        return _proposal(work, embedding.arrays.get("grey"), h, w, _agreement(fg, initial), choices)
+        return _proposal(work, embedding.arrays.get("grey"), h, w, _agreement(fg, initial), choices,
+                         int(enclosed))
 
 
-def _proposal(work: np.ndarray, grey: np.ndarray | None, h: int, w: int, score: float, choices: int) -> Proposal:
+def _proposal(work: np.ndarray, grey: np.ndarray | None, h: int, w: int, score: float, choices: int,
+              choice: int) -> Proposal:
     """The working-size mask as a proposal at the frame's size, with smooth logits to refine from.
 
     At the frame's size the mask's edge snaps to the grey image's edges (a guided filter), where there is one.
@@ -160,11 +162,11 @@ def _proposal(work: np.ndarray, grey: np.ndarray | None, h: int, w: int, score: 
     logits = (cv2.GaussianBlur(work.astype(np.float32), (0, 0), 0.7) * 2.0 - 1.0) * LOGIT
     soft = cv2.resize(logits, (w, h), interpolation=cv2.INTER_LINEAR)
     if grey is None:
-        return Proposal(soft > 0, score, logits, choices)
+        return Proposal(soft > 0, score, logits, choices, choice)
     mask = _guided_filter(grey.astype(np.float32) / 255.0, 1.0 / (1.0 + np.exp(-soft)), GUIDE_RADIUS, GUIDE_EPS) > 0.5
     work_size = (logits.shape[1], logits.shape[0])  # the logits follow the snapped mask, so clicks refine what is shown
     logits = (cv2.resize(mask.astype(np.float32), work_size, interpolation=cv2.INTER_AREA) * 2.0 - 1.0) * LOGIT
-    return Proposal(mask, score, logits, choices)
+    return Proposal(mask, score, logits, choices, choice)
 
 
 def _guided_filter(guide: np.ndarray, values: np.ndarray, radius: int, eps: float) -> np.ndarray:

@@ -142,7 +142,8 @@ class OnnxSamSegmenter:
         out = dict(zip(names, self._decoder.run(None, feed)))
         scores = np.asarray(out["iou_predictions"]).reshape(-1)
         ranked = np.argsort(-scores, kind="stable")  # the decoder's masks, best predicted IoU first
-        best = int(ranked[prompts.choice % len(ranked)])
+        choice = prompts.choice % len(ranked)
+        best = int(ranked[choice])
         if self.contract == "sam2":
             low = np.asarray(out["masks"])[0, best]
             logits = _resize(low, w, h)
@@ -151,7 +152,8 @@ class OnnxSamSegmenter:
             logits = np.asarray(out["masks"])[0, best]
             if logits.shape != (h, w):
                 logits = _resize(logits, w, h)
-        return Proposal(logits > 0.0, float(np.clip(scores[best], 0.0, 1.0)), low.astype(np.float32), len(ranked))
+        return Proposal(logits > 0.0, float(np.clip(scores[best], 0.0, 1.0)), low.astype(np.float32),
+                        len(ranked), choice)
 
 
 def encoder_input(color: np.ndarray, contract: str) -> np.ndarray:
