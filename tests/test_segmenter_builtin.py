@@ -98,6 +98,20 @@ def test_works_without_depth_and_with_empty_prompts():
     assert not segmenter.propose(embedding, Prompts()).mask.any()
 
 
+def test_wide_unmeasured_areas_are_far_and_marked_while_specks_take_the_depth_beside_them():
+    depth = np.full((120, 160), 2000, np.uint16)
+    depth[:, 80:] = 3000
+    depth[20:60, 20:60] = 0  # a wide hole (out of range)
+    depth[90, 30] = depth[90, 120] = 0  # specks
+    embedding = BuiltinSegmenter().embed(Frame(0, 0.0, np.zeros((120, 160, 3), np.uint8), depth))
+    log_depth, unmeasured = embedding.arrays["log_depth"], embedding.arrays["unmeasured"]
+    assert unmeasured[25:55, 25:55].all() and np.count_nonzero(unmeasured) < 45 * 45
+    assert log_depth[40, 40] > np.log(3000) and np.exp(log_depth[90, [30, 120]]) == pytest.approx([2000, 3000])
+    depth[20:60, 20:60] = 2000
+    assert not BuiltinSegmenter().embed(Frame(0, 0.0, np.zeros((120, 160, 3), np.uint8), depth)).arrays[
+        "unmeasured"].any()  # without wide holes nothing is unmeasured, not even the farthest pixels
+
+
 def demo_objects(segmenter, indices):
     """(embedding, label value, exact mask) of each object over 0.5 % of the frame on the large demo frames."""
     from labeling.demo import DemoScene, render_frame

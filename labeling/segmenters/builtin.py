@@ -1,7 +1,7 @@
 """The built-in segmenter: GrabCut on colour plus depth, seeded by the prompts; needs no model file.
 
 ``embed`` downsizes the frame once to 480 px (Lab colour, log depth without
-holes), finds the neck rails and their posts, and keeps the full-size grey image.
+holes and where it was unmeasured), finds the neck rails and their posts, and keeps the full-size grey image.
 ``propose`` first finds where the object probably is from depth alone: the
 depth surfaces (regions without depth steps) that fill the box, or the surface
 under a click (seen through the rails, and cut down to the smooth piece under
@@ -61,7 +61,7 @@ class BuiltinSegmenter:
     """Colour- and depth-aware GrabCut. ``work_side`` is the longest side of the working image."""
 
     name = "builtin"
-    cache_key = "builtin-4"  # bump when ``embed`` changes what it stores
+    cache_key = "builtin-5"  # bump when ``embed`` changes what it stores
 
     def __init__(self, work_side: int = 480, iterations: int = 4):
         self.work_side = work_side
@@ -76,7 +76,7 @@ class BuiltinSegmenter:
         lab = cv2.cvtColor(cv2.resize(frame.color, size, interpolation=cv2.INTER_AREA), cv2.COLOR_RGB2LAB)
         arrays = {"lab": lab, "grey": cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY)}
         if frame.depth is not None and np.any(frame.depth):
-            depth = _filled_depth(cv2.resize(frame.depth, size, interpolation=cv2.INTER_NEAREST))
+            depth, arrays["unmeasured"] = _filled_depth(cv2.resize(frame.depth, size, interpolation=cv2.INTER_NEAREST))
             arrays["log_depth"] = np.log(depth).astype(np.float32)
             arrays["rails"] = _rails(arrays["log_depth"])
         return Embedding(self.name, (h, w), arrays)
@@ -105,7 +105,8 @@ class BuiltinSegmenter:
                 return Proposal(np.zeros((h, w), bool), 0.0, np.full((wh, ww), -LOGIT, np.float32))
             choices = 1 if log_depth is None else 2  # the second reading: what depth encloses
             enclosed = prompts.choice % choices == 1
-            seed, occluders = _seed_region(log_depth, surfaces, lab, box, positive, ww, wh, enclosed)
+            seed, occluders = _seed_region(log_depth, surfaces, embedding.arrays.get("unmeasured"), lab, box,
+                                           positive, ww, wh, enclosed)
         else:
             edited = _edited(seed, lab, surfaces, positive, negative)
             if edited is not None:
@@ -276,16 +277,19 @@ def _agreement(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.count_nonzero(a & b) / union) if union else 0.0
 
 
-def _filled_depth(depth: np.ndarray) -> np.ndarray:
-    """Depth as float32 without holes: wide unmeasured areas become far, specks take the nearest depth."""
+def _filled_depth(depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth as float32 without holes (wide unmeasured areas become far, specks take the nearest depth),
+    and what became far (the wide areas and the specks beside them)."""
     import cv2
 
     depth = depth.astype(np.float32)
     holes = depth == 0
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     wide = cv2.morphologyEx(holes.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
-    depth[wide] = FAR * depth.max()
-    return nearest_fill(depth, ~holes | wide)
+    far = FAR * depth.max()
+    depth[wide] = far
+    filled = nearest_fill(depth, ~holes | wide)
+    return filled, filled == far
 
 
 def _clip_box(box: tuple[float, float, float, float], w: int, h: int) -> Box:
@@ -321,11 +325,13 @@ def _box_window(box: Box, w: int, h: int) -> tuple[Box, np.ndarray]:
     return region, in_box
 
 
-def _seed_region(log_depth: np.ndarray | None, surfaces: np.ndarray | None, lab: np.ndarray, box: Box | None,
-                 positive, w: int, h: int, enclosed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _seed_region(log_depth: np.ndarray | None, surfaces: np.ndarray | None, unmeasured: np.ndarray | None,
+                 lab: np.ndarray, box: Box | None, positive, w: int, h: int, enclosed: bool = False
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Where the object probably is, from depth alone (the surfaces filling the box, and those under clicks
     found in ``surfaces``, the depth without the rails), and what is in front of it. ``enclosed`` reads the
-    box as what depth encloses in it (``_enclosed``) and a lone click as the smooth piece under it (``_piece``)."""
+    box as what depth encloses in it (``_enclosed``, with the wide ``unmeasured`` areas outside) and a lone
+    click as the smooth piece under it (``_piece``)."""
     seed, occluders = np.zeros((h, w), bool), np.zeros((h, w), bool)
     if box is not None:
         if log_depth is None:
@@ -333,7 +339,7 @@ def _seed_region(log_depth: np.ndarray | None, surfaces: np.ndarray | None, lab:
         else:
             seed, occluders = _box_surface(log_depth, box)
             if enclosed:
-                inside, reached = _enclosed(lab, log_depth, box)
+                inside, reached = _enclosed(lab, log_depth, unmeasured, box)
                 seed = (seed | inside) & ~reached
                 occluders |= reached
     for x, y in positive:
@@ -342,7 +348,8 @@ def _seed_region(log_depth: np.ndarray | None, surfaces: np.ndarray | None, lab:
     return seed, occluders & ~seed
 
 
-def _enclosed(lab: np.ndarray, log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:
+def _enclosed(lab: np.ndarray, log_depth: np.ndarray, unmeasured: np.ndarray, box: Box
+              ) -> tuple[np.ndarray, np.ndarray]:
     """What a path from outside the box must climb onto to reach (the object), and what it reaches freely.
 
     The geodesic distance from the box's surroundings and from unmeasured far pixels uses directed costs
@@ -353,8 +360,7 @@ def _enclosed(lab: np.ndarray, log_depth: np.ndarray, box: Box) -> tuple[np.ndar
     h, w = log_depth.shape
     (rx0, ry0, rx1, ry1), in_box = _box_window(box, w, h)
     roi_depth = log_depth[ry0:ry1, rx0:rx1]
-    # outside: around the box, and wide unmeasured areas (filled as the farthest depth, ``_filled_depth``)
-    outside = ~in_box | (roi_depth >= log_depth.max() - 1e-6)
+    outside = ~in_box | unmeasured[ry0:ry1, rx0:rx1].astype(bool)
     right, down, left, up = _entry_costs(lab[ry0:ry1, rx0:rx1], roi_depth)
     near = distance(right, down, outside, left=left, up=up)
     inside, reached = np.zeros((h, w), bool), np.zeros((h, w), bool)
