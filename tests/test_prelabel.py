@@ -234,6 +234,34 @@ def test_prelabel_stores_instances_and_static_classes(colour_project, tmp_path):
     assert [a.area for a in silage] == [15 * 80, 15 * 80]
 
 
+def test_prelabel_splits_touching_instances_along_depth_in_a_project_with_depth(tmp_path):
+    """Two green 'cows' overlap in colour (one blob) but stand 1 m apart in depth: stored as two instances."""
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    image = np.zeros((60, 80, 3), np.uint8)
+    image[:] = RED
+    image[10:40, 10:70] = GREEN
+    depth = np.full((60, 80), 8000, np.uint16)  # 8 m at 1000 units per metre
+    depth[10:40, 10:35] = 2000
+    depth[10:40, 35:70] = 3000
+    depth[20, 50] = 0  # an unmeasured speck inside the far cow
+    cv2.imwrite(str(folder / "0.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(folder / "0_depth.png"), depth)
+    project = Project.create(tmp_path / "project")
+    try:
+        project.add_run(Run("r", Intrinsics(80, 60, 50.0, 50.0, 40.0, 30.0), 1000.0,
+                            [FrameRef(0, 0.0, folder / "0.png", folder / "0_depth.png", 0.0)]))
+        assert prelabel(project, "r", semantic_test_double(tmp_path / "m.onnx")).stored == 2
+        cows = sorted((a for a in project.annotations("r") if a.class_name == "cow"), key=lambda a: a.area)
+        near, far = np.zeros((60, 80), bool), np.zeros((60, 80), bool)
+        near[10:40, 10:35], far[10:40, 35:70] = True, True
+        assert _iou(cows[0].mask(), near) > 0.9 and _iou(cows[1].mask(), far) > 0.9
+        assert cows[1].mask()[20, 50]  # the speck goes to the instance around it
+        assert np.count_nonzero(cows[0].mask() | cows[1].mask()) == 30 * 60  # the cut line is not lost
+    finally:
+        project.close()
+
+
 def test_prelabel_twice_replaces_model_masks_and_keeps_a_persons(colour_project, tmp_path):
     path = semantic_test_double(tmp_path / "m.onnx")
     prelabel(colour_project, "r", path)
