@@ -44,6 +44,7 @@ LOCAL = 4.0  # with a box, refining changes the mask only this many times a clic
 SMALL_SURFACE = 0.03  # a positive click's depth surface up to this share of the frame is added whole (near it)
 GROW = 3.0  # a positive click adds what lies geodesically within this many times its distance to the mask
 GROW_NEGATIVE = 6.0  # without positive clicks, a negative click competes with the mask beyond this many times its reach
+CERTAIN_REMOVAL = 1.5  # what a negative click removes is certainly background within this many times its reach
 COLOUR_WEIGHT, COLOUR_FLOOR = 0.5, 3.0  # geodesic cost per Lab unit of colour change above the floor
 DEPTH_WEIGHT, DEPTH_FLOOR = 1000.0, 0.012  # geodesic cost per log-depth unit of depth change above the floor
 GUIDE_RADIUS, GUIDE_EPS = 3, 1e-4  # the guided filter's window radius (frame pixels) and regularisation
@@ -182,14 +183,16 @@ def _guided_filter(guide: np.ndarray, values: np.ndarray, radius: int, eps: floa
 
 def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, positive, negative
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """The previous mask changed around each click it disagrees with, what was added, what removed and
-    the neighbourhood of the clicks (LOCAL times their reach); None when the mask agrees with all clicks.
+    """The previous mask changed around each click it disagrees with, what was added, what certainly
+    removed and the neighbourhood of the clicks (LOCAL times their reach); None when the mask agrees with
+    all clicks.
 
     Distances are geodesic on colour and depth (labeling.segmenters.geodesic), so the changed region
     looks and lies like the click. A positive click adds what is nearer to it than GROW times its
     distance to the mask, and the depth surface under it where that is small (a leg); a negative click
-    removes the part of the mask nearer to it than to any positive click: each changes about as much as
-    the error it marks.
+    removes the part of the mask nearer to it than to any positive click (for certain within CERTAIN_REMOVAL
+    times its reach; GrabCut may take back the rest where it fits the object, as the legs of a cow whose
+    floor was clicked away): each changes about as much as the error it marks.
     """
     import cv2
 
@@ -229,7 +232,11 @@ def _edited(mask: np.ndarray, lab: np.ndarray, log_depth: np.ndarray | None, pos
             others |= mask[y0:y1, x0:x1] & ((rows - y) ** 2 + (cols - x) ** 2 > (GROW_NEGATIVE * reach) ** 2)
         if others.any():
             region &= near < distance(roi_right, roi_down, others)
-        (added if is_positive else removed)[y0:y1, x0:x1] |= region
+        certain = region
+        if not is_positive:  # far from the click, GrabCut may keep what fits the object (legs on a clicked floor)
+            rows, cols = np.ogrid[y0:y1, x0:x1]
+            certain = region & ((rows - y) ** 2 + (cols - x) ** 2 <= (CERTAIN_REMOVAL * reach) ** 2)
+        (added if is_positive else removed)[y0:y1, x0:x1] |= certain
         (removed if is_positive else added)[y0:y1, x0:x1] &= ~region
         window = mask[y0:y1, x0:x1]
         window[:] = (window | region) if is_positive else (window & ~region)
