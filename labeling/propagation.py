@@ -27,6 +27,7 @@ import numpy as np
 
 from labeling.depth_steps import nearest_fill
 from labeling.errors import BarnlabError
+from labeling.projection import back_project, project_points, transform_points
 from labeling.run import Frame, Intrinsics, Run
 from labeling.segmenters.base import Prompts, Proposal, Segmenter
 from labeling.segmenters.evaluation import box_of
@@ -163,16 +164,10 @@ def warp_static_mask(mask: np.ndarray, source_depth: np.ndarray, target_depth: n
         return np.zeros((h, w), bool)
     z = nearest_fill(z, measured)
     v, u = np.nonzero(mask)
-    zs = z[v, u]
-    points = np.stack([(u - intrinsics.cx) / intrinsics.fx * zs, (v - intrinsics.cy) / intrinsics.fy * zs, zs])
-    moved = target_from_source[:3, :3] @ points + target_from_source[:3, 3:4]
-    ahead = moved[2] > 1e-3
-    moved = moved[:, ahead]
-    tu = np.rint(intrinsics.fx * moved[0] / moved[2] + intrinsics.cx).astype(np.int64)
-    tv = np.rint(intrinsics.fy * moved[1] / moved[2] + intrinsics.cy).astype(np.int64)
-    inside = (tu >= 0) & (tu < w) & (tv >= 0) & (tv < h)
+    moved = transform_points(target_from_source, back_project(u, v, z[v, u], intrinsics))
+    tu, tv, inside = project_points(moved, intrinsics, (h, w))
     warped_z = np.full((h, w), np.inf, np.float32)
-    np.minimum.at(warped_z, (tv[inside], tu[inside]), moved[2, inside].astype(np.float32))
+    np.minimum.at(warped_z, (tv[inside], tu[inside]), moved[inside, 2].astype(np.float32))
     hit = np.isfinite(warped_z)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (config.closing, config.closing))
     warped = cv2.morphologyEx(hit.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
@@ -196,16 +191,12 @@ def unseen_in_source(target_depth: np.ndarray, source_depth: np.ndarray, intrins
     h, w = target_depth.shape
     v, u = np.nonzero(target_depth)
     z = target_depth[v, u].astype(np.float64) / depth_scale
-    points = np.stack([(u - intrinsics.cx) / intrinsics.fx * z, (v - intrinsics.cy) / intrinsics.fy * z, z])
-    source_from_target = np.linalg.inv(target_from_source)
-    back = source_from_target[:3, :3] @ points + source_from_target[:3, 3:4]
-    sz = np.maximum(back[2], 1e-6)
-    su = np.rint(intrinsics.fx * back[0] / sz + intrinsics.cx).astype(np.int64)
-    sv = np.rint(intrinsics.fy * back[1] / sz + intrinsics.cy).astype(np.int64)
-    outside = (back[2] <= 1e-3) | (su < 0) | (su >= w) | (sv < 0) | (sv >= h)
-    seen_z = np.zeros_like(sz)
-    seen_z[~outside] = source_depth[sv[~outside], su[~outside]] / depth_scale
-    hidden = (seen_z > 0) & (seen_z < back[2] - config.depth_tolerance - config.relative_tolerance * back[2])
+    back = transform_points(np.linalg.inv(target_from_source), back_project(u, v, z, intrinsics))
+    su, sv, inside = project_points(back, intrinsics, (h, w))
+    outside = ~inside
+    seen_z = np.zeros(len(z))
+    seen_z[inside] = source_depth[sv[inside], su[inside]] / depth_scale
+    hidden = (seen_z > 0) & (seen_z < back[:, 2] - config.depth_tolerance - config.relative_tolerance * back[:, 2])
     unseen = np.zeros((h, w), bool)
     unseen[v, u] = outside | hidden
     return unseen

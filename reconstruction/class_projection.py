@@ -8,7 +8,7 @@ from typing import Iterable
 import numpy as np
 
 from labeling.run import Intrinsics
-from reconstruction.projection import project_points
+from labeling.projection import project_points
 
 
 @dataclass(frozen=True)

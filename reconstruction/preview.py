@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labeling.compositing import palette
+from labeling.projection import transform_points
 from reconstruction.evaluation import associate
 from reconstruction.silage import model_classes
 from reconstruction.trajectory import read_tum
@@ -73,7 +74,7 @@ def groundtruth_in_model_frame(groundtruth, timestamps: np.ndarray, poses: np.nd
         return None
     model_from_truth = poses[est_index[0]] @ np.linalg.inv(groundtruth.poses[gt_index[0]])
     positions = groundtruth.poses[:, :3, 3]
-    return positions @ model_from_truth[:3, :3].T + model_from_truth[:3, 3]
+    return transform_points(model_from_truth, positions)
 
 
 def class_colors(project, run_name: str, stored, vertices: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str]]]:

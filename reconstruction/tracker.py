@@ -38,10 +38,10 @@ import numpy as np
 
 from labeling.errors import BarnlabError
 from labeling.progress import Progress, silent
+from labeling.projection import back_project, project_points, transform_points
 from labeling.run import Frame, Run
 from reconstruction.mask_sources import MaskContext, MaskSource, union
 from reconstruction.odometry import OdometryConfig, OdometryEstimate, register
-from reconstruction.projection import project_points
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
 
 MODES = ("frame-to-model", "frame-to-frame")
@@ -307,9 +307,8 @@ class _Loop:
         depth = prepared.depth / self.scale
         if self.rays is None:
             v, u = np.indices(depth.shape)
-            self.rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(depth.shape)], axis=-1)
-        points = self.rays * depth[..., None]
-        moved = points @ model_from_frame[:3, :3].T + model_from_frame[:3, 3]
+            self.rays = back_project(u, v, 1.0, k)
+        moved = transform_points(model_from_frame, self.rays * depth[..., None])
         mu, mv, inside = project_points(moved, k, model_depth.shape)
         inside &= depth > 0
         rendered = np.zeros_like(depth)

@@ -1,11 +1,11 @@
-"""Pinhole projection: which points a camera sees and on which pixel."""
+"""Pinhole projection: which points a camera sees and on which pixel, and back from pixels to points."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from labeling.projection import MIN_DEPTH, back_project, project_points, transform_points
 from labeling.run import Intrinsics
-from reconstruction.projection import MIN_DEPTH, project_points
 
 TUM = Intrinsics(640, 480, 525.0, 525.0, 319.5, 239.5)
 
@@ -43,10 +43,27 @@ def test_points_behind_or_on_the_camera_plane_are_not_projected():
 def test_a_pixel_grid_of_points_keeps_its_shape_and_the_given_image_size():
     v, u = np.indices((480, 640))
     depth = np.where(u < 320, 2.0, -2.0)  # the right half lies behind the camera
-    grid = np.stack([(u - TUM.cx) / TUM.fx * depth, (v - TUM.cy) / TUM.fy * depth, depth], axis=-1)
+    grid = back_project(u, v, depth, TUM)
     pu, pv, visible = project_points(grid, TUM)
     assert pu.shape == pv.shape == visible.shape == (480, 640)
     assert visible[:, :320].all() and not visible[:, 320:].any()
     assert (pu[:, :320] == u[:, :320]).all() and (pv[:, :320] == v[:, :320]).all()
     _, _, in_smaller = project_points(grid, TUM, shape=(240, 160))
     assert in_smaller[:240, :160].all() and in_smaller.sum() == 240 * 160
+
+
+def test_pixels_back_projected_moved_and_projected_land_where_the_moved_camera_sees_them():
+    v, u = np.indices((480, 640))
+    depth = 1.0 + (u + v) / 1000.0
+    points = back_project(u, v, depth, TUM)
+    assert points.shape == (480, 640, 3) and np.allclose(points[..., 2], depth)
+    assert np.allclose(back_project(u, v, 1.0, TUM) * depth[..., None], points)  # rays at z = 1
+    shift = np.eye(4)
+    shift[:3, 3] = (0.0, 0.0, 1.0)  # the camera stepped 1 m back
+    turn = np.eye(4)
+    turn[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # and turned 90 degrees about its axis
+    moved = transform_points(turn @ shift, points)
+    assert np.allclose(moved[..., 2], depth + 1.0)
+    assert np.allclose(moved[..., :2], np.stack([-points[..., 1], points[..., 0]], axis=-1))
+    pu, pv, visible = project_points(transform_points(np.linalg.inv(turn @ shift), moved), TUM)
+    assert visible.all() and (pu == u).all() and (pv == v).all()

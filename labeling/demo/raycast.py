@@ -13,6 +13,8 @@ from typing import Callable
 
 import numpy as np
 
+from labeling.projection import transform_points
+
 NEAR = 0.05
 FAR = 1e3  # stands in for infinite box bounds when projecting them
 # material(points, normals) -> RGB albedo in [0, 1], both (M, 3)
@@ -262,7 +264,7 @@ def _screen_window(bounds, camera_from_world, rays_camera) -> tuple[slice, slice
     """Pixel rows/cols the box ``bounds`` can cover, or None when it is entirely behind the camera or off-image."""
     lo, hi = np.maximum(bounds[0], -FAR), np.minimum(bounds[1], FAR)
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    cam = corners @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+    cam = transform_points(camera_from_world, corners)
     h, w, _ = rays_camera.shape
     if np.all(cam[:, 2] <= NEAR):
         return None

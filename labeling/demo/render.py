@@ -11,6 +11,7 @@ from labeling.demo import sensor
 from labeling.demo.raycast import cast
 from labeling.demo.scene import LIGHT, DemoScene
 from labeling.errors import BarnlabError
+from labeling.projection import back_project
 from labeling.run import Intrinsics
 
 SIZES = {"small": (320, 240), "large": (640, 480)}
@@ -41,7 +42,7 @@ class RenderedFrame:
 def camera_rays(k: Intrinsics) -> np.ndarray:
     """H×W×3 ray directions in the camera frame with z = 1 (so a ray's t is the pixel's depth); read-only."""
     u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
-    rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(u.shape)], axis=-1)
+    rays = back_project(u, v, 1.0, k)
     rays.flags.writeable = False
     return rays
 

@@ -1,4 +1,4 @@
-"""Pinhole projection of camera-frame points to pixels: one rule for what a camera sees."""
+"""Pinhole projection between pixels and camera-frame points: one rule for what a camera sees."""
 
 from __future__ import annotations
 
@@ -27,3 +27,14 @@ def project_points(points: np.ndarray, intrinsics: Intrinsics,
     v[front] = np.round(intrinsics.fy * points[..., 1][front] / z[front] + intrinsics.cy)
     visible = front & (u >= 0) & (u < width) & (v >= 0) & (v < height)
     return u, v, visible
+
+
+def back_project(u: np.ndarray, v: np.ndarray, z: np.ndarray | float, intrinsics: Intrinsics) -> np.ndarray:
+    """Camera-frame points (``...×3``) of pixels ``(u, v)`` seen at depth ``z``; ``z = 1`` gives ray directions."""
+    z = np.broadcast_to(np.asarray(z, np.float64), np.shape(u))
+    return np.stack([(u - intrinsics.cx) / intrinsics.fx * z, (v - intrinsics.cy) / intrinsics.fy * z, z], axis=-1)
+
+
+def transform_points(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Points (``...×3``) moved by a 4×4 rigid transform."""
+    return points @ transform[:3, :3].T + transform[:3, 3]
