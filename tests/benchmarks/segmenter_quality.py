@@ -96,6 +96,11 @@ def measure(segmenter, frame: Frame, masks: list[np.ndarray], with_noc: bool, ro
             rows.setdefault(f"{key} noc", []).append((clicks_needed(ious, 0.85), clicks_needed(ious, 0.9)))
 
 
+def print_noc(label: str, nocs: list[tuple[int, int]]) -> None:
+    nocs = np.array(nocs)
+    print(f"{label + ', NoC@85 / NoC@90':46} {len(nocs):4d} {nocs[:, 0].mean():5.2f} / {nocs[:, 1].mean():4.2f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default="builtin", help="segmenter name (default: builtin)")
@@ -128,8 +133,10 @@ def main(argv: list[str] | None = None) -> int:
             values = rows[f"{key} iou dilated"]
             print(f"{label + f', IoU dilated {REFERENCE_DILATION}px':46} {len(values):4d} {np.mean(values):12.3f}")
         if f"{key} noc" in rows:
-            nocs = np.array(rows[f"{key} noc"])
-            print(f"{label + ', NoC@85 / NoC@90':46} {len(nocs):4d} {nocs[:, 0].mean():5.2f} / {nocs[:, 1].mean():4.2f}")
+            print_noc(label, rows[f"{key} noc"])
+    demo_nocs = rows.get("demo cow noc", []) + rows.get("demo silage noc", [])
+    if demo_nocs:
+        print_noc("demo objects (cows and silage)", demo_nocs)
     for key, label in (("time", "box proposal time"), ("choice time", "other choices' time")):
         if key in rows:
             times = np.array(rows[key]) * 1000
