@@ -2,6 +2,7 @@
 
     .venv/bin/python tests/benchmarks/segmenter_quality.py                      # the built-in segmenter
     .venv/bin/python tests/benchmarks/segmenter_quality.py --model NAME --models DIR   # a SAM ONNX model
+    .venv/bin/python tests/benchmarks/segmenter_quality.py --seed 1 --noc-stride 1     # another demo scene
 
 Demo: the labeling frames of the large (640x480) demo run, rendered in memory
 (or read from ``--demo PROJECT``), each cow and the silage prompted by the tight
@@ -38,8 +39,8 @@ REFERENCE_DILATION = 12  # px the fr3 Mask R-CNN reference extends beyond the pe
 MAX_CLICKS = 20
 
 
-def demo_objects(project: str | None, noc_stride: int):
-    """Yield (frame, {class: [masks]}, with_noc) for the demo run's labeling frames."""
+def demo_objects(project: str | None, noc_stride: int, seed: int = 0):
+    """Yield (frame, {class: [masks]}, with_noc) for the demo run's labeling frames (scene ``seed`` when rendered)."""
     from labeling.demo import FRAME_COUNT, LABEL_STRIDE, DemoScene, exact_masks, render_frame
     from labeling.demo.scene import FIRST_COW, SILAGE
 
@@ -52,7 +53,7 @@ def demo_objects(project: str | None, noc_stride: int):
             for n, index in enumerate(indices):
                 yield run.load(index), exact_masks(run, index), n % noc_stride == 0
         return
-    scene = DemoScene.build(0)
+    scene = DemoScene.build(seed)
     for n, index in enumerate(indices):
         rendered = render_frame(scene, index, "large")
         labels = rendered.labels
@@ -108,11 +109,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--demo", metavar="PROJECT", help="a large demo project to read instead of rendering")
     parser.add_argument("--fr3", type=Path, default=REPO.parent / "shared" / "data" / "tum_fr3_walking_xyz_1")
     parser.add_argument("--noc-stride", type=int, default=3, help="NoC on every Nth demo labeling frame")
+    parser.add_argument("--seed", type=int, default=0, help="render the demo scene of this seed (0 is the bundled "
+                        "demo; others move the cows a little and change coats and phases: a check on tuning)")
     args = parser.parse_args(argv)
 
     segmenter = load_segmenter(args.model, args.models)
     rows: dict[str, list] = {}
-    for frame, masks, with_noc in demo_objects(args.demo, args.noc_stride):
+    for frame, masks, with_noc in demo_objects(args.demo, args.noc_stride, args.seed):
         for name, found in masks.items():
             measure(segmenter, frame, found, with_noc, rows, f"demo {name}")
     if args.fr3.is_dir():
