@@ -112,6 +112,23 @@ def test_wide_unmeasured_areas_are_far_and_marked_while_specks_take_the_depth_be
         "unmeasured"].any()  # without wide holes nothing is unmeasured, not even the farthest pixels
 
 
+def test_a_first_click_on_silage_takes_the_whole_windrow_whatever_its_stains():
+    """Silage lies on the feed table without a depth step, so the click's surface is cut by colour. In the demo
+    scene of seed 1 its stains drift far from the clicked colour: a fixed colour range around the click kept
+    IoU 0.74 (frame 18) and 0.07 (frame 66); two colour clusters over the surface keep 0.985 and 0.999."""
+    from labeling.demo import DemoScene, render_frame
+    from labeling.demo.scene import SILAGE
+    from labeling.segmenters.evaluation import next_click
+
+    scene, segmenter = DemoScene.build(1), BuiltinSegmenter()
+    for index in (18, 66):
+        rendered = render_frame(scene, index, "large")
+        truth = rendered.labels == SILAGE
+        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
+        click, _ = next_click(np.zeros_like(truth), truth)
+        assert iou(segmenter.propose(embedding, Prompts(positive=(click,))).mask, truth) > 0.95, index
+
+
 def demo_objects(segmenter, indices):
     """(embedding, label value, exact mask) of each object over 0.5 % of the frame on the large demo frames."""
     from labeling.demo import DemoScene, render_frame

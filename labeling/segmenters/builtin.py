@@ -5,7 +5,7 @@ holes and where it was unmeasured), finds the neck rails and their posts, and ke
 ``propose`` first finds where the object probably is from depth alone: the
 depth surfaces (regions without depth steps) that fill the box, or the surface
 under a click (seen through the rails, and cut down to the smooth piece under
-the click, then to the colour near the click's, when it is too large). Rails
+the click, then to the click's colour cluster, when it is too large). Rails
 are certain background unless clicked. The second choice for a first prompt
 reads a box as what depth encloses in it and a click as its smooth piece.
 It then runs OpenCV's GrabCut in a region around the prompts on a three-channel
@@ -35,7 +35,7 @@ DEPTH_LEVELS = 6.0  # grey levels of the depth feature per DEPTH_STEP
 SPILL = 0.5  # an object's surface has at most this much of its area in the margin around its box
 MIN_FILL = 0.25  # the kept surfaces must fill this much of the box
 BIG_SURFACE = 0.3  # a surface under a click larger than this share of the frame is more than the object
-COLOUR_SMOOTH, COLOUR_RANGE = 4.0, 12  # a colour region: Lab smoothed over this sigma, within this of the click's
+COLOUR_SMOOTH = 4.0  # a colour region is found in Lab smoothed over this sigma
 CLICK_RADIUS = 0.01  # radius of the certain disk at a click, as a share of the region size
 SIMILAR = 6  # largest feature step between neighbouring pixels of the similar-looking area around a click
 EDGE = 2  # width of the region's edge that is background when there is no box
@@ -406,7 +406,7 @@ def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: f
                    w: int, h: int, piece: bool = False) -> np.ndarray:
     """The depth surface under a click, within the box if any. A surface too large to be one object (a cow
     standing on the floor, silage lying on it) is cut down to the smooth piece under the click (``_piece``), then
-    if need be to the part that looks like the click; a window around the click without depth.
+    if need be to the part of the click's colour (``_colour_region``); a window around the click without depth.
     With ``piece`` and no box, the smooth piece under the click (``_piece``) where it is not too large."""
     bx0, by0, bx1, by1 = box if box is not None else (0, 0, w, h)
     cx, cy = int(np.clip(x, bx0, bx1 - 1)), int(np.clip(y, by0, by1 - 1))
@@ -539,21 +539,26 @@ def _trimap(feat: np.ndarray, box: Box | None, positive, negative, seed: np.ndar
 
 
 def _colour_region(lab: np.ndarray, x: float, y: float, within: np.ndarray) -> np.ndarray:
-    """Pixels of ``within`` connected to the click whose smoothed colour is near the click's.
+    """Pixels of ``within`` connected to the click that share its colour: ``within`` split into two colour
+    clusters (k-means), as silage and the concrete it lies on, and the click's cluster taken.
 
-    Smoothing over COLOUR_SMOOTH pixels evens out texture (silage), so the range can be tight.
+    Smoothing over COLOUR_SMOOTH pixels evens out texture (silage), and the clusters follow the colours
+    the frame has, so stained or wet silage stays whole where a fixed range around the click's colour stops.
     """
     import cv2
 
     h, w = lab.shape[:2]
-    smooth = cv2.GaussianBlur(lab, (0, 0), COLOUR_SMOOTH)
-    flood = (~within).astype(np.uint8)
-    flood = np.pad(flood, 1, constant_values=1)
-    seed = (int(np.clip(x, 0, w - 1)), int(np.clip(y, 0, h - 1)))
-    step = (COLOUR_RANGE,) * 3
-    cv2.floodFill(smooth, flood, seed, (0, 0, 0), step, step,
-                  4 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (2 << 8))
-    return flood[1:-1, 1:-1] == 2
+    cx, cy = int(np.clip(x, 0, w - 1)), int(np.clip(y, 0, h - 1))
+    smooth = cv2.GaussianBlur(lab, (0, 0), COLOUR_SMOOTH).astype(np.float32)
+    cv2.setRNGSeed(0)  # k-means++ seeds from OpenCV's global RNG: be repeatable
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
+    _, labels, centres = cv2.kmeans(smooth[within], 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
+    click = int(np.argmin(np.linalg.norm(centres - smooth[cy, cx], axis=1)))
+    same = np.zeros((h, w), np.uint8)
+    same[within] = labels.ravel() == click
+    same[cy, cx] = 1
+    _, parts = cv2.connectedComponents(same, connectivity=4)
+    return parts == parts[cy, cx]
 
 
 def _similar_region(feat: np.ndarray, x: float, y: float) -> np.ndarray:
