@@ -112,6 +112,23 @@ def test_wide_unmeasured_areas_are_far_and_marked_while_specks_take_the_depth_be
         "unmeasured"].any()  # without wide holes nothing is unmeasured, not even the farthest pixels
 
 
+def test_a_click_leaves_out_the_floor_strip_that_joins_things_standing_on_it():
+    """Two 'cows' stand on a strip of floor seen edge-on, all at one depth: a click on one is that one, without
+    the strip (which a click surface that keeps the strip spreads along: 888 of its pixels, IoU 0.89)."""
+    color = np.full((240, 320, 3), 60, np.uint8)
+    depth = np.full((240, 320), 6000, np.uint16)
+    first, second = np.zeros((240, 320), bool), np.zeros((240, 320), bool)
+    first[60:150, 40:120], second[60:150, 200:280] = True, True
+    for cow in (first, second):
+        color[cow], depth[cow] = 230, 3000
+    strip = np.zeros((240, 320), bool)
+    strip[150:158, 10:310] = True  # the floor, 8 px high
+    color[strip], depth[strip] = 140, 3000
+    segmenter = BuiltinSegmenter()
+    proposal = segmenter.propose(segmenter.embed(Frame(0, 0.0, color, depth)), Prompts(positive=((80.0, 100.0),)))
+    assert iou(proposal.mask, first) > 0.97 and not (proposal.mask & (second | strip)).any()
+
+
 def test_a_first_click_on_silage_takes_the_whole_windrow_whatever_its_stains():
     """Silage lies on the feed table without a depth step, so the click's surface is cut by colour. In the demo
     scene of seed 1 its stains drift far from the clicked colour: a fixed colour range around the click kept

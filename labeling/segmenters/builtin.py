@@ -4,8 +4,9 @@
 holes and where it was unmeasured), finds the neck rails and their posts, and keeps the full-size grey image.
 ``propose`` first finds where the object probably is from depth alone: the
 depth surfaces (regions without depth steps) that fill the box, or the surface
-under a click (seen through the rails, and cut down to the smooth piece under
-the click, then to the click's colour cluster, when it is too large). Rails
+under a click (seen through the rails, without the floor strips seen edge-on that
+join everything standing on them, and cut down to the smooth piece under the
+click, then to the click's colour cluster, when it is too large). Rails
 are certain background unless clicked. The second choice for a first prompt
 reads a box as what depth encloses in it and a click as its smooth piece.
 It then runs OpenCV's GrabCut in a region around the prompts on a three-channel
@@ -35,6 +36,7 @@ DEPTH_LEVELS = 6.0  # grey levels of the depth feature per DEPTH_STEP
 SPILL = 0.5  # an object's surface has at most this much of its area in the margin around its box
 MIN_FILL = 0.25  # the kept surfaces must fill this much of the box
 BIG_SURFACE = 0.3  # a surface under a click larger than this share of the frame is more than the object
+STRIP = 0.045  # parts of a click's surface lower than this share of the frame's height are floor seen edge-on
 COLOUR_SMOOTH = 4.0  # a colour region is found in Lab smoothed over this sigma
 CLICK_RADIUS = 0.01  # radius of the certain disk at a click, as a share of the region size
 SIMILAR = 6  # largest feature step between neighbouring pixels of the similar-looking area around a click
@@ -404,7 +406,8 @@ def _surface(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
 
 def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: float, box: Box | None,
                    w: int, h: int, piece: bool = False) -> np.ndarray:
-    """The depth surface under a click, within the box if any. A surface too large to be one object (a cow
+    """The depth surface under a click, within the box if any, without thin horizontal strips
+    (``_without_strips``). A surface too large to be one object (a cow
     standing on the floor, silage lying on it) is cut down to the smooth piece under the click (``_piece``), then
     if need be to the part of the click's colour (``_colour_region``); a window around the click without depth.
     With ``piece`` and no box, the smooth piece under the click (``_piece``) where it is not too large."""
@@ -417,6 +420,7 @@ def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: f
     out = np.zeros((h, w), bool)
     if log_depth is not None:
         out[by0:by1, bx0:bx1] = _surface(np.ascontiguousarray(log_depth[by0:by1, bx0:bx1]), cx - bx0, cy - by0)
+        out = _without_strips(out, cx, cy)
         if np.count_nonzero(out) > BIG_SURFACE * w * h:  # cut where it bends, as where legs stand on the floor
             out &= _piece(log_depth, cx, cy)
         if np.count_nonzero(out) > BIG_SURFACE * w * h:
@@ -428,6 +432,19 @@ def _click_surface(log_depth: np.ndarray | None, lab: np.ndarray, x: float, y: f
     x0, y0, x1, y1 = _clip_box((cx - half, cy - half, cx + half, cy + half), w, h)
     out[y0:y1, x0:x1] = True
     return out
+
+
+def _without_strips(surface: np.ndarray, x: int, y: int) -> np.ndarray:
+    """The part of a click's surface that holds the click once strips lower than STRIP of the frame's
+    height are cut off: the floor seen edge-on, which joins everything that stands on it."""
+    import cv2
+
+    height = max(1, round(STRIP * surface.shape[0]))
+    tall = cv2.morphologyEx(surface.astype(np.uint8), cv2.MORPH_OPEN, np.ones((height, 1), np.uint8))
+    if not tall[y, x]:  # the click is on a strip: that is what was asked for
+        return surface
+    _, parts = cv2.connectedComponents(tall, connectivity=4)
+    return parts == parts[y, x]
 
 
 def _piece(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
