@@ -129,6 +129,22 @@ def test_a_click_leaves_out_the_floor_strip_that_joins_things_standing_on_it():
     assert iou(proposal.mask, first) > 0.97 and not (proposal.mask & (second | strip)).any()
 
 
+def test_out_of_range_background_between_a_cows_legs_is_not_taken_for_the_cow():
+    """Seed-1 demo frames 6, 18 and 30: the wall behind the walking cow is out of range, and between its legs
+    that unmeasured area is cut off from the rest by the floor strip, so it looked like a surface of its own in
+    the box (IoU 0.24, 0.49, 0.50); wide areas out of range inside the frame are no surface (0.93, 0.87, 0.91)."""
+    from labeling.demo import DemoScene, render_frame
+    from labeling.demo.scene import FIRST_COW
+    from labeling.segmenters.evaluation import box_of
+
+    scene, segmenter = DemoScene.build(1), BuiltinSegmenter()
+    for index in (6, 18, 30):
+        rendered = render_frame(scene, index, "large")
+        truth = rendered.labels == FIRST_COW + 2  # the cow walking against the robot
+        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
+        assert iou(segmenter.propose(embedding, Prompts(box=box_of(truth))).mask, truth) > 0.8, index
+
+
 def test_a_first_click_on_silage_takes_the_whole_windrow_whatever_its_stains():
     """Silage lies on the feed table without a depth step, so the click's surface is cut by colour. In the demo
     scene of seed 1 its stains drift far from the clicked colour: a fixed colour range around the click kept

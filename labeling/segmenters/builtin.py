@@ -34,6 +34,7 @@ Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive) in working pixels
 FAR = 1.5  # wide unmeasured areas (out of range) are placed this many times beyond the farthest measurement
 DEPTH_LEVELS = 6.0  # grey levels of the depth feature per DEPTH_STEP
 SPILL = 0.5  # an object's surface has at most this much of its area in the margin around its box
+HOLE = 0.15  # an unmeasured area inside the frame this large (share of the box) is out of range, not the object
 MIN_FILL = 0.25  # the kept surfaces must fill this much of the box
 BIG_SURFACE = 0.3  # a surface under a click larger than this share of the frame is more than the object
 STRIP = 0.045  # parts of a click's surface lower than this share of the frame's height are floor seen edge-on
@@ -346,7 +347,7 @@ def _seed_region(log_depth: np.ndarray | None, surfaces: np.ndarray | None, unme
         if log_depth is None:
             seed[box[1]:box[3], box[0]:box[2]] = True
         else:
-            seed, occluders = _box_surface(log_depth, box)
+            seed, occluders = _box_surface(log_depth, unmeasured, box)
             if enclosed:
                 inside, reached = _enclosed(lab, log_depth, unmeasured, box)
                 seed = (seed | inside) & ~reached
@@ -461,7 +462,7 @@ def _piece(log_depth: np.ndarray, x: int, y: int) -> np.ndarray:
     return found | (band & boundary)
 
 
-def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:
+def _box_surface(log_depth: np.ndarray, unmeasured: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:
     """The depth surfaces that make up the object in a tight box, and those in front of it.
 
     Surfaces are grown without crossing depth steps from a grid of seeds over
@@ -472,7 +473,7 @@ def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarra
     the surface touching most box sides is taken, the larger one on a tie, and
     colour has to tell object from floor. Surfaces in front of the object that
     cross the box (into the margin on opposite sides) are occluders, such as
-    rails and posts: certain background.
+    rails and posts: certain background. Wide areas out of range (``_out_of_range``) are no surface.
     """
     import cv2
 
@@ -480,7 +481,7 @@ def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarra
     x0, y0, x1, y1 = box
     (rx0, ry0, rx1, ry1), inside = _box_window(box, w, h)
     roi = log_depth[ry0:ry1, rx0:rx1]
-    claimed = np.zeros(roi.shape, bool)
+    claimed = _out_of_range(unmeasured, (rx0, ry0, rx1, ry1), HOLE * np.count_nonzero(inside))
     kept, fallback, best = np.zeros(roi.shape, bool), inside, (-1, -1)
     for fy in np.linspace(0.1, 0.9, 5):
         for fx in np.linspace(0.1, 0.9, 5):
@@ -511,6 +512,24 @@ def _box_surface(log_depth: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarra
     out_seed, out_occluders = np.zeros((h, w), bool), np.zeros((h, w), bool)
     out_seed[ry0:ry1, rx0:rx1], out_occluders[ry0:ry1, rx0:rx1] = seed, occluders
     return out_seed, out_occluders
+
+
+def _out_of_range(unmeasured: np.ndarray, region: Box, min_area: float) -> np.ndarray:
+    """The unmeasured areas of ``region`` (connected within it) of at least ``min_area`` pixels that do not
+    reach the frame's edge: out of range, what lies behind an object (between a cow's legs). Smaller ones can
+    be dropouts on the object itself (dark hair, black cloth) and those at the frame's edge the sensor's blind
+    border, where anything can be."""
+    import cv2
+
+    h, w = unmeasured.shape
+    x0, y0, x1, y1 = region
+    _, parts, stats, _ = cv2.connectedComponentsWithStats(unmeasured[y0:y1, x0:x1].astype(np.uint8), connectivity=8)
+    wide = stats[:, cv2.CC_STAT_AREA] >= min_area
+    for reaches, line in ((x0 == 0, parts[:, 0]), (y0 == 0, parts[0]), (x1 == w, parts[:, -1]), (y1 == h, parts[-1])):
+        if reaches:
+            wide[line] = False
+    wide[0] = False  # label 0: measured
+    return wide[parts]
 
 
 def _features(lab: np.ndarray, log_depth: np.ndarray | None, seed: np.ndarray) -> np.ndarray:
