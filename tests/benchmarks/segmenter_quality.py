@@ -2,7 +2,7 @@
 
     .venv/bin/python tests/benchmarks/segmenter_quality.py                      # the built-in segmenter
     .venv/bin/python tests/benchmarks/segmenter_quality.py --model NAME --models DIR   # a SAM ONNX model
-    .venv/bin/python tests/benchmarks/segmenter_quality.py --seed 1 --noc-stride 1     # another demo scene
+    .venv/bin/python tests/benchmarks/segmenter_quality.py --seed 1                    # another demo scene
 
 Demo: the labeling frames of the large (640x480) demo run, rendered in memory
 (or read from ``--demo PROJECT``), each cow and the silage prompted by the tight
@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--models", help="models folder for a SAM ONNX model")
     parser.add_argument("--demo", metavar="PROJECT", help="a large demo project to read instead of rendering")
     parser.add_argument("--fr3", type=Path, default=REPO.parent / "shared" / "data" / "tum_fr3_walking_xyz_1")
-    parser.add_argument("--noc-stride", type=int, default=3, help="NoC on every Nth demo labeling frame")
+    parser.add_argument("--noc-stride", type=int, default=1, help="NoC on every Nth demo labeling frame (default: all)")
     parser.add_argument("--seed", type=int, default=0, help="render the demo scene of this seed (0 is the bundled "
                         "demo; others move the cows a little and change coats and phases: a check on tuning)")
     args = parser.parse_args(argv)
