@@ -42,8 +42,8 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
     if write_mask is not None:
         write_mask_png(Path(write_mask), proposal.mask)
     return project.add_annotation(run, frame_index, class_name, proposal.mask, "prompt",
-                                  {**dataclasses.replace(prompts, choice=proposal.choice).to_json(), "segmenter": segmenter.name, "score": proposal.score,
-                                   "choices": proposal.choices})
+                                  {**dataclasses.replace(prompts, choice=proposal.choice).to_json(),
+                                   "segmenter": segmenter.name, "score": proposal.score, "choices": proposal.choices})
 
 
 def embed_run(project: Project, run: str, segmenter: Segmenter, progress: Progress = silent,

@@ -193,12 +193,11 @@ def unseen_in_source(target_depth: np.ndarray, source_depth: np.ndarray, intrins
     z = target_depth[v, u].astype(np.float64) / depth_scale
     back = transform_points(np.linalg.inv(target_from_source), back_project(u, v, z, intrinsics))
     su, sv, inside = project_points(back, intrinsics, (h, w))
-    outside = ~inside
     seen_z = np.zeros(len(z))
     seen_z[inside] = source_depth[sv[inside], su[inside]] / depth_scale
     hidden = (seen_z > 0) & (seen_z < back[:, 2] - config.depth_tolerance - config.relative_tolerance * back[:, 2])
     unseen = np.zeros((h, w), bool)
-    unseen[v, u] = outside | hidden
+    unseen[v, u] = ~inside | hidden
     return unseen
 
 

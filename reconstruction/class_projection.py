@@ -7,8 +7,8 @@ from typing import Iterable
 
 import numpy as np
 
+from labeling.projection import project_points, transform_points
 from labeling.run import Intrinsics
-from labeling.projection import project_points
 
 
 @dataclass(frozen=True)
@@ -43,11 +43,9 @@ def point_votes(points: np.ndarray, views: Iterable[LabeledView], intrinsics: In
                 class_count: int, depth_tolerance: float = 0.03) -> np.ndarray:
     """N×(class_count + 1) vote counts: how many views saw each point with label 0, 1, ... (see point_classes)."""
     votes = np.zeros((len(points), class_count + 1), dtype=np.int32)
-    homogeneous = np.c_[points, np.ones(len(points))]
     for view in views:
-        camera_from_world = np.linalg.inv(view.world_from_camera)
-        local = homogeneous @ camera_from_world.T
-        u, v, inside = project_points(local[:, :3], intrinsics, view.labels.shape)
+        local = transform_points(np.linalg.inv(view.world_from_camera), points)
+        u, v, inside = project_points(local, intrinsics, view.labels.shape)
         index = np.flatnonzero(inside)
         measured = view.depth_m[v[index], u[index]]
         visible = index[(measured > 0) & (np.abs(measured - local[index, 2]) < depth_tolerance)]

@@ -129,44 +129,12 @@ def test_a_click_leaves_out_the_floor_strip_that_joins_things_standing_on_it():
     assert iou(proposal.mask, first) > 0.97 and not (proposal.mask & (second | strip)).any()
 
 
-def test_out_of_range_background_between_a_cows_legs_is_not_taken_for_the_cow():
-    """Seed-1 demo frames 6, 18 and 30: the wall behind the walking cow is out of range, and between its legs
-    that unmeasured area is cut off from the rest by the floor strip, so it looked like a surface of its own in
-    the box (IoU 0.24, 0.49, 0.50); wide areas out of range inside the frame are no surface (0.93, 0.87, 0.91)."""
-    from labeling.demo import DemoScene, render_frame
-    from labeling.demo.scene import FIRST_COW
-    from labeling.segmenters.evaluation import box_of
-
-    scene, segmenter = DemoScene.build(1), BuiltinSegmenter()
-    for index in (6, 18, 30):
-        rendered = render_frame(scene, index, "large")
-        truth = rendered.labels == FIRST_COW + 2  # the cow walking against the robot
-        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
-        assert iou(segmenter.propose(embedding, Prompts(box=box_of(truth))).mask, truth) > 0.8, index
-
-
-def test_a_first_click_on_silage_takes_the_whole_windrow_whatever_its_stains():
-    """Silage lies on the feed table without a depth step, so the click's surface is cut by colour. In the demo
-    scene of seed 1 its stains drift far from the clicked colour: a fixed colour range around the click kept
-    IoU 0.74 (frame 18) and 0.07 (frame 66); two colour clusters over the surface keep 0.985 and 0.999."""
-    from labeling.demo import DemoScene, render_frame
-    from labeling.demo.scene import SILAGE
-    from labeling.segmenters.evaluation import next_click
-
-    scene, segmenter = DemoScene.build(1), BuiltinSegmenter()
-    for index in (18, 66):
-        rendered = render_frame(scene, index, "large")
-        truth = rendered.labels == SILAGE
-        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
-        click, _ = next_click(np.zeros_like(truth), truth)
-        assert iou(segmenter.propose(embedding, Prompts(positive=(click,))).mask, truth) > 0.95, index
-
-
-def demo_objects(segmenter, indices):
-    """(embedding, label value, exact mask) of each object over 0.5 % of the frame on the large demo frames."""
+def demo_objects(segmenter, indices, seed=0):
+    """(embedding, label value, exact mask) of each object over 0.5 % of the frame on the large demo frames
+    (of the demo scene of ``seed``)."""
     from labeling.demo import DemoScene, render_frame
 
-    scene = DemoScene.build(0)
+    scene = DemoScene.build(seed)
     for index in indices:
         rendered = render_frame(scene, index, "large")
         embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
@@ -174,6 +142,37 @@ def demo_objects(segmenter, indices):
             truth = rendered.labels == value
             if value != 0 and np.count_nonzero(truth) >= 0.005 * truth.size:
                 yield embedding, value, truth
+
+
+def test_out_of_range_background_between_a_cows_legs_is_not_taken_for_the_cow():
+    """Seed-1 demo frames 6, 18 and 30: the wall behind the walking cow is out of range, and between its legs
+    that unmeasured area is cut off from the rest by the floor strip, so it looked like a surface of its own in
+    the box (IoU 0.24, 0.49, 0.50); wide areas out of range inside the frame are no surface (0.93, 0.87, 0.91)."""
+    from labeling.demo.scene import FIRST_COW
+    from labeling.segmenters.evaluation import box_of
+
+    segmenter = BuiltinSegmenter()
+    walking = [(embedding, truth) for embedding, value, truth in demo_objects(segmenter, (6, 18, 30), seed=1)
+               if value == FIRST_COW + 2]  # the cow walking against the robot
+    assert len(walking) == 3
+    for embedding, truth in walking:
+        assert iou(segmenter.propose(embedding, Prompts(box=box_of(truth))).mask, truth) > 0.8
+
+
+def test_a_first_click_on_silage_takes_the_whole_windrow_whatever_its_stains():
+    """Silage lies on the feed table without a depth step, so the click's surface is cut by colour. In the demo
+    scene of seed 1 its stains drift far from the clicked colour: a fixed colour range around the click kept
+    IoU 0.74 (frame 18) and 0.07 (frame 66); two colour clusters over the surface keep 0.985 and 0.999."""
+    from labeling.demo.scene import SILAGE
+    from labeling.segmenters.evaluation import next_click
+
+    segmenter = BuiltinSegmenter()
+    silage = [(embedding, truth) for embedding, value, truth in demo_objects(segmenter, (18, 66), seed=1)
+              if value == SILAGE]
+    assert len(silage) == 2
+    for embedding, truth in silage:
+        click, _ = next_click(np.zeros_like(truth), truth)
+        assert iou(segmenter.propose(embedding, Prompts(positive=(click,))).mask, truth) > 0.95
 
 
 def test_one_box_per_object_on_demo_frames():
