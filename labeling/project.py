@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import sqlite3
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator
 
@@ -20,9 +19,10 @@ import numpy as np
 
 from labeling import masks
 from labeling.errors import BarnlabError, InputError
+from labeling.project_records import Annotation, ClassInfo, RunInfo, SplitInfo, annotation_from_row
+from labeling.project_schema import DB_NAME, Transaction, connect
 from labeling.run import FrameRef, Intrinsics, Run
 
-DB_NAME = "barnlab.sqlite"
 CACHE_NAME = "cache"
 SOURCES = ("prompt", "manual", "propagated", "model", "groundtruth", "imported")
 HUMAN_SOURCES = ("prompt", "manual")  # made by a person in the editor: automatic runs never replace them
@@ -32,137 +32,6 @@ DEFAULT_CLASSES = (("cow", "#e6194b", 2), ("silage", "#3cb44b", 1))
 # segmenter, "static" ones by warping through depth and the camera pose.
 MOTIONS = ("moving", "static")
 STATIC_DEFAULT_CLASSES = ("silage",)
-
-# Each entry migrates the schema from version i to i + 1. Append, never edit.
-MIGRATIONS: tuple[str, ...] = (
-    """
-    CREATE TABLE runs (
-        id INTEGER PRIMARY KEY,
-        name TEXT NOT NULL UNIQUE,
-        source TEXT NOT NULL,
-        source_format TEXT NOT NULL,
-        width INTEGER NOT NULL, height INTEGER NOT NULL,
-        fx REAL NOT NULL, fy REAL NOT NULL, cx REAL NOT NULL, cy REAL NOT NULL,
-        distortion TEXT NOT NULL DEFAULT '[]',
-        depth_scale REAL NOT NULL,
-        groundtruth TEXT,
-        meta TEXT NOT NULL DEFAULT '{}',
-        created REAL NOT NULL
-    );
-    CREATE TABLE frames (
-        id INTEGER PRIMARY KEY,
-        run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
-        idx INTEGER NOT NULL,
-        timestamp REAL NOT NULL,
-        color_path TEXT NOT NULL,
-        depth_path TEXT,
-        depth_timestamp REAL,
-        labeling INTEGER NOT NULL DEFAULT 1,
-        status TEXT NOT NULL DEFAULT 'todo',
-        UNIQUE (run_id, idx)
-    );
-    CREATE TABLE classes (
-        id INTEGER PRIMARY KEY,
-        name TEXT NOT NULL UNIQUE,
-        color TEXT NOT NULL,
-        priority INTEGER NOT NULL
-    );
-    CREATE TABLE annotations (
-        id INTEGER PRIMARY KEY,
-        frame_id INTEGER NOT NULL REFERENCES frames(id) ON DELETE CASCADE,
-        class_id INTEGER NOT NULL REFERENCES classes(id) ON DELETE CASCADE,
-        rle TEXT NOT NULL,
-        area INTEGER NOT NULL,
-        source TEXT NOT NULL,
-        prompts TEXT NOT NULL DEFAULT '{}',
-        created REAL NOT NULL,
-        updated REAL NOT NULL
-    );
-    CREATE INDEX annotations_frame ON annotations(frame_id);
-    CREATE INDEX annotations_class ON annotations(class_id);
-    CREATE TABLE splits (
-        id INTEGER PRIMARY KEY,
-        name TEXT NOT NULL UNIQUE,
-        params TEXT NOT NULL,
-        created REAL NOT NULL
-    );
-    CREATE TABLE split_roles (
-        split_id INTEGER NOT NULL REFERENCES splits(id) ON DELETE CASCADE,
-        fold INTEGER NOT NULL,
-        frame_id INTEGER NOT NULL REFERENCES frames(id) ON DELETE CASCADE,
-        role TEXT NOT NULL,
-        PRIMARY KEY (split_id, fold, frame_id)
-    );
-    """,
-    """
-    ALTER TABLE classes ADD COLUMN motion TEXT NOT NULL DEFAULT 'moving';
-    UPDATE classes SET motion = 'static' WHERE name = 'silage';
-    """,
-    # Annotation ids are never reused (exports, undo and outside tools refer to them): rebuild the table with
-    # AUTOINCREMENT. Copying the rows with their ids sets sqlite_sequence to the largest one.
-    """
-    CREATE TABLE annotations_v3 (
-        id INTEGER PRIMARY KEY AUTOINCREMENT,
-        frame_id INTEGER NOT NULL REFERENCES frames(id) ON DELETE CASCADE,
-        class_id INTEGER NOT NULL REFERENCES classes(id) ON DELETE CASCADE,
-        rle TEXT NOT NULL,
-        area INTEGER NOT NULL,
-        source TEXT NOT NULL,
-        prompts TEXT NOT NULL DEFAULT '{}',
-        created REAL NOT NULL,
-        updated REAL NOT NULL
-    );
-    INSERT INTO annotations_v3 (id, frame_id, class_id, rle, area, source, prompts, created, updated)
-        SELECT id, frame_id, class_id, rle, area, source, prompts, created, updated FROM annotations;
-    DROP TABLE annotations;
-    ALTER TABLE annotations_v3 RENAME TO annotations;
-    CREATE INDEX annotations_frame ON annotations(frame_id);
-    CREATE INDEX annotations_class ON annotations(class_id);
-    """,
-)
-SCHEMA_VERSION = len(MIGRATIONS)
-
-
-@dataclass(frozen=True)
-class ClassInfo:
-    id: int
-    name: str
-    color: str
-    priority: int
-    motion: str = "moving"  # one of MOTIONS
-
-
-@dataclass(frozen=True)
-class RunInfo:
-    id: int
-    name: str
-    frame_count: int
-    labeling_count: int
-    source_format: str
-
-
-@dataclass(frozen=True)
-class Annotation:
-    id: int
-    run: str
-    frame_index: int
-    class_name: str
-    rle: dict
-    area: int
-    source: str
-    prompts: dict
-    created: float
-    updated: float
-
-    def mask(self) -> np.ndarray:
-        return masks.decode(self.rle)
-
-
-@dataclass(frozen=True)
-class SplitInfo:
-    name: str
-    params: dict
-    created: float
 
 
 class Project:
@@ -183,7 +52,8 @@ class Project:
         if folder.exists() and not folder.is_dir():
             raise InputError(folder, "is a file, not a folder")
         folder.mkdir(parents=True, exist_ok=True)
-        project = cls._connect(folder)
+        project = cls(folder, connect(folder / DB_NAME))
+        (folder / CACHE_NAME).mkdir(exist_ok=True)
         with project._transaction() as db:
             db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
             db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?",
@@ -196,40 +66,9 @@ class Project:
         folder = Path(folder).expanduser().resolve()
         if not (folder / DB_NAME).is_file():
             raise InputError(folder, f"is not a barnlab project (no {DB_NAME}); create one with `barnlab new`")
-        return cls._connect(folder)
-
-    @classmethod
-    def _connect(cls, folder: Path) -> "Project":
-        path = folder / DB_NAME
-        try:
-            db = sqlite3.connect(path, isolation_level=None, timeout=10.0, check_same_thread=False)
-            db.execute("PRAGMA journal_mode=WAL")
-            db.execute("PRAGMA synchronous=FULL")
-            db.execute("PRAGMA foreign_keys=ON")
-            version = db.execute("PRAGMA user_version").fetchone()[0]
-        except sqlite3.DatabaseError as exc:
-            raise InputError(path, f"is not a readable project database ({exc})") from None
-        if version > SCHEMA_VERSION:
-            db.close()
-            raise InputError(path, f"was written by a newer barnlab (schema {version}, "
-                                   f"this one knows {SCHEMA_VERSION})")
-        project = cls(folder, db)
-        project._migrate(version)
+        project = cls(folder, connect(folder / DB_NAME))
         (folder / CACHE_NAME).mkdir(exist_ok=True)
         return project
-
-    def _migrate(self, version: int) -> None:
-        for target in range(version, SCHEMA_VERSION):
-            try:
-                with self._transaction() as db:
-                    for statement in MIGRATIONS[target].split(";"):
-                        if statement.strip():
-                            db.execute(statement)
-                    db.execute(f"PRAGMA user_version = {target + 1}")
-            except sqlite3.Error as exc:
-                self.close()
-                raise InputError(self.folder / DB_NAME, f"cannot migrate schema {target} to {target + 1} ({exc}); "
-                                                        "the file is unchanged") from None
 
     def close(self) -> None:
         self._db.close()
@@ -244,8 +83,8 @@ class Project:
     def cache_dir(self) -> Path:
         return self.folder / CACHE_NAME
 
-    def _transaction(self):
-        return _Transaction(self._db)
+    def _transaction(self) -> Transaction:
+        return Transaction(self._db)
 
     def integrity_check(self) -> str:
         return self._db.execute("PRAGMA integrity_check").fetchone()[0]
@@ -468,7 +307,7 @@ class Project:
         row = self._db.execute(self._ANNOTATION_SELECT + " WHERE a.id = ?", (annotation_id,)).fetchone()
         if row is None:
             raise BarnlabError(f"no annotation with id {annotation_id}")
-        return _annotation(row)
+        return annotation_from_row(row)
 
     def annotations(self, run: str | None = None, frame_index: int | None = None,
                     class_name: str | None = None) -> list[Annotation]:
@@ -486,7 +325,7 @@ class Project:
             self._run_id(run)
         where = (" WHERE " + " AND ".join(clauses)) if clauses else ""
         for row in self._db.execute(self._ANNOTATION_SELECT + where + " ORDER BY r.id, f.idx, a.id", args):
-            yield _annotation(row)
+            yield annotation_from_row(row)
 
     def labeled_counts(self, run: str) -> dict[str, int]:
         """Number of frames of ``run`` with at least one annotation, per class."""
@@ -560,22 +399,3 @@ def _insert_annotations(db: sqlite3.Connection, rows: list[tuple]) -> list[int]:
     """Insert rows from :meth:`Project._annotation_rows` inside an open transaction; returns the new ids."""
     return [db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
                        " VALUES (?, ?, ?, ?, ?, ?, ?, ?)", row).lastrowid for row in rows]
-
-
-def _annotation(row) -> Annotation:
-    aid, run, idx, cls, rle, area, source, prompts, created, updated = row
-    return Annotation(aid, run, idx, cls, json.loads(rle), area, source, json.loads(prompts), created, updated)
-
-
-class _Transaction:
-    """``with`` block running as one immediate SQLite transaction."""
-
-    def __init__(self, db: sqlite3.Connection):
-        self._db = db
-
-    def __enter__(self) -> sqlite3.Connection:
-        self._db.execute("BEGIN IMMEDIATE")
-        return self._db
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        self._db.execute("COMMIT" if exc_type is None else "ROLLBACK")

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from labeling import project as store
+from labeling import project_schema as schema
 from labeling.errors import InputError
 from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
@@ -110,11 +111,11 @@ def test_migration_from_older_schema(tmp_path: Path, monkeypatch) -> None:
         project.add_annotation("run", 3, "silage", np.eye(480, 640, dtype=bool), "manual")
     migration = ("ALTER TABLE runs ADD COLUMN notes TEXT NOT NULL DEFAULT '';"
                  " CREATE INDEX frames_time ON frames(timestamp)")
-    monkeypatch.setattr(store, "MIGRATIONS", (*store.MIGRATIONS, migration))
-    monkeypatch.setattr(store, "SCHEMA_VERSION", len(store.MIGRATIONS))
+    monkeypatch.setattr(schema, "MIGRATIONS", (*schema.MIGRATIONS, migration))
+    monkeypatch.setattr(schema, "SCHEMA_VERSION", len(schema.MIGRATIONS))
 
     with Project.open(folder) as project:
-        assert project._db.execute("PRAGMA user_version").fetchone()[0] == store.SCHEMA_VERSION
+        assert project._db.execute("PRAGMA user_version").fetchone()[0] == schema.SCHEMA_VERSION
         assert project._db.execute("SELECT notes FROM runs").fetchall() == [("",)]
         [annotation] = project.annotations("run", 3)
         assert annotation.area == 480 and annotation.class_name == "silage"
@@ -126,12 +127,12 @@ def test_migration_from_older_schema(tmp_path: Path, monkeypatch) -> None:
 
 def test_failed_migration_keeps_old_version(tmp_path: Path, monkeypatch) -> None:
     folder = make_project(tmp_path / "project")
-    monkeypatch.setattr(store, "MIGRATIONS", (*store.MIGRATIONS, "ALTER TABLE runs ADD COLUMN x INT; SELECT nope"))
-    monkeypatch.setattr(store, "SCHEMA_VERSION", len(store.MIGRATIONS))
+    monkeypatch.setattr(schema, "MIGRATIONS", (*schema.MIGRATIONS, "ALTER TABLE runs ADD COLUMN x INT; SELECT nope"))
+    monkeypatch.setattr(schema, "SCHEMA_VERSION", len(schema.MIGRATIONS))
     with pytest.raises(InputError, match="cannot migrate schema .* the file is unchanged"):
         Project.open(folder)
     db = sqlite3.connect(folder / "barnlab.sqlite")
-    assert db.execute("PRAGMA user_version").fetchone()[0] == len(store.MIGRATIONS) - 1
+    assert db.execute("PRAGMA user_version").fetchone()[0] == len(schema.MIGRATIONS) - 1
     assert "x" not in [row[1] for row in db.execute("PRAGMA table_info(runs)")]
     db.close()
 
@@ -139,8 +140,8 @@ def test_failed_migration_keeps_old_version(tmp_path: Path, monkeypatch) -> None
 def make_v2_project(folder: Path, monkeypatch) -> list[int]:
     """A project written by the store at schema 2 (plain INTEGER PRIMARY KEY ids); one annotation deleted."""
     with monkeypatch.context() as patch:
-        patch.setattr(store, "MIGRATIONS", store.MIGRATIONS[:2])
-        patch.setattr(store, "SCHEMA_VERSION", 2)
+        patch.setattr(schema, "MIGRATIONS", schema.MIGRATIONS[:2])
+        patch.setattr(schema, "SCHEMA_VERSION", 2)
         with Project.open(make_project(folder)) as project:
             ids = [project.add_annotation("run", i % 5, ("cow", "silage")[i % 2], expected_mask(i),
                                           store.SOURCES[i % 4], {"points": [[i, 240]], "note": "kuh ü"}).id
@@ -180,7 +181,7 @@ def test_deleted_annotation_ids_are_never_reused(tmp_path: Path) -> None:
         reopened = project.add_annotation("run", 5, "silage", expected_mask(5), "manual")
         assert reopened.id == added[0].id + 1
         assert [a.id for a in project.annotations("run")] == [a.id for a in first] + [reopened.id]
-    assert snapshot(folder)["version"] == store.SCHEMA_VERSION == 3
+    assert snapshot(folder)["version"] == schema.SCHEMA_VERSION == 3
 
 
 def test_v2_project_migrates_to_stable_ids(tmp_path: Path, monkeypatch) -> None:
@@ -215,7 +216,7 @@ def test_failed_v3_migration_leaves_v2_file_unchanged(tmp_path: Path, monkeypatc
     make_v2_project(folder, monkeypatch)
     before = snapshot(folder)
     # the real rebuild runs (new table, copy, drop, rename, indexes), then a statement fails
-    monkeypatch.setattr(store, "MIGRATIONS", (*store.MIGRATIONS[:2], store.MIGRATIONS[2] + "; SELECT nope"))
+    monkeypatch.setattr(schema, "MIGRATIONS", (*schema.MIGRATIONS[:2], schema.MIGRATIONS[2] + "; SELECT nope"))
     with pytest.raises(InputError, match="cannot migrate schema 2 to 3 .* the file is unchanged"):
         Project.open(folder)
     assert snapshot(folder) == before
@@ -224,7 +225,7 @@ def test_failed_v3_migration_leaves_v2_file_unchanged(tmp_path: Path, monkeypatc
 def test_newer_schema_is_refused(tmp_path: Path) -> None:
     folder = make_project(tmp_path / "project")
     db = sqlite3.connect(folder / "barnlab.sqlite")
-    db.execute(f"PRAGMA user_version = {store.SCHEMA_VERSION + 1}")
+    db.execute(f"PRAGMA user_version = {schema.SCHEMA_VERSION + 1}")
     db.close()
     with pytest.raises(InputError, match="written by a newer barnlab"):
         Project.open(folder)

@@ -213,7 +213,8 @@ def test_propagate_cows_with_sam_test_double(demo, tmp_path, contract):
 def test_class_motion_defaults_and_migration_of_older_projects(tmp_path):
     import sqlite3
 
-    from labeling.project import DB_NAME, MIGRATIONS, Project
+    from labeling.project import DB_NAME, Project
+    from labeling.project_schema import MIGRATIONS
 
     with Project.create(tmp_path / "new") as project:
         assert {c.name: c.motion for c in project.classes()} == {"cow": "moving", "silage": "static"}
