@@ -276,7 +276,7 @@ class ExportDialog(TaskDialog):
         force = self.force.isChecked()
 
         def run(progress):
-            with Project.open(folder) as project:
+            with Project.open(folder, write=False) as project:
                 return export(project, Path(out).expanduser(), fmt, split, force, progress)
 
         return run

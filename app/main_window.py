@@ -313,7 +313,7 @@ class MainWindow(QMainWindow):
 
     def open_project(self, folder: str | Path) -> bool:
         try:
-            project = Project.open(folder)
+            project = Project.open(folder, write=False)
         except BarnlabError as exc:
             show_error(self, exc)
             return False

@@ -10,7 +10,6 @@ relative to it so a project folder can be moved.
 from __future__ import annotations
 
 import json
-import sqlite3
 import time
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -19,8 +18,10 @@ import numpy as np
 
 from labeling import masks
 from labeling.errors import BarnlabError, InputError
-from labeling.project_records import Annotation, ClassInfo, RunInfo, SplitInfo, annotation_from_row
-from labeling.project_schema import DB_NAME, Transaction, connect
+from labeling.project_records import Annotation, ClassInfo, RunInfo, annotation_from_row
+from labeling.project_database import Database, ReadOnlyProject
+from labeling.project_schema import DB_NAME, create_database, open_database
+from labeling.project_splits import SplitStore
 from labeling.run import FrameRef, Intrinsics, Run
 
 CACHE_NAME = "cache"
@@ -34,12 +35,12 @@ MOTIONS = ("moving", "static")
 STATIC_DEFAULT_CLASSES = ("silage",)
 
 
-class Project:
+class Project(SplitStore):
     """A barnlab project folder. Use :meth:`create` or :meth:`open`."""
 
-    def __init__(self, folder: Path, connection: sqlite3.Connection):
+    def __init__(self, folder: Path, database: Database):
         self.folder = folder
-        self._db = connection
+        self._db = database
 
     # ----- opening -------------------------------------------------------
 
@@ -48,27 +49,35 @@ class Project:
         """Create a new project in ``folder`` (which may exist but must not hold a project)."""
         folder = Path(folder).expanduser().resolve()
         if (folder / DB_NAME).exists():
-            raise InputError(folder, "already holds a barnlab project")
+            raise InputError(folder / DB_NAME, "already exists; a new project never replaces a project database")
         if folder.exists() and not folder.is_dir():
             raise InputError(folder, "is a file, not a folder")
         folder.mkdir(parents=True, exist_ok=True)
-        project = cls(folder, connect(folder / DB_NAME))
-        (folder / CACHE_NAME).mkdir(exist_ok=True)
-        with project._transaction() as db:
-            db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
-            db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?",
-                           [(name,) for name in STATIC_DEFAULT_CLASSES])
-        return project
+        create_database(folder, _add_default_classes)
+        return cls.open(folder)
 
     @classmethod
-    def open(cls, folder: str | Path) -> "Project":
-        """Open an existing project, migrating its schema if it is older than this version."""
+    def open(cls, folder: str | Path, write: bool = True) -> "Project":
+        """Open an existing project, migrating its schema if it is older than this version.
+
+        A project that cannot be written is refused (:class:`ReadOnlyProject`), or,
+        with ``write=False`` (commands that only read), opened read-only.
+        """
         folder = Path(folder).expanduser().resolve()
-        if not (folder / DB_NAME).is_file():
-            raise InputError(folder, f"is not a barnlab project (no {DB_NAME}); create one with `barnlab new`")
-        project = cls(folder, connect(folder / DB_NAME))
-        (folder / CACHE_NAME).mkdir(exist_ok=True)
+        project = cls(folder, open_database(folder, write))
+        if not project.readonly:
+            project.cache_dir.mkdir(exist_ok=True)
         return project
+
+    @property
+    def readonly(self) -> bool:
+        """Whether the project was opened read-only: every change raises :class:`ReadOnlyProject`."""
+        return self._db.readonly
+
+    def require_writable(self, why: str) -> None:
+        """Raise :class:`ReadOnlyProject`, saying ``why`` the work needs to write, on a read-only project."""
+        if self.readonly:
+            raise ReadOnlyProject(self._db.path, f"{why}, so nothing was done")
 
     def close(self) -> None:
         self._db.close()
@@ -83,8 +92,9 @@ class Project:
     def cache_dir(self) -> Path:
         return self.folder / CACHE_NAME
 
-    def _transaction(self) -> Transaction:
-        return Transaction(self._db)
+    def _transaction(self):
+        """A ``with`` block that is one transaction (see :meth:`Database.transaction`)."""
+        return self._db.transaction()
 
     def integrity_check(self) -> str:
         return self._db.execute("PRAGMA integrity_check").fetchone()[0]
@@ -213,9 +223,13 @@ class Project:
 
     def update_class(self, name: str, *, new_name: str | None = None, color: str | None = None,
                      priority: int | None = None, motion: str | None = None) -> ClassInfo:
-        info = self.class_info(name)
-        _check_motion(motion or info.motion)
-        with self._transaction() as db:
+        if motion is not None:
+            _check_motion(motion)
+        with self._transaction() as db:  # read, name check and update in one transaction: no other writer between
+            info = self.class_info(name)
+            if new_name and new_name != name and db.execute("SELECT 1 FROM classes WHERE name = ?",
+                                                            (new_name,)).fetchone():
+                raise BarnlabError(f"a class named {new_name!r} already exists")
             db.execute("UPDATE classes SET name = ?, color = ?, priority = ?, motion = ? WHERE id = ?",
                        (new_name or info.name, color or info.color,
                         info.priority if priority is None else priority, motion or info.motion, info.id))
@@ -352,42 +366,10 @@ class Project:
             " WHERE f.run_id = ? ORDER BY f.idx", (self._run_id(run),))
         return [r[0] for r in rows]
 
-    # ----- splits --------------------------------------------------------
 
-    def save_split(self, name: str, params: dict, roles: Iterable[tuple[int, str, int, str]]) -> None:
-        """Store a split plan: ``roles`` holds ``(fold, run, frame_index, role)``; replaces a plan of that name."""
-        frame_ids: dict[tuple[str, int], int] = {}
-        rows = []
-        for fold, run, index, role in roles:
-            if (run, index) not in frame_ids:
-                frame_ids[(run, index)] = self._frame_id(run, index)
-            rows.append((fold, frame_ids[(run, index)], role))
-        with self._transaction() as db:
-            db.execute("DELETE FROM splits WHERE name = ?", (name,))
-            split_id = db.execute("INSERT INTO splits (name, params, created) VALUES (?, ?, ?)",
-                                  (name, json.dumps(params), time.time())).lastrowid
-            db.executemany(f"INSERT INTO split_roles (split_id, fold, frame_id, role) VALUES ({split_id}, ?, ?, ?)",
-                           rows)
-
-    def splits(self) -> list[SplitInfo]:
-        return [SplitInfo(n, json.loads(p), c)
-                for n, p, c in self._db.execute("SELECT name, params, created FROM splits ORDER BY id")]
-
-    def split_roles(self, name: str) -> list[tuple[int, str, int, str]]:
-        """``(fold, run, frame_index, role)`` rows of a stored plan."""
-        row = self._db.execute("SELECT id FROM splits WHERE name = ?", (name,)).fetchone()
-        if row is None:
-            known = ", ".join(s.name for s in self.splits()) or "none"
-            raise BarnlabError(f"{self.folder}: no split named {name!r} (splits: {known})")
-        return self._db.execute(
-            "SELECT s.fold, r.name, f.idx, s.role FROM split_roles s JOIN frames f ON f.id = s.frame_id"
-            " JOIN runs r ON r.id = f.run_id WHERE s.split_id = ? ORDER BY s.fold, r.id, f.idx",
-            (row[0],)).fetchall()
-
-    def delete_split(self, name: str) -> None:
-        self.split_roles(name)
-        with self._transaction() as db:
-            db.execute("DELETE FROM splits WHERE name = ?", (name,))
+def _add_default_classes(db: Database) -> None:
+    db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
+    db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?", [(name,) for name in STATIC_DEFAULT_CLASSES])
 
 
 def _check_motion(motion: str) -> None:
@@ -395,7 +377,7 @@ def _check_motion(motion: str) -> None:
         raise BarnlabError(f"unknown class motion {motion!r}; use one of {', '.join(MOTIONS)}")
 
 
-def _insert_annotations(db: sqlite3.Connection, rows: list[tuple]) -> list[int]:
+def _insert_annotations(db: Database, rows: list[tuple]) -> list[int]:
     """Insert rows from :meth:`Project._annotation_rows` inside an open transaction; returns the new ids."""
     return [db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
                        " VALUES (?, ?, ?, ?, ?, ?, ?, ?)", row).lastrowid for row in rows]

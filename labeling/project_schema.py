@@ -1,17 +1,25 @@
-"""The project database's schema, and opening it: versioned migrations, the connection, transactions.
+"""The project database's schema, and finding, creating and opening it.
 
 The schema has a version number (``PRAGMA user_version``); each entry of
 :data:`MIGRATIONS` upgrades it by one, in one transaction, when a project is opened.
+Only :func:`create_database` makes a database; opening requires an existing
+barnlab database and opens it read-only where the project cannot be written.
 """
 
 from __future__ import annotations
 
+import os
+import secrets
 import sqlite3
 from pathlib import Path
+from typing import Callable
 
 from labeling.errors import InputError
+from labeling.project_database import Database, ReadOnlyProject, sqlite_errors
 
 DB_NAME = "barnlab.sqlite"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+TABLES = ("runs", "frames", "classes", "annotations", "splits", "split_roles")
 
 # Each entry migrates the schema from version i to i + 1. Append, never edit.
 MIGRATIONS: tuple[str, ...] = (
@@ -103,48 +111,142 @@ MIGRATIONS: tuple[str, ...] = (
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
-def connect(path: Path) -> sqlite3.Connection:
-    """Open the database at ``path`` (WAL mode, foreign keys on) and bring its schema up to date."""
-    try:
-        db = sqlite3.connect(path, isolation_level=None, timeout=10.0, check_same_thread=False)
-        db.execute("PRAGMA journal_mode=WAL")
-        db.execute("PRAGMA synchronous=FULL")
-        db.execute("PRAGMA foreign_keys=ON")
-        version = db.execute("PRAGMA user_version").fetchone()[0]
-    except sqlite3.DatabaseError as exc:
-        raise InputError(path, f"is not a readable project database ({exc})") from None
+
+def check_database_file(folder: Path) -> Path:
+    """The project's database path, once it is a file that may be a barnlab database (else InputError)."""
+    path = folder / DB_NAME
+    leftovers = [name + "/" for name in ("cache", "runs") if (folder / name).is_dir()]
+    if not path.is_file():
+        if leftovers:
+            raise InputError(path, f"is missing, though the folder holds {' and '.join(leftovers)}: "
+                                   "the project's database was lost; restore it from a backup")
+        raise InputError(folder, f"is not a barnlab project (no {DB_NAME}); create one with `barnlab new`")
+    with open(path, "rb") as handle:
+        head = handle.read(len(SQLITE_MAGIC))
+    if not head:
+        lost = (f"the folder holds {' and '.join(leftovers)}, so the project's database was lost or truncated: "
+                "restore it from a backup") if leftovers else "`barnlab new` creates a project"
+        raise InputError(path, f"is empty (0 bytes), not a barnlab database; {lost}")
+    if head != SQLITE_MAGIC:
+        raise InputError(path, "is not a barnlab database (not an SQLite file)")
+    return path
+
+
+def check_schema(db: Database) -> int:
+    """The schema version of a barnlab database; InputError where it is none or a newer one."""
+    version = db.execute("PRAGMA user_version").fetchone()[0]
+    tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     if version > SCHEMA_VERSION:
+        raise InputError(db.path, f"was written by a newer barnlab (schema {version}, "
+                                  f"this one knows {SCHEMA_VERSION})")
+    if version == 0 or not tables & set(TABLES):
+        kind = f"tables: {', '.join(sorted(tables))}" if tables else "no tables"
+        raise InputError(db.path, f"is an SQLite database but not a barnlab project ({kind})")
+    missing = [name for name in TABLES if name not in tables]
+    if missing:
+        raise InputError(db.path, f"lacks the tables {', '.join(missing)}; run `barnlab check {db.path.parent}`")
+    return version
+
+
+def writable(folder: Path) -> bool:
+    """Whether this process may write the project's database and create its WAL files."""
+    path = folder / DB_NAME
+    files = [path, *(p for p in (Path(f"{path}-wal"), Path(f"{path}-shm")) if p.exists())]
+    return all(os.access(p, os.W_OK) for p in (folder, *files))
+
+
+def open_database(folder: Path, write: bool) -> Database:
+    """Open the existing barnlab database of ``folder``, migrated to this version.
+
+    A project this process cannot write is opened read-only (``write=False``) or
+    refused with :class:`ReadOnlyProject` (``write=True``).
+    """
+    path = check_database_file(folder)
+    if writable(folder):
+        db = Database(_connect(path, "rw"), path)
+    elif write:
+        raise ReadOnlyProject(path)
+    else:
+        db = Database(connect_readonly(path), path, readonly=True)
+    try:
+        version = check_schema(db)
+        if version < SCHEMA_VERSION and db.readonly:
+            raise ReadOnlyProject(path, f"its schema {version} must be upgraded to {SCHEMA_VERSION} once, "
+                                        "which needs it writable")
+        if not db.readonly:
+            db.execute("PRAGMA journal_mode=WAL")
+            db.execute("PRAGMA synchronous=FULL")
+        db.execute("PRAGMA foreign_keys=ON")
+        migrate(db, version)
+    except BaseException:
         db.close()
-        raise InputError(path, f"was written by a newer barnlab (schema {version}, "
-                               f"this one knows {SCHEMA_VERSION})")
-    migrate(db, path, version)
+        raise
     return db
 
 
-def migrate(db: sqlite3.Connection, path: Path, version: int) -> None:
-    """Apply the migrations from ``version`` on, each in its own transaction; close ``db`` if one fails."""
+def create_database(folder: Path, fill: Callable[[Database], None]) -> None:
+    """Write a new database for ``folder``: the schema and what ``fill`` inserts, complete before it appears.
+
+    It is built under a temporary name and linked into place, so a crash leaves no
+    half-made project and an existing database is never replaced.
+    """
+    path = folder / DB_NAME
+    staging = folder / f".{DB_NAME}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
+    try:
+        db = Database(sqlite3.connect(staging, isolation_level=None), path)
+        try:
+            migrate(db, 0)
+            with db.transaction():
+                fill(db)
+        finally:
+            db.close()
+        try:
+            os.link(staging, path)
+        except FileExistsError:
+            raise InputError(folder, "already holds a barnlab project") from None
+        except OSError:  # a file system without hard links: rename, after one more look
+            if path.exists():
+                raise InputError(folder, "already holds a barnlab project") from None
+            os.rename(staging, path)
+    except OSError as exc:
+        raise InputError(folder, f"cannot create the project database ({exc.strerror})") from None
+    finally:
+        for leftover in (staging, Path(f"{staging}-journal")):
+            leftover.unlink(missing_ok=True)
+
+
+def migrate(db: Database, version: int) -> None:
+    """Apply the migrations from ``version`` on, each in its own transaction."""
     for target in range(version, SCHEMA_VERSION):
         try:
-            with Transaction(db):
+            with db.transaction():
                 for statement in MIGRATIONS[target].split(";"):
                     if statement.strip():
                         db.execute(statement)
                 db.execute(f"PRAGMA user_version = {target + 1}")
         except sqlite3.Error as exc:
+            raise InputError(db.path, f"cannot migrate schema {target} to {target + 1} ({exc}); "
+                                      "the file is unchanged") from None
+
+
+def _connect(path: Path, mode: str, immutable: bool = False) -> sqlite3.Connection:
+    """A connection to the existing file at ``path`` (``mode`` rw or ro); never creates one."""
+    uri = f"{path.as_uri()}?mode={mode}" + ("&immutable=1" if immutable else "")
+    with sqlite_errors(path):
+        return sqlite3.connect(uri, uri=True, isolation_level=None, timeout=10.0, check_same_thread=False)
+
+
+def connect_readonly(path: Path) -> sqlite3.Connection:
+    """A read-only connection; where sqlite cannot make the WAL index (no -shm), the file is read as immutable."""
+    db = _connect(path, "ro")
+    with sqlite_errors(path):
+        try:
+            db.execute("SELECT count(*) FROM sqlite_master").fetchone()
+            return db
+        except sqlite3.OperationalError:  # unable to open: no -shm, and none can be created
             db.close()
-            raise InputError(path, f"cannot migrate schema {target} to {target + 1} ({exc}); "
-                                   "the file is unchanged") from None
-
-
-class Transaction:
-    """``with`` block running as one immediate SQLite transaction."""
-
-    def __init__(self, db: sqlite3.Connection):
-        self._db = db
-
-    def __enter__(self) -> sqlite3.Connection:
-        self._db.execute("BEGIN IMMEDIATE")
-        return self._db
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        self._db.execute("COMMIT" if exc_type is None else "ROLLBACK")
+    wal = Path(f"{path}-wal")
+    if wal.exists() and wal.stat().st_size:
+        raise ReadOnlyProject(path, f"{wal.name} holds changes not yet in {path.name}, and sqlite cannot read "
+                                    "them without writing; open the project once where it is writable")
+    return _connect(path, "ro", immutable=True)

@@ -172,9 +172,7 @@ def save_split(project, name: str, result: SplitResult, replace: bool = False) -
     """Store ``result`` in the project under ``name``; refuse to replace an existing plan unless asked."""
     if not name.strip():
         raise BarnlabError("a split needs a name")
-    if not replace and any(s.name == name for s in project.splits()):
-        raise BarnlabError(f"{project.folder}: a split named {name!r} exists; pass --force to replace it")
-    project.save_split(name, result.params, result.rows())
+    project.save_split(name, result.params, result.rows(), replace)
 
 
 def load_split(project, name: str) -> SplitResult:

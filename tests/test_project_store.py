@@ -233,5 +233,5 @@ def test_newer_schema_is_refused(tmp_path: Path) -> None:
 
 def test_not_a_project(tmp_path: Path) -> None:
     (tmp_path / "barnlab.sqlite").write_bytes(b"this is not sqlite" * 100)
-    with pytest.raises(InputError, match="is not a readable project database"):
+    with pytest.raises(InputError, match=r"is not a barnlab database \(not an SQLite file\)"):
         Project.open(tmp_path)

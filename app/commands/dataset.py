@@ -71,7 +71,7 @@ def _splits(args) -> int:
     from labeling.split_balance import balance_report
     from labeling.splits import load_split
 
-    with Project.open(args.dir) as project:
+    with Project.open(args.dir, write=bool(args.delete)) as project:
         if args.delete:
             project.delete_split(args.delete)
             print(f"deleted split {args.delete!r}")
@@ -124,7 +124,7 @@ def _export(args) -> int:
     from labeling.export import export
     from labeling.project import Project
 
-    with Project.open(args.dir) as project:
+    with Project.open(args.dir, write=False) as project:
         manifest = export(project, args.out, args.format, args.split, args.force, ProgressBar("export"))
     counts = manifest["counts"]
     per_class = ", ".join(f"{n} {c}" for n, c in counts["annotations"].items())

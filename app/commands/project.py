@@ -51,7 +51,7 @@ def project_summary(project) -> dict:
 def _info(args) -> int:
     from labeling.project import Project
 
-    with Project.open(args.dir) as project:
+    with Project.open(args.dir, write=False) as project:
         summary = project_summary(project)
     if args.json:
         print(json.dumps(summary, indent=2))

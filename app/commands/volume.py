@@ -29,13 +29,14 @@ def _volume(args) -> int:
     from reconstruction.silage import measure_silage, write_height_map
 
     classes = [c.strip() for c in args.classes.split(",") if c.strip()]
-    with Project.open(args.dir) as project:
+    with Project.open(args.dir, write=False) as project:
         project.run_info(args.run_name)
         if args.reconstruction:
             result = load_result(args.reconstruction)
         else:
             result = latest_result(project, args.run_name)
             if result is None:
+                project.require_writable("its run has no reconstruction yet, and making one stores it in the project")
                 done = reconstruct(project, args.run_name, missing="nearest",
                                    progress=ProgressBar(f"reconstruct {args.run_name}"))
                 result = load_result(done.folder)

@@ -1,0 +1,139 @@
+"""The project's SQLite connection: sqlite's failures become one clear error that names the project file.
+
+Every statement the store runs goes through :class:`Database`. A full disk, a
+read-only file, a damaged page or a lock held too long becomes a
+:class:`~labeling.errors.BarnlabError`, and the transaction it interrupted is
+rolled back, so the file keeps what it held before.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sqlite3
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+from labeling.errors import InputError
+
+# sqlite's primary result codes (https://www.sqlite.org/rescode.html) that a user's situation causes.
+SQLITE_BUSY, SQLITE_READONLY, SQLITE_IOERR, SQLITE_CORRUPT = 5, 8, 10, 11
+SQLITE_FULL, SQLITE_CANTOPEN, SQLITE_NOTADB = 13, 14, 26
+LOW_SPACE = 1 << 20  # an I/O error with less free space than this is a full disk
+
+
+class ReadOnlyProject(InputError):
+    """The project cannot be written (read-only folder, file or file system); nothing was changed."""
+
+    def __init__(self, path: str | Path, detail: str = "this command changes it, so it did nothing"):
+        super().__init__(path, f"the project is read-only: {detail}")
+
+
+class DiskFull(InputError):
+    """The disk holding the project is full; the change was rolled back."""
+
+
+class DamagedDatabase(InputError):
+    """The database file has damaged pages or is not a database; ``barnlab check`` tells what is readable."""
+
+    def __init__(self, path: Path, detail: str):
+        super().__init__(path, f"the project database is damaged ({detail}); "
+                               f"run `barnlab check {path.parent}` to see what can be recovered")
+
+
+def free_megabytes(path: Path) -> float:
+    """Free space on the file system that holds ``path`` (or its nearest existing folder)."""
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return shutil.disk_usage(path).free / 1e6
+
+
+def translate(exc: sqlite3.Error, path: Path) -> InputError | None:
+    """The user-facing error for a sqlite failure on the database at ``path``; None where it is a bug."""
+    if isinstance(exc, (sqlite3.IntegrityError, sqlite3.ProgrammingError, sqlite3.InterfaceError)):
+        return None
+    code = (getattr(exc, "sqlite_errorcode", None) or 0) & 0xFF
+    if code in (SQLITE_FULL, SQLITE_IOERR):
+        free = free_megabytes(path.parent)
+        if code == SQLITE_FULL or free * 1e6 < LOW_SPACE:
+            return DiskFull(path, f"disk full: the change was not saved; {free:.1f} MB free at {path.parent}")
+        return InputError(path, f"disk I/O error ({exc}): the change was not saved")
+    if code == SQLITE_READONLY:
+        return ReadOnlyProject(path, f"{exc}; nothing was changed")
+    if code in (SQLITE_CORRUPT, SQLITE_NOTADB):
+        return DamagedDatabase(path, str(exc))
+    if code == SQLITE_BUSY:
+        return InputError(path, "another barnlab process kept the project locked for too long; "
+                                "nothing was changed, try again")
+    if code == SQLITE_CANTOPEN:
+        return InputError(path, f"cannot be opened ({exc})")
+    return None
+
+
+@contextmanager
+def sqlite_errors(path: Path) -> Iterator[None]:
+    """Raise sqlite failures inside the block as the errors :func:`translate` gives."""
+    try:
+        yield
+    except sqlite3.Error as exc:
+        error = translate(exc, path)
+        if error is None:
+            raise
+        raise error from None
+
+
+class Database:
+    """A sqlite connection whose statements and transactions report failures through :func:`translate`."""
+
+    def __init__(self, connection: sqlite3.Connection, path: Path, readonly: bool = False):
+        self.connection = connection
+        self.path = path
+        self.readonly = readonly
+
+    def execute(self, sql: str, args=()) -> "Cursor":
+        with sqlite_errors(self.path):
+            return Cursor(self.connection.execute(sql, args), self.path)
+
+    def executemany(self, sql: str, rows) -> "Cursor":
+        with sqlite_errors(self.path):
+            return Cursor(self.connection.executemany(sql, rows), self.path)
+
+    @contextmanager
+    def transaction(self) -> Iterator["Database"]:
+        """One immediate transaction: committed when the block ends, rolled back when it (or the commit) fails."""
+        if self.readonly:
+            raise ReadOnlyProject(self.path)
+        with sqlite_errors(self.path):
+            self.connection.execute("BEGIN IMMEDIATE")
+            try:
+                yield self
+                self.connection.execute("COMMIT")
+            except BaseException:
+                if self.connection.in_transaction:  # sqlite rolls back by itself after some errors (a full disk)
+                    self.connection.execute("ROLLBACK")
+                raise
+
+    def close(self) -> None:
+        self.connection.close()
+
+
+class Cursor:
+    """A sqlite cursor whose row fetching reports failures (a damaged page read late) like :class:`Database`."""
+
+    def __init__(self, cursor: sqlite3.Cursor, path: Path):
+        self._cursor = cursor
+        self._path = path
+        self.lastrowid = cursor.lastrowid
+        self.rowcount = cursor.rowcount
+
+    def fetchone(self):
+        with sqlite_errors(self._path):
+            return self._cursor.fetchone()
+
+    def fetchall(self) -> list:
+        with sqlite_errors(self._path):
+            return self._cursor.fetchall()
+
+    def __iter__(self):
+        while (row := self.fetchone()) is not None:
+            yield row
