@@ -124,7 +124,8 @@ class LabelEditor(QObject):
     def _make_cache(self) -> None:
         self.cache = None
         if self.project is not None and self.segmenter is not None:
-            self.cache = EmbeddingCache(self.project.cache_dir, self.segmenter)
+            # a frame that cannot be cached (full disk, read-only project) is still labeled; the status bar says so
+            self.cache = EmbeddingCache(self.project.cache_dir, self.segmenter, on_write_error=self.message.emit)
 
     def classes(self) -> list[ClassInfo]:
         return self.project.classes() if self.project else []

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -17,12 +19,14 @@ from labeling.segmenters.cache import EmbeddingCache
 
 def label_frame(project: Project, run: str, frame_index: int, class_name: str, prompts: Prompts,
                 segmenter_name: str = "builtin", models_dir: str | Path | None = None,
-                write_mask: str | Path | None = None, segmenter: Segmenter | None = None) -> Annotation:
+                write_mask: str | Path | None = None, segmenter: Segmenter | None = None,
+                warn: Callable[[str], None] = warnings.warn) -> Annotation:
     """Propose a mask for ``prompts`` on one frame (embedding it first if it is not cached) and store it.
 
     The annotation has source ``prompt`` and keeps the prompts (with the choice made and how many the
     segmenter offered); ``write_mask``
-    also writes the mask as a PNG (uint8, 255 = object), atomically.
+    also writes the mask as a PNG (uint8, 255 = object), atomically. An embedding that cannot be cached
+    (full disk) does not stop the mask from being saved: ``warn`` gets the problem.
     """
     from labeling.segmenters.catalog import load_segmenter
 
@@ -35,7 +39,7 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
     h, w = frame.color.shape[:2]
     _check_inside(prompts, w, h)
     segmenter = segmenter or load_segmenter(segmenter_name, models_dir)
-    embedding = EmbeddingCache(project.cache_dir, segmenter).get(run, frame)
+    embedding = EmbeddingCache(project.cache_dir, segmenter, on_write_error=warn).get(run, frame)
     proposal = segmenter.propose(embedding, prompts)
     if not proposal.mask.any():
         raise BarnlabError(f"the {segmenter.name} segmenter found nothing for these prompts on frame {frame_index}")

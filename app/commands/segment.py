@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from labeling.errors import BarnlabError
 
@@ -122,7 +123,8 @@ def _label(args) -> int:
         annotation = label_frame(project, args.run_name, args.frame, args.class_name, prompts,
                                  segmenter_name=args.model,
                                  models_dir=models_dir_for(args.models) if args.model != "builtin" else None,
-                                 write_mask=args.write_mask)
+                                 write_mask=args.write_mask,
+                                 warn=lambda text: print(f"warning: {text}", file=sys.stderr))
     choices, choice = annotation.prompts.get("choices", 1), annotation.prompts.get("choice", 0)
     print(f"saved annotation {annotation.id}: {annotation.class_name} on {annotation.run} frame "
           f"{annotation.frame_index}, {annotation.area} pixels"

@@ -5,10 +5,13 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from labeling.atomic import atomic_file
+from labeling.errors import InputError
+from labeling.project_database import free_megabytes
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Segmenter
 
@@ -21,9 +24,15 @@ class EmbeddingCache:
     atomically (temporary file, then rename), so a cancelled or crashed process
     never leaves a half-written embedding. One lock guards memory and disk, so a
     background worker may fill the cache while another thread reads it.
+
+    A file that cannot be written (full disk, read-only project) raises
+    :class:`InputError`, unless ``on_write_error`` is given: then that callback gets
+    the problem as one line and the embedding is kept in memory only.
     """
 
-    def __init__(self, cache_dir: Path, segmenter: Segmenter, memory_items: int = 8):
+    def __init__(self, cache_dir: Path, segmenter: Segmenter, memory_items: int = 8,
+                 on_write_error: Callable[[str], None] | None = None):
+        self.on_write_error = on_write_error
         self.folder = Path(cache_dir) / "embeddings" / _safe(getattr(segmenter, "cache_key", segmenter.name))
         self.segmenter = segmenter
         self.memory_items = memory_items
@@ -72,8 +81,14 @@ class EmbeddingCache:
         return Embedding(self.segmenter.name, (int(size[0]), int(size[1])), arrays)
 
     def _write(self, path: Path, embedding: Embedding) -> None:
-        with atomic_file(path) as temporary, open(temporary, "wb") as handle:
-            np.savez(handle, _image_size=np.array(embedding.image_size), **embedding.arrays)
+        try:
+            with atomic_file(path) as temporary, open(temporary, "wb") as handle:
+                np.savez(handle, _image_size=np.array(embedding.image_size), **embedding.arrays)
+        except OSError as exc:
+            problem = f"cannot be written ({exc.strerror or exc}; {free_megabytes(path.parent):.1f} MB free)"
+            if self.on_write_error is None:
+                raise InputError(path, problem) from None
+            self.on_write_error(f"embedding cache {path} {problem}; it is computed again next time")
 
 
 def _safe(name: str) -> str:
