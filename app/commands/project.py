@@ -1,4 +1,4 @@
-"""`barnlab new`, `barnlab info` and `barnlab gui`."""
+"""`barnlab new`, `barnlab info`, `barnlab check` and `barnlab gui`."""
 
 from __future__ import annotations
 
@@ -14,6 +14,12 @@ def register(sub) -> None:
     p.add_argument("dir")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(run=_info)
+
+    p = sub.add_parser("check", help="check the project database: integrity, schema, readable rows, masks")
+    p.add_argument("dir")
+    p.add_argument("--recover", metavar="OUT", help="write the readable rows into a new project folder OUT")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(run=_check)
 
     p = sub.add_parser("gui", help="open the app (the default when no command is given)")
     p.add_argument("project", nargs="?", help="project folder to open")
@@ -67,6 +73,25 @@ def _info(args) -> int:
     if summary["splits"]:
         print("splits: " + ", ".join(summary["splits"]))
     return 0
+
+
+def _check(args) -> int:
+    """Exit 0 when the project is healthy, 1 when it has problems (also when --recover copied what it could)."""
+    from labeling.project_check import check_project, recover_project
+
+    if args.recover:
+        report, copied = recover_project(args.dir, args.recover)
+    else:
+        report, copied = check_project(args.dir), None
+    if args.json:
+        print(json.dumps({**report.to_dict(), **({"recovered": copied} if copied is not None else {})}, indent=2))
+    else:
+        print("\n".join(report.lines(hint=copied is None)))
+        if copied is not None:
+            print(f"recovered project written to {args.recover}: "
+                  + ", ".join(f"{name} {n}/{len(report.tables[name].rows)}" for name, n in copied.items())
+                  + " rows (copied/readable); its frames are the ones in " + str(report.path.parent))
+    return 0 if report.healthy else 1
 
 
 def _gui(args) -> int:
