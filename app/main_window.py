@@ -319,6 +319,8 @@ class MainWindow(QMainWindow):
             return False
         self._remember(project.folder)
         self.editor.set_project(project)
+        if project.readonly:
+            self.statusBar().showMessage(f"{project.folder} is read-only: you can look, but changes are not saved")
         return True
 
     def choose_project(self) -> None:

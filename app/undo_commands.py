@@ -2,16 +2,35 @@
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING
 
 import numpy as np
 from PySide6.QtGui import QUndoCommand
 
+from labeling.errors import BarnlabError
 from labeling.project import Annotation
 from labeling.segmenters.base import Prompts, Proposal
 
 if TYPE_CHECKING:
     from app.label_editor import LabelEditor
+
+
+def stored(command: type[QUndoCommand]) -> type[QUndoCommand]:
+    """Let ``command``'s redo and undo fail cleanly: a BarnlabError from the store (a read-only project, a full
+    disk; the store rolled the change back) is shown in a dialog and drops the command from the undo stack."""
+    def guard(step):
+        @functools.wraps(step)
+        def run(self) -> None:
+            try:
+                step(self)
+            except BarnlabError as exc:
+                self.setObsolete(True)
+                self.editor.error.emit(exc)
+        return run
+
+    command.redo, command.undo = guard(command.redo), guard(command.undo)
+    return command
 
 
 class PromptCommand(QUndoCommand):
@@ -39,6 +58,7 @@ class PromptCommand(QUndoCommand):
         self.editor.set_prompt_state(*self.before, recompute=False)
 
 
+@stored
 class AddAnnotationCommand(QUndoCommand):
     """Accept a mask into a class: add on first redo, restore on later redos, delete on undo."""
 
@@ -72,6 +92,7 @@ class AddAnnotationCommand(QUndoCommand):
         self.editor.annotations_changed()
 
 
+@stored
 class DeleteAnnotationCommand(QUndoCommand):
     def __init__(self, editor: "LabelEditor", annotation: Annotation):
         super().__init__(f"Delete {annotation.class_name}")
@@ -89,6 +110,7 @@ class DeleteAnnotationCommand(QUndoCommand):
         self.editor.annotations_changed(select=self.annotation.id)
 
 
+@stored
 class UpdateAnnotationCommand(QUndoCommand):
     """A brush or eraser stroke on an accepted annotation."""
 
@@ -110,6 +132,7 @@ class UpdateAnnotationCommand(QUndoCommand):
         self._apply(self.old.rle, self.old.source)
 
 
+@stored
 class FrameStatusCommand(QUndoCommand):
     def __init__(self, editor: "LabelEditor", status: str):
         super().__init__(f"Mark frame {status}")
@@ -127,6 +150,7 @@ class FrameStatusCommand(QUndoCommand):
         self.editor.states_changed()
 
 
+@stored
 class PropagationCommand(QUndoCommand):
     """A propagation's edit (already stored when pushed): undo deletes what it created and restores what it
     replaced, redo the reverse."""
