@@ -52,7 +52,6 @@ class Project(SplitStore):
             raise InputError(folder / DB_NAME, "already exists; a new project never replaces a project database")
         if folder.exists() and not folder.is_dir():
             raise InputError(folder, "is a file, not a folder")
-        folder.mkdir(parents=True, exist_ok=True)
         create_database(folder, _add_default_classes)
         return cls.open(folder)
 

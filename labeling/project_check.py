@@ -123,7 +123,6 @@ def recover_project(folder: str | Path, out: str | Path) -> tuple[CheckReport, d
             kept[name] = {row[0] for row in rows} if "id" in columns else set()
             copied[name] = len(rows)
 
-    out.mkdir(parents=True, exist_ok=True)
     create_database(out, fill)
     return report, copied
 

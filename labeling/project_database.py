@@ -19,7 +19,7 @@ from labeling.errors import InputError
 # sqlite's primary result codes (https://www.sqlite.org/rescode.html) that a user's situation causes.
 SQLITE_BUSY, SQLITE_READONLY, SQLITE_IOERR, SQLITE_CORRUPT = 5, 8, 10, 11
 SQLITE_FULL, SQLITE_CANTOPEN, SQLITE_NOTADB = 13, 14, 26
-LOW_SPACE = 1 << 20  # an I/O error with less free space than this is a full disk
+LOW_SPACE_MB = 1.0  # an I/O error with less free space than this is a full disk
 
 
 class ReadOnlyProject(InputError):
@@ -55,7 +55,7 @@ def translate(exc: sqlite3.Error, path: Path) -> InputError | None:
     code = (getattr(exc, "sqlite_errorcode", None) or 0) & 0xFF
     if code in (SQLITE_FULL, SQLITE_IOERR):
         free = free_megabytes(path.parent)
-        if code == SQLITE_FULL or free * 1e6 < LOW_SPACE:
+        if code == SQLITE_FULL or free < LOW_SPACE_MB:
             return DiskFull(path, f"disk full: the change was not saved; {free:.1f} MB free at {path.parent}")
         return InputError(path, f"disk I/O error ({exc}): the change was not saved")
     if code == SQLITE_READONLY:

@@ -193,6 +193,9 @@ def create_database(folder: Path, fill: Callable[[Database], None]) -> None:
     path = folder / DB_NAME
     staging = folder / f".{DB_NAME}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
     try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if not os.access(folder, os.W_OK):
+            raise InputError(folder, "is not writable: no project can be created there")
         db = Database(sqlite3.connect(staging, isolation_level=None), path)
         try:
             migrate(db, 0)
@@ -209,7 +212,7 @@ def create_database(folder: Path, fill: Callable[[Database], None]) -> None:
                 raise InputError(folder, "already holds a barnlab project") from None
             os.rename(staging, path)
     except OSError as exc:
-        raise InputError(folder, f"cannot create the project database ({exc.strerror})") from None
+        raise InputError(folder, f"cannot hold a new project ({exc.strerror})") from None
     finally:
         for leftover in (staging, Path(f"{staging}-journal")):
             leftover.unlink(missing_ok=True)

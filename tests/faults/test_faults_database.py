@@ -214,6 +214,8 @@ def test_read_only_project_reads_and_refuses_writes(project, tmp_path, capsys):
         for command in WRITING:
             rc, _, err = barnlab(capsys, command[0], view, *[str(a).format(coco=coco) for a in command[1:]])
             assert_one_error_line(rc, err, "the project is read-only")
+        rc, _, err = barnlab(capsys, "new", view / "new")
+        assert_one_error_line(rc, err, f"{view / 'new'}: cannot hold a new project")
     assert snapshot(project) == before and before[0] == "ok"
 
 
