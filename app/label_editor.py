@@ -498,7 +498,8 @@ class LabelEditor(QObject):
         self.undo_stack.push(PropagationCommand(self, made.created, made.replaced, text))
         replaced = f", replacing {len(made.replaced)} earlier" if made.replaced else ""
         skipped = f"; kept your {', '.join(made.skipped)}" if made.skipped else ""
-        self.message.emit(f"{text}: {len(made.created)} masks{replaced}{skipped}")
+        self.message.emit(f"{text}: {len(made.created)} masks{replaced}{skipped}" + "".join(
+            f"; {warning}" for warning in made.warnings))
 
     def run_job(self, function: Callable, text: str, on_done: Callable) -> Task:
         """Run long work (import, demo, propagation) in the background with progress in the status bar."""

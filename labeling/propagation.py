@@ -265,6 +265,7 @@ class Propagated:
     created: list  # the new ``propagated`` annotations (labeling.project.Annotation)
     replaced: list  # earlier automatic annotations they replaced (for undo: Project.restore_annotation)
     skipped: list[str]  # classes left alone because a person already labeled them on the target frame
+    warnings: tuple[str, ...] = ()  # problems that did not stop it (an embedding the full disk could not cache)
 
 
 def propagate(project, run: str, from_index: int, to_index: int, classes: list[str] | None = None,
@@ -306,7 +307,8 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
         return Propagated([], [], skipped)
     source, target = the_run.load(from_index), the_run.load(to_index)
     segmenter = load_segmenter(segmenter_name, resolve_models_dir(models_dir))
-    embedding = EmbeddingCache(project.cache_dir, segmenter).get(run, target)
+    warnings: list[str] = []
+    embedding = EmbeddingCache(project.cache_dir, segmenter, on_write_error=warnings.append).get(run, target)
     origin = lambda a: {"from": {"frame": from_index, "annotation": a.id}}  # noqa: E731
 
     rows = []
@@ -344,4 +346,4 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
     replaced, created = project.replace_annotations(
         run, to_index, {a.class_name for a in selected}, ("propagated", "model") if overwrite else ("propagated",),
         [(name, mask, "propagated", prompts) for name, mask, prompts in rows])
-    return Propagated(created, replaced, skipped)
+    return Propagated(created, replaced, skipped, tuple(warnings))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from labeling.errors import BarnlabError
 
 
@@ -52,6 +54,8 @@ def _propagate(args) -> int:
     if made.skipped:
         print(f"skipped {', '.join(made.skipped)}: already labeled by a person on frame {args.target} "
               "(--overwrite propagates them beside the person's masks)")
+    for warning in made.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     return 0
 
 

@@ -454,7 +454,7 @@ def disk_project(disk: Path) -> Path:
     return disk / "p"
 
 
-def test_full_disk_keeps_the_mask_when_only_the_embedding_cache_cannot_be_written(tmp_path, capsys):
+def test_full_disk_keeps_the_masks_when_only_the_embedding_cache_cannot_be_written(tmp_path, capsys):
     with small_disk(tmp_path) as disk:
         folder = disk_project(disk)
         before = annotation_count(folder)
@@ -462,8 +462,13 @@ def test_full_disk_keeps_the_mask_when_only_the_embedding_cache_cannot_be_writte
         rc, out, err = barnlab(capsys, "label", folder, *LABEL[1:-1], "10,10,300,200")
         assert rc == 0 and out.startswith("saved annotation"), err
         assert err.startswith("warning: embedding cache ") and "No space left on device" in err
+        rc, out, err = barnlab(capsys, "propagate", folder, "--run", "a", "--from", "0", "--to", "1", "--class",
+                               "cow", "--overwrite")
+        assert rc == 0 and out.startswith("propagated ") and out.split()[2] == "cow", err
+        propagated = int(out.split()[1])
+        assert err.startswith("warning: embedding cache ") and "000001.npz" in err
         assert not list((folder / "cache").rglob("*.npz")) and not list((folder / "cache").rglob(".*tmp*"))
-        assert annotation_count(folder) == before + 1 and snapshot(folder)[0] == "ok"
+        assert annotation_count(folder) == before + 1 + propagated and snapshot(folder)[0] == "ok"
 
 
 @pytest.mark.parametrize("hold_open", [False, True], ids=["no-wal-yet", "wal-open-elsewhere"])
