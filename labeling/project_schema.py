@@ -121,8 +121,11 @@ def check_database_file(folder: Path) -> Path:
             raise InputError(path, f"is missing, though the folder holds {' and '.join(leftovers)}: "
                                    "the project's database was lost; restore it from a backup")
         raise InputError(folder, f"is not a barnlab project (no {DB_NAME}); create one with `barnlab new`")
-    with open(path, "rb") as handle:
-        head = handle.read(len(SQLITE_MAGIC))
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(len(SQLITE_MAGIC))
+    except OSError as exc:
+        raise InputError(path, f"cannot be read ({exc.strerror})") from None
     if not head:
         lost = (f"the folder holds {' and '.join(leftovers)}, so the project's database was lost or truncated: "
                 "restore it from a backup") if leftovers else "`barnlab new` creates a project"

@@ -3,8 +3,8 @@
 Files that are no barnlab database, a read-only project, damaged pages, several
 writers at once and a full disk. Each fault gives one clear line and a non-zero
 exit, leaves the database as it was and passes sqlite's integrity check. The
-read-only project is a read-only bind mount (root, as in CI) or a chmod'ed folder;
-the full disk is a small tmpfs, which needs root.
+read-only project and the full disk come from ``fault_mounts``, the writers from
+``concurrent_writers``.
 """
 
 from __future__ import annotations
@@ -13,24 +13,19 @@ import json
 import os
 import shutil
 import sqlite3
-import subprocess
-import sys
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 import pytest
 
 from app.cli import main
+from concurrent_writers import race
+from fault_mounts import fill_disk, read_only, small_disk
 from labeled_project import make_project
 from labeling.project import Project
 from labeling.splits import SplitPlan, plan_split, save_split
 from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture: the app's settings stay in tmp_path)
 
-REPO = Path(__file__).resolve().parents[2]
-ROOT = os.geteuid() == 0
-IN_CI = os.environ.get("CI") == "true"
 DB = "barnlab.sqlite"
 LABEL = ["label", "--run", "a", "--frame", "0", "--class", "cow", "--box", "10,10,110,80"]
 PAGE = 4096
@@ -150,43 +145,6 @@ def test_only_new_creates_a_database(tmp_path, capsys):
 
 
 # ----- a read-only project -------------------------------------------------------------------------
-
-def _run(*command) -> bool:
-    return subprocess.run([str(c) for c in command], capture_output=True).returncode == 0
-
-
-@contextmanager
-def read_only(folder: Path) -> Iterator[Path]:
-    """``folder`` as a read-only project: a read-only bind mount as root (root ignores permission bits),
-    else chattr +i, else (not root) chmod; skipped with the reason where none of them works."""
-    view = folder.with_name(folder.name + "-ro")
-    view.mkdir()
-    if ROOT and _run("mount", "--bind", folder, view):
-        try:
-            if _run("mount", "-o", "remount,bind,ro", view):
-                yield view
-                return
-        finally:
-            _run("umount", view) or _run("umount", "-l", view)
-    view.rmdir()
-    files = [folder, *folder.glob(DB + "*")]
-    if ROOT and _run("chattr", "+i", *files):
-        try:
-            yield folder
-        finally:
-            _run("chattr", "-i", *files)
-        return
-    if ROOT:
-        pytest.skip("root can neither bind-mount read-only nor chattr +i here, and ignores permission bits")
-    modes = {p: p.stat().st_mode for p in files}
-    for p in files:
-        p.chmod(0o555 if p.is_dir() else 0o444)
-    try:
-        yield folder
-    finally:
-        for p, mode in modes.items():
-            p.chmod(mode)
-
 
 READING = [["info"], ["info", "--json"], ["splits"], ["splits", "--show", "s"], ["check"]]
 WRITING = [LABEL, ["split", "--name", "t"], ["splits", "--delete", "s"], ["embed"],
@@ -326,55 +284,6 @@ def test_check_finds_masks_that_do_not_decode(project, capsys):
 
 # ----- several writers at once ---------------------------------------------------------------------
 
-# Waits for the go file, then does one store action and prints "ok" or the error line.
-WRITER = """
-import sys, time
-from pathlib import Path
-from labeling.errors import BarnlabError
-from labeling.labeling_ops import label_frame
-from labeling.project import Project
-from labeling.run import FrameRef, Intrinsics, Run
-from labeling.segmenters.base import Prompts
-from labeling.splits import SplitPlan, plan_split, save_split
-from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture: the app's settings stay in tmp_path)
-
-folder, go, action, arg = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3], sys.argv[4]
-with Project.open(folder) as project:
-    work = {
-        "split": lambda: save_split(project, "race", plan_split(project, SplitPlan(folds=3, seed=int(arg)))),
-        "class": lambda: project.add_class("calf", "#ffe119", int(arg)),
-        "run": lambda: project.add_run(Run("twin", Intrinsics(8, 8, 5, 5, 4, 4), 1000.0,
-                                           [FrameRef(0, 0.0, folder / f"x{arg}.png")])),
-        "label": lambda: [label_frame(project, "ab"[int(arg) % 2], int(arg) // 2 + 6 * i, "cow",
-                                      Prompts(box=(10, 10, 110, 80))).id for i in range(2)],
-    }[action]
-    print("ready", flush=True)
-    while not go.exists():
-        time.sleep(0.002)
-    try:
-        print("ok", work(), flush=True)
-    except BarnlabError as exc:
-        print("error", exc, flush=True)
-"""
-
-
-def race(folder: Path, tmp_path: Path, action: str, count: int) -> list[str]:
-    """``count`` processes doing ``action`` at the same moment; their output lines."""
-    go = tmp_path / f"go-{action}-{len(list(tmp_path.glob('go-*')))}"
-    procs = [subprocess.Popen([sys.executable, "-c", WRITER, str(folder), str(go), action, str(i)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
-             for i in range(count)]
-    for proc in procs:
-        assert proc.stdout.readline().strip() == "ready", proc.stderr.read()
-    go.touch()
-    results = []
-    for proc in procs:
-        out, err = proc.stdout.read(), proc.stderr.read()  # not communicate(): it would skip what readline buffered
-        assert proc.wait(timeout=120) == 0, err
-        results.append(out.strip())
-    return results
-
-
 @pytest.mark.parametrize("action, refusal", [("split", "a split named 'race' exists"),
                                              ("class", "a class named 'calf' already exists"),
                                              ("run", "a run named 'twin' already exists")])
@@ -414,40 +323,6 @@ def test_concurrent_labeling_loses_no_write(project, tmp_path):
 
 # ----- a full disk ---------------------------------------------------------------------------------
 
-@contextmanager
-def small_disk(tmp_path: Path, size: str = "8m") -> Iterator[Path]:
-    """A tmpfs of ``size`` mounted by root; skipped with the reason where it cannot be, failed under CI=true."""
-    point = tmp_path / "disk"
-    point.mkdir()
-    reason = "a full disk is a small tmpfs, which needs root" if not ROOT else None
-    if reason is None:
-        mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(point)],
-                                 capture_output=True, text=True)
-        reason = f"cannot mount a tmpfs: {mounted.stderr.strip()}" if mounted.returncode else None
-    if reason is not None:
-        if IN_CI:
-            pytest.fail(reason + "; under CI=true the full-disk tests must run")
-        pytest.skip(reason)
-    try:
-        yield point
-    finally:
-        _run("umount", "-l", point)
-
-
-def fill(disk: Path, leave: int) -> Path:
-    """Fill ``disk`` up, then free ``leave`` bytes; returns the filler file (delete it to free the disk)."""
-    filler = disk / "filler"
-    with open(filler, "ab") as handle:
-        try:
-            while True:
-                handle.write(b"\0" * 65536)
-                handle.flush()
-        except OSError:
-            pass
-    os.truncate(filler, max(0, filler.stat().st_size - leave))
-    return filler
-
-
 def disk_project(disk: Path) -> Path:
     with make_project(disk / "p", {"a": 4}, size=(240, 320)) as project:  # a 300 KB embedding per frame
         save_split(project, "s", plan_split(project, SplitPlan(folds=2)))
@@ -458,7 +333,7 @@ def test_full_disk_keeps_the_masks_when_only_the_embedding_cache_cannot_be_writt
     with small_disk(tmp_path) as disk:
         folder = disk_project(disk)
         before = annotation_count(folder)
-        fill(disk, 150_000)
+        fill_disk(disk, 150_000)
         rc, out, err = barnlab(capsys, "label", folder, *LABEL[1:-1], "10,10,300,200")
         assert rc == 0 and out.startswith("saved annotation"), err
         assert err.startswith("warning: embedding cache ") and "No space left on device" in err
@@ -479,7 +354,7 @@ def test_full_disk_refuses_commits_with_one_line_and_rolls_back(tmp_path, capsys
         before = snapshot(folder)
         holder = Project.open(folder) if hold_open else None
         try:
-            filler = fill(disk, 0)
+            filler = fill_disk(disk, 0)
             for command in (LABEL, ["split", "--name", "t", "--folds", "2"], ["splits", "--delete", "s"]):
                 rc, _, err = barnlab(capsys, command[0], folder, *command[1:])
                 assert_one_error_line(rc, err, f"{folder / DB}: disk full: the change was not saved; 0.0 MB free at")
