@@ -2,7 +2,8 @@
 
 The check never writes the project: it opens the database read-only, runs
 sqlite's integrity and foreign-key checks, compares the schema version, reads
-every table row by row (past damaged pages) and decodes every readable mask.
+every table row by row (past damaged pages) and checks every readable mask
+against its frame (``decode_masks``: decoding it).
 :func:`recover_project` writes the readable rows into a new project.
 """
 
@@ -12,6 +13,8 @@ import json
 import sqlite3
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from labeling import masks
 from labeling.errors import InputError
@@ -42,7 +45,7 @@ class CheckReport:
     version: int
     problems: list[str] = field(default_factory=list)
     tables: dict[str, TableRows] = field(default_factory=dict)
-    bad_masks: list[int] = field(default_factory=list)  # ids of annotations whose mask does not decode
+    bad_masks: list[int] = field(default_factory=list)  # ids of annotations whose mask is not valid
 
     @property
     def healthy(self) -> bool:
@@ -67,8 +70,9 @@ class CheckReport:
                 "bad_masks": self.bad_masks}
 
 
-def check_project(folder: str | Path) -> CheckReport:
-    """Check the database of the project in ``folder`` without changing it."""
+def check_project(folder: str | Path, decode_masks: bool = False) -> CheckReport:
+    """Check the database of the project in ``folder`` without changing it; ``decode_masks`` decodes every mask
+    (thorough, slower) instead of reading its area from the RLE."""
     folder = Path(folder).expanduser().resolve()
     path = check_database_file(folder)
     db = Database(connect_readonly(path), path, readonly=True)
@@ -80,9 +84,9 @@ def check_project(folder: str | Path) -> CheckReport:
             report.tables[name] = table = _readable_rows(db.connection, name)
             if not table.complete:
                 report.problems.append(f"table {name}: rows on damaged pages cannot be read")
-        report.bad_masks = _bad_masks(report.tables)
+        report.bad_masks = _bad_masks(report.tables, decode_masks)
         if report.bad_masks:
-            report.problems.append(f"{len(report.bad_masks)} annotations hold masks that do not decode (ids "
+            report.problems.append(f"{len(report.bad_masks)} annotations hold masks that are not valid (ids "
                                    + ", ".join(map(str, report.bad_masks[:SHOWN]))
                                    + (", ..." if len(report.bad_masks) > SHOWN else "") + ")")
     finally:
@@ -94,7 +98,7 @@ def recover_project(folder: str | Path, out: str | Path) -> tuple[CheckReport, d
     """Write a new project at ``out`` with every readable row of ``folder``'s database that still fits.
 
     Rows keep their ids. A row whose parent row was lost (a frame of an unreadable
-    run, say) and an annotation whose mask does not decode are left out. Frame paths
+    run, say) and an annotation whose mask does not decode to its stored area are left out. Frame paths
     are made absolute, so the new project finds the old one's frames. Returns the
     check report and the number of rows copied per table.
     """
@@ -104,7 +108,7 @@ def recover_project(folder: str | Path, out: str | Path) -> tuple[CheckReport, d
         raise InputError(out, "already holds a barnlab project; pick a new folder for the recovered one")
     if out == folder:
         raise InputError(out, "is the damaged project itself; pick a new folder for the recovered one")
-    report = check_project(folder)
+    report = check_project(folder, decode_masks=True)
     copied: dict[str, int] = {}
 
     def fill(db: Database) -> None:
@@ -174,8 +178,12 @@ def _readable_rows(db: sqlite3.Connection, name: str) -> TableRows:
     return TableRows(name, columns, dict(sorted(rows.items())), False)
 
 
-def _bad_masks(tables: dict[str, TableRows]) -> list[int]:
-    """Ids of readable annotations whose RLE does not decode to a mask of its frame's size."""
+def _bad_masks(tables: dict[str, TableRows], decode: bool) -> list[int]:
+    """Ids of readable annotations whose RLE is not a mask of its frame's size with the stored area.
+
+    The area is read from the RLE (fast: no mask is made), with ``decode`` from the decoded mask too,
+    which also finds counts that do not add up to the frame (about 1 ms per 640x480 mask).
+    """
     def column(table: TableRows, row: tuple, name: str):
         return row[table.columns.index(name)]
 
@@ -184,12 +192,14 @@ def _bad_masks(tables: dict[str, TableRows]) -> list[int]:
     frame_size = {column(frames, f, "id"): size.get(column(frames, f, "run_id")) for f in frames.rows.values()}
     bad = []
     for row in annotations.rows.values():
+        area = column(annotations, row, "area")
         try:
             rle = json.loads(column(annotations, row, "rle"))
-            mask = masks.decode(rle)
-            expected = frame_size.get(column(annotations, row, "frame_id"))
-            ok = expected is None or list(mask.shape) == expected
-        except (ValueError, TypeError, KeyError):
+            size = frame_size.get(column(annotations, row, "frame_id")) or list(rle["size"])
+            ok = list(rle["size"]) == size and masks.area(rle) == area <= size[0] * size[1]
+            if ok and decode:
+                ok = int(np.count_nonzero(masks.decode(rle))) == area
+        except (ValueError, TypeError, KeyError, OverflowError):
             ok = False
         if not ok:
             bad.append(column(annotations, row, "id"))

@@ -135,5 +135,9 @@ class Cursor:
             return self._cursor.fetchall()
 
     def __iter__(self):
-        while (row := self.fetchone()) is not None:
-            yield row
+        while True:
+            with sqlite_errors(self._path):
+                rows = self._cursor.fetchmany(256)
+            if not rows:
+                return
+            yield from rows

@@ -17,7 +17,10 @@ def register(sub) -> None:
 
     p = sub.add_parser("check", help="check the project database: integrity, schema, readable rows, masks")
     p.add_argument("dir")
-    p.add_argument("--recover", metavar="OUT", help="write the readable rows into a new project folder OUT")
+    p.add_argument("--masks", action="store_true",
+                   help="decode every mask too (thorough; about 1 ms per 640x480 mask)")
+    p.add_argument("--recover", metavar="OUT",
+                   help="write the readable rows into a new project folder OUT (decodes every mask)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(run=_check)
 
@@ -82,7 +85,7 @@ def _check(args) -> int:
     if args.recover:
         report, copied = recover_project(args.dir, args.recover)
     else:
-        report, copied = check_project(args.dir), None
+        report, copied = check_project(args.dir, decode_masks=args.masks), None
     if args.json:
         print(json.dumps({**report.to_dict(), **({"recovered": copied} if copied is not None else {})}, indent=2))
     else:

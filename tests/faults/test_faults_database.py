@@ -22,6 +22,7 @@ from app.cli import main
 from concurrent_writers import race
 from fault_mounts import fill_disk, read_only, small_disk
 from labeled_project import make_project
+from labeling import masks
 from labeling.project import Project
 from labeling.splits import SplitPlan, plan_split, save_split
 from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture: the app's settings stay in tmp_path)
@@ -269,17 +270,26 @@ def test_damaged_pages_give_a_clear_error_and_check_recovers_the_rest(project, t
         assert added.id > max(originals)
 
 
-def test_check_finds_masks_that_do_not_decode(project, capsys):
-    assert barnlab(capsys, "check", project)[0] == 0
+def test_check_finds_masks_that_are_not_valid(project, tmp_path, capsys):
+    """A compressed RLE of garbage (area 30.8 M px on a 96x128 frame) is found from its area; uncompressed
+    counts that do not add up to the frame only by decoding (--masks, and always by --recover)."""
+    assert barnlab(capsys, "check", project, "--masks")[0] == 0
     db = sqlite3.connect(project / DB)
-    db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, created, updated)"
-               " VALUES (1, 1, ?, 30800000, 'imported', 0, 0)", (json.dumps({"size": [96, 128],
-                                                                              "counts": "!!!!garbage~~~~"}),))
-    bad = db.execute("SELECT max(id) FROM annotations").fetchone()[0]
+    bad = []
+    for counts in ("!!!!garbage~~~~", [10, 20]):
+        rle = {"size": [96, 128], "counts": counts}
+        bad.append(db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, created, updated)"
+                              " VALUES (1, 1, ?, ?, 'imported', 0, 0)", (json.dumps(rle), masks.area(rle))).lastrowid)
     db.commit()
     db.close()
     rc, out, _ = barnlab(capsys, "check", project, "--json")
-    assert rc == 1 and json.loads(out)["bad_masks"] == [bad]
+    assert rc == 1 and json.loads(out)["bad_masks"] == bad[:1]
+    rc, out, _ = barnlab(capsys, "check", project, "--json", "--masks")
+    assert rc == 1 and json.loads(out)["bad_masks"] == bad
+    barnlab(capsys, "check", project, "--recover", tmp_path / "recovered")
+    with Project.open(tmp_path / "recovered") as recovered:
+        assert not {a.id for a in recovered.annotations()} & set(bad)
+        assert len(recovered.annotations()) == annotation_count(project) - 2
 
 
 # ----- several writers at once ---------------------------------------------------------------------
