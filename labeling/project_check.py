@@ -46,6 +46,7 @@ class CheckReport:
     problems: list[str] = field(default_factory=list)
     tables: dict[str, TableRows] = field(default_factory=dict)
     bad_masks: list[int] = field(default_factory=list)  # ids of annotations whose mask is not valid
+    last_annotation_id: int = 0  # the largest annotation id ever handed out, as far as it can be read
 
     @property
     def healthy(self) -> bool:
@@ -85,6 +86,7 @@ def check_project(folder: str | Path, decode_masks: bool = False) -> CheckReport
             if not table.complete:
                 report.problems.append(f"table {name}: rows on damaged pages cannot be read")
         report.bad_masks = _bad_masks(report.tables, decode_masks)
+        report.last_annotation_id = _last_annotation_id(db.connection, report.tables["annotations"])
         if report.bad_masks:
             report.problems.append(f"{len(report.bad_masks)} annotations hold masks that are not valid (ids "
                                    + ", ".join(map(str, report.bad_masks[:SHOWN]))
@@ -126,6 +128,10 @@ def recover_project(folder: str | Path, out: str | Path) -> tuple[CheckReport, d
                            rows)
             kept[name] = {row[0] for row in rows} if "id" in columns else set()
             copied[name] = len(rows)
+        # ids of lost annotations are not handed out again either
+        last = report.last_annotation_id
+        if not db.execute("UPDATE sqlite_sequence SET seq = max(seq, ?) WHERE name = 'annotations'", (last,)).rowcount:
+            db.execute("INSERT INTO sqlite_sequence (name, seq) VALUES ('annotations', ?)", (last,))
 
     create_database(out, fill)
     return report, copied
@@ -176,6 +182,14 @@ def _readable_rows(db: sqlite3.Connection, name: str) -> TableRows:
             if row is not None:
                 rows[rowid] = row[1:]
     return TableRows(name, columns, dict(sorted(rows.items())), False)
+
+
+def _last_annotation_id(db: sqlite3.Connection, annotations: TableRows) -> int:
+    try:
+        row = db.execute("SELECT seq FROM sqlite_sequence WHERE name = 'annotations'").fetchone()
+    except sqlite3.DatabaseError:
+        row = None
+    return max([row[0] if row else 0, *annotations.rows])
 
 
 def _bad_masks(tables: dict[str, TableRows], decode: bool) -> list[int]:

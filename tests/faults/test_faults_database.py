@@ -240,7 +240,7 @@ def damage(path: Path, page: int) -> None:
 def test_damaged_pages_give_a_clear_error_and_check_recovers_the_rest(project, tmp_path, capsys):
     with Project.open(project) as opened:
         originals = {a.id: a for a in opened.annotations()}
-    damage(project / DB, leaf_pages(project / DB, "annotations")[1])
+    damage(project / DB, leaf_pages(project / DB, "annotations")[-1])  # the newest annotations
     damaged = (project / DB).read_bytes()
     for command in (["info"], ["export", tmp_path / "out", "--format", "coco"], ["splits", "--show", "s"]):
         rc, _, err = barnlab(capsys, command[0], project, *command[1:])
@@ -267,7 +267,7 @@ def test_damaged_pages_give_a_clear_error_and_check_recovers_the_rest(project, t
         run = recovered.run("a")
         assert run.load(3).color.shape == (96, 128, 3)  # frames are found in the damaged project's folder
         added = recovered.add_annotation("a", 0, "cow", np.eye(96, 128, dtype=bool), "manual")
-        assert added.id > max(originals)
+        assert added.id == max(originals) + 1  # no id of a lost annotation is handed out again
 
 
 def test_check_finds_masks_that_are_not_valid(project, tmp_path, capsys):
