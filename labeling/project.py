@@ -4,7 +4,10 @@ Every user edit is one transaction, so a crash loses nothing that was reported
 as saved. Several processes may open one project at once: SQLite's WAL mode
 gives them safe shared access (readers never block, writers wait their turn).
 Frames are referenced by path; paths inside the project folder are stored
-relative to it so a project folder can be moved.
+relative to it so a project folder can be moved. Finding, creating and
+migrating the database is :mod:`labeling.project_schema`; every statement goes
+through :mod:`labeling.project_database`, which turns sqlite failures into
+clear errors.
 """
 
 from __future__ import annotations

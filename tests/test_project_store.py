@@ -13,7 +13,7 @@ import pytest
 
 from labeling import project as store
 from labeling import project_schema as schema
-from labeling.errors import InputError
+from labeling.errors import BarnlabError, InputError
 from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
 
@@ -235,3 +235,11 @@ def test_not_a_project(tmp_path: Path) -> None:
     (tmp_path / "barnlab.sqlite").write_bytes(b"this is not sqlite" * 100)
     with pytest.raises(InputError, match=r"is not a barnlab database \(not an SQLite file\)"):
         Project.open(tmp_path)
+
+
+def test_renaming_a_class_to_a_taken_name_is_refused(tmp_path: Path) -> None:
+    with Project.open(make_project(tmp_path / "project")) as project:
+        with pytest.raises(BarnlabError, match="a class named 'cow' already exists"):
+            project.update_class("silage", new_name="cow", color="#000000")
+        assert [(c.name, c.color) for c in project.classes()] == [("cow", "#e6194b"), ("silage", "#3cb44b")]
+        assert project.update_class("silage", new_name="silage", priority=5).priority == 5  # its own name is fine
