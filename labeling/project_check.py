@@ -114,19 +114,22 @@ def recover_project(folder: str | Path, out: str | Path) -> tuple[CheckReport, d
     copied: dict[str, int] = {}
 
     def fill(db: Database) -> None:
-        kept: dict[str, set[int]] = {}
+        kept: dict[str, set[int]] = {}  # ids copied, per table
+        bad = set(report.bad_masks)
         for name in TABLES:
             table = report.tables[name]
             target = [row[1] for row in db.execute(f"PRAGMA table_info({name})").fetchall()]
-            columns = [c for c in table.columns if c in target]
-            parents = [(row[3], row[2]) for row in db.execute(f"PRAGMA foreign_key_list({name})").fetchall()]
-            rows = [row for rowid, row in table.rows.items()
-                    if all(row[table.columns.index(c)] in kept[p] for c, p in parents)
-                    and not (name == "annotations" and row[0] in report.bad_masks)]
-            rows = [[_absolute(folder, name, c, row[table.columns.index(c)]) for c in columns] for row in rows]
+            columns = [c for c in table.columns if c in target]  # an older schema's columns; new ones get defaults
+            parents = [(table.columns.index(row[3]), row[2])  # (column, parent table) of each foreign key
+                       for row in db.execute(f"PRAGMA foreign_key_list({name})").fetchall()]
+            ids = [table.columns.index("id")] if "id" in table.columns else []
+            rows = [row for row in table.rows.values()
+                    if all(row[i] in kept[parent] for i, parent in parents)
+                    and not (name == "annotations" and row[ids[0]] in bad)]
             db.executemany(f"INSERT INTO {name} ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})",
-                           rows)
-            kept[name] = {row[0] for row in rows} if "id" in columns else set()
+                           [[_absolute(folder, name, c, row[table.columns.index(c)]) for c in columns]
+                            for row in rows])
+            kept[name] = {row[i] for row in rows for i in ids}
             copied[name] = len(rows)
         # ids of lost annotations are not handed out again either
         last = report.last_annotation_id
