@@ -1,8 +1,9 @@
 """``export(project, out, format)``: a COCO or semantic training set, written atomically with a manifest.
 
-``manifest.json`` holds the format, the split's name, parameters and seed, the
+``manifest.json`` holds ``"tool": "barnlab-export"``, the format, the split's name, parameters and seed, the
 class table, counts, and ``content_hash``: sha256 over every other file of the
-export (see :func:`labeling.export_folder.content_hash`).
+export (see :func:`labeling.export_folder.content_hash`). Where an export may
+be written is :func:`labeling.export_guard.check_target`'s call.
 """
 
 from __future__ import annotations
@@ -12,13 +13,15 @@ from collections import Counter
 from pathlib import Path
 
 from labeling import export_coco, export_semantic
+from labeling.atomic import atomic_folder
 from labeling.compositing import class_table
 from labeling.errors import BarnlabError
-from labeling.export_folder import export_folder, write_manifest
+from labeling.export_folder import FORMAT_NAMES, write_manifest
+from labeling.export_guard import check_target, protected_paths
 from labeling.export_set import collect
 from labeling.progress import Progress, silent
 
-FORMATS = {"coco": export_coco.write, "semantic": export_semantic.write}
+FORMATS = dict(zip(FORMAT_NAMES, (export_coco.write, export_semantic.write)))
 
 
 def export(project, out_dir: str | Path, format: str = "coco", split: str | None = None, force: bool = False,
@@ -27,15 +30,16 @@ def export(project, out_dir: str | Path, format: str = "coco", split: str | None
 
     Nothing is left behind on error or cancellation (``progress`` raising
     :class:`labeling.errors.Cancelled`); an existing non-empty ``out_dir`` is
-    replaced only with ``force``.
+    replaced only with ``force`` and only if it is an earlier export.
     """
     if format not in FORMATS:
         raise BarnlabError(f"unknown export format {format!r}; use one of {', '.join(FORMATS)}")
     progress(0, 1, "reading project")
+    out = check_target(out_dir, protected_paths(project), force, progress)
     export_set = collect(project, split)
     if not export_set.frames:
         raise BarnlabError(f"{project.folder}: nothing to export, no frame has an annotation")
-    with export_folder(Path(out_dir), force, protect=project.folder) as folder:
+    with atomic_folder(out) as folder:
         files = FORMATS[format](export_set, folder, progress)
         per_class = Counter(a.class_name for f in export_set.frames for a in f.annotations)
         params = export_set.split_params

@@ -1,39 +1,21 @@
-"""Writing an export folder: atomically (temporary sibling, then rename), with a hashed manifest."""
+"""The files of an export folder: linked images, the content hash and ``manifest.json``."""
 
 from __future__ import annotations
 
 import hashlib
-import os
-import shutil
 import json
+import os
+import re
+import shutil
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
-from labeling.atomic import atomic_folder
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 
 MANIFEST = "manifest.json"
-
-
-@contextmanager
-def export_folder(out: Path, force: bool = False, protect: Path | None = None) -> Iterator[Path]:
-    """Yield a temporary sibling of ``out`` to fill; on success it becomes ``out``, on any error it is removed.
-
-    An existing non-empty ``out`` is refused unless ``force``; ``protect`` (the
-    project folder) may never be replaced or lie inside ``out``.
-    """
-    out = Path(out).expanduser().resolve()
-    if out.exists() and not out.is_dir():
-        raise InputError(out, "exists and is a file; choose a folder for the export")
-    if protect is not None and (out == protect.resolve() or out in protect.resolve().parents):
-        raise InputError(out, "holds the project; export to another folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise InputError(out, "exists and is not empty; pass --force to replace it")
-    with atomic_folder(out) as temp:
-        yield temp
+TOOL = "barnlab-export"  # manifest["tool"] of every export
+FORMAT_NAMES = ("coco", "semantic")
 
 
 def place_file(source: Path, target: Path) -> None:
@@ -47,7 +29,7 @@ def place_file(source: Path, target: Path) -> None:
         shutil.copyfile(source, target)
 
 
-def content_hash(folder: Path, progress: Progress = silent) -> str:
+def content_hash(folder: Path, progress: Progress = silent, text: str = "hashing") -> str:
     """sha256 over every file but the manifest, in sorted relative-path order: path, NUL, sha256 of its bytes.
 
     Files are hashed on a few threads (hashlib releases the GIL); the result does not depend on their number.
@@ -57,23 +39,47 @@ def content_hash(folder: Path, progress: Progress = silent) -> str:
     digest = hashlib.sha256()
     pool = ThreadPoolExecutor(min(4, os.cpu_count() or 1))
     try:
-        for done, (name, file_digest) in enumerate(zip(names, pool.map(lambda n: _file_digest(folder / n), names))):
-            progress(done, len(names), "hashing")
+        for done, (name, file_digest) in enumerate(zip(names, pool.map(lambda n: _file_digest(folder, n), names))):
+            progress(done, len(names), text)
             digest.update(name.encode() + b"\0" + file_digest)
     finally:
         pool.shutdown(cancel_futures=True)
-    progress(len(names), len(names), "hashing")
+    progress(len(names), len(names), text)
     return digest.hexdigest()
 
 
-def _file_digest(path: Path) -> bytes:
-    with open(path, "rb") as f:
+def _file_digest(folder: Path, name: str) -> bytes:
+    with open(folder / name, "rb") as f:
         return hashlib.file_digest(f, "sha256").digest()
 
 
 def write_manifest(folder: Path, manifest: dict, progress: Progress = silent) -> dict:
-    """Add the content hash to ``manifest`` and write it as ``manifest.json``; returns the written dict."""
-    manifest = {**manifest, "content_hash": content_hash(folder, progress)}
+    """Mark ``manifest`` as barnlab's, add the content hash and write it as ``manifest.json``; returns it."""
+    manifest = {"tool": TOOL, **manifest, "content_hash": content_hash(folder, progress)}
     with open(folder / MANIFEST, "w", encoding="utf-8") as f:
         json.dump(manifest, f, indent=2)
     return manifest
+
+
+def read_manifest(folder: Path) -> dict:
+    """The manifest of the barnlab export ``folder``, or InputError saying why it is none.
+
+    Manifests written before the ``tool`` mark are recognised by their format and content hash.
+    """
+    path = folder / MANIFEST
+    if not path.is_file():
+        raise InputError(folder, f"is not a barnlab export (it has no {MANIFEST})")
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(folder, f"is not a barnlab export ({MANIFEST} is not readable JSON: {exc})") from None
+    if not isinstance(manifest, dict) or not _is_barnlab(manifest):
+        raise InputError(folder, f"is not a barnlab export ({MANIFEST} is not one barnlab wrote)")
+    return manifest
+
+
+def _is_barnlab(manifest: dict) -> bool:
+    digest = manifest.get("content_hash")
+    marked = manifest.get("tool") == TOOL or ("tool" not in manifest and isinstance(manifest.get("counts"), dict))
+    return (marked and manifest.get("format") in FORMAT_NAMES and isinstance(digest, str)
+            and re.fullmatch(r"[0-9a-f]{64}", digest) is not None)

@@ -150,11 +150,14 @@ def test_failure_or_cancel_mid_export_leaves_no_folder(project, tmp_path):
     (tmp_path / "out" / "keep.txt").write_text("old")
     with pytest.raises(InputError, match="not empty"):
         export(project, tmp_path / "out", "coco")
+    (tmp_path / "out" / "keep.txt").unlink()
+    earlier = export(project, tmp_path / "out", "semantic")
     with pytest.raises(Cancelled):
         export(project, tmp_path / "out", "coco", force=True, progress=_cancel_at("hashing", 5))
-    assert [p.name for p in tmp_path.iterdir()] == ["out"] and (tmp_path / "out" / "keep.txt").read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+    assert json.loads((tmp_path / "out" / "manifest.json").read_text()) == earlier
     export(project, tmp_path / "out", "coco", force=True)
-    assert not (tmp_path / "out" / "keep.txt").exists() and (tmp_path / "out" / "manifest.json").is_file()
+    assert not (tmp_path / "out" / "runs").exists() and (tmp_path / "out" / "annotations.json").is_file()
     with pytest.raises(InputError, match="holds the project"):
         export(project, project.folder.parent, "coco", force=True)
 

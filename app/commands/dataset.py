@@ -37,7 +37,7 @@ def register(sub) -> None:
     p.add_argument("out", help="export folder (created; must be empty unless --force)")
     p.add_argument("--format", choices=("coco", "semantic"), required=True)
     p.add_argument("--split", metavar="NAME", help="stored split to write per fold and role")
-    p.add_argument("--force", action="store_true", help="replace an existing non-empty OUT")
+    p.add_argument("--force", action="store_true", help="replace OUT if it is an unchanged earlier export")
     p.set_defaults(run=_export)
 
     p = sub.add_parser("import-coco", help="import masks from a COCO instances JSON (CVAT, other tools)")
