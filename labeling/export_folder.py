@@ -11,6 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from labeling.errors import InputError
+from labeling.export_lists import is_list, relative_text
 from labeling.progress import Progress, silent
 
 MANIFEST = "manifest.json"
@@ -32,7 +33,9 @@ def place_file(source: Path, target: Path) -> None:
 def content_hash(folder: Path, progress: Progress = silent, text: str = "hashing") -> str:
     """sha256 over every file but the manifest, in sorted relative-path order: path, NUL, sha256 of its bytes.
 
-    Files are hashed on a few threads (hashlib releases the GIL); the result does not depend on their number.
+    Image lists are hashed in their relative form (:func:`labeling.export_lists.relative_text`), so the
+    hash does not depend on the path mode or the root they were written under. Files are hashed on a
+    few threads (hashlib releases the GIL); the result does not depend on their number.
     """
     names = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
     names = [n for n in names if n != MANIFEST]
@@ -49,6 +52,8 @@ def content_hash(folder: Path, progress: Progress = silent, text: str = "hashing
 
 
 def _file_digest(folder: Path, name: str) -> bytes:
+    if is_list(name):
+        return hashlib.sha256(relative_text((folder / name).read_bytes())).digest()
     with open(folder / name, "rb") as f:
         return hashlib.file_digest(f, "sha256").digest()
 

@@ -3,8 +3,9 @@
 ``runs/<run>/images/<frame>.png`` (colour; ``<frame>`` is the frame index,
 six digits), ``runs/<run>/masks/<frame>.png`` (uint8 class indices composited
 by class priority, 0 = background, as a palette PNG), ``folds/<i>/train.txt``
-and ``folds/<i>/eval.txt`` listing image paths relative to the export folder,
-``test.txt`` (without a split: ``all.txt``) and ``classes.json``.
+and ``folds/<i>/eval.txt`` listing image paths (absolute, under the export's
+final folder, or relative to it: :mod:`labeling.export_lists`), ``test.txt``
+(without a split: ``all.txt``) and ``classes.json``.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 
 from labeling.compositing import class_table, label_map, palette
 from labeling.export_folder import place_file
+from labeling.export_lists import list_line
 from labeling.export_set import ExportFrame, ExportPart, ExportSet
 from labeling.progress import Progress, silent
 from labeling.run import read_color
@@ -35,8 +37,8 @@ def mask_name(frame: ExportFrame) -> str:
     return f"runs/{frame.run}/masks/{frame.index:06d}.png"
 
 
-def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
-    """Write the semantic export into ``folder``; returns counts for the manifest."""
+def write(export: ExportSet, folder: Path, progress: Progress = silent, root: Path | None = None) -> dict:
+    """Write the semantic export into ``folder``, listing images under ``root`` (None: relative); returns counts."""
     colours = palette(export.classes)[: len(export.classes) + 1].tobytes()
     for done, frame in enumerate(export.frames):
         progress(done, len(export.frames), "images and masks")
@@ -46,7 +48,7 @@ def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
     progress(len(export.frames), len(export.frames), "images and masks")
     counts = {}
     for part in export.parts:
-        lines = [image_name(f) + "\n" for f in part.frames]
+        lines = [list_line(image_name(f), root) + "\n" for f in part.frames]
         path = folder / list_file(part)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text("".join(lines), encoding="utf-8")

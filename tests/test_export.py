@@ -96,9 +96,10 @@ def test_semantic_export_composites_masks_by_priority(project, tmp_path):
     roles = project.split_roles("cv")
     for fold in range(3):
         for role, name in (("train", "train.txt"), ("val", "eval.txt")):
-            listed = (out / "folds" / str(fold) / name).read_text().split()
-            assert listed == [f"runs/{r}/images/{i:06d}.png" for f, r, i, x in roles if f == fold and x == role]
-            assert all((out / p).is_file() for p in listed)
+            listed = (out / "folds" / str(fold) / name).read_text().splitlines()
+            assert listed == [(out.resolve() / f"runs/{r}/images/{i:06d}.png").as_posix()
+                              for f, r, i, x in roles if f == fold and x == role]
+            assert all(Path(p).is_file() for p in listed)
     assert overlapping > 100
     assert len((out / "test.txt").read_text().split()) == len({i for f, r, i, x in roles if x == "test"})
     table = json.loads((out / "classes.json").read_text())
@@ -122,16 +123,23 @@ def test_label_map_follows_changed_priorities():
 
 
 def test_manifest_hash_covers_every_written_file(project, tmp_path):
+    """Image lists are hashed with the export's root taken off their lines: the hash is the export's, not its place's."""
     manifest = export(project, tmp_path / "out", "semantic")
     out = tmp_path / "out"
     digest = hashlib.sha256()
     for name in sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()):
+        data = (out / name).read_bytes()
+        if name.endswith(".txt"):
+            assert data.startswith(out.resolve().as_posix().encode() + b"/runs/")
+            data = data.replace(out.resolve().as_posix().encode() + b"/", b"")
         if name != "manifest.json":
-            digest.update(name.encode() + b"\0" + hashlib.sha256((out / name).read_bytes()).digest())
+            digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     assert json.loads((out / "manifest.json").read_text())["content_hash"] == digest.hexdigest()
     assert manifest["content_hash"] == digest.hexdigest()
-    again = export(project, tmp_path / "again", "semantic")
+    again = export(project, tmp_path / "again", "semantic", paths="relative")
     assert again["content_hash"] == manifest["content_hash"]  # same project, same bytes
+    assert (manifest["paths"], manifest["root"]) == ("absolute", out.resolve().as_posix())
+    assert (again["paths"], again["root"]) == ("relative", None) and manifest["tool"] == "barnlab-export"
 
 
 def _cancel_at(stage: str, after: int = 0):

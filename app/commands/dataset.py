@@ -1,4 +1,4 @@
-"""`barnlab split`, `splits`, `export` and `import-coco`: leak-free splits and training-set files."""
+"""`barnlab split`, `splits`, `export`, `export-paths` and `import-coco`: leak-free splits and training-set files."""
 
 from __future__ import annotations
 
@@ -37,8 +37,18 @@ def register(sub) -> None:
     p.add_argument("out", help="export folder (created; must be empty unless --force)")
     p.add_argument("--format", choices=("coco", "semantic"), required=True)
     p.add_argument("--split", metavar="NAME", help="stored split to write per fold and role")
+    p.add_argument("--paths", choices=("absolute", "relative"),
+                   help="semantic: list images by absolute path (default; loads from any working directory) "
+                        "or relative to OUT (movable)")
     p.add_argument("--force", action="store_true", help="replace OUT if it is an unchanged earlier export")
     p.set_defaults(run=_export)
+
+    p = sub.add_parser("export-paths", help="rewrite a semantic export's image lists after moving it")
+    p.add_argument("out", help="export folder, where it lies now")
+    p.add_argument("--root", metavar="DIR", help="write absolute paths under DIR instead of OUT (where another "
+                                                  "machine mounts the export)")
+    p.add_argument("--paths", choices=("absolute", "relative"), help="switch the path mode (default: keep it)")
+    p.set_defaults(run=_export_paths)
 
     p = sub.add_parser("import-coco", help="import masks from a COCO instances JSON (CVAT, other tools)")
     p.add_argument("dir", help="project folder")
@@ -125,14 +135,25 @@ def _export(args) -> int:
     from labeling.project import Project
 
     with Project.open(args.dir) as project:
-        manifest = export(project, args.out, args.format, args.split, args.force, ProgressBar("export"))
+        manifest = export(project, args.out, args.format, args.split, args.force, ProgressBar("export"), args.paths)
     counts = manifest["counts"]
     per_class = ", ".join(f"{n} {c}" for n, c in counts["annotations"].items())
     print(f"exported {counts['frames']} frames ({per_class}) as {args.format} to {args.out}")
+    if manifest.get("paths"):
+        print(f"image lists hold {manifest['paths']} paths")
     print(f"content hash {manifest['content_hash']}")
     if counts["annotated_frames_not_in_split"]:
         print(f"warning: {counts['annotated_frames_not_in_split']} annotated frames are not in split "
               f"{args.split!r} (annotated after it was planned); plan it again to include them")
+    return 0
+
+
+def _export_paths(args) -> int:
+    from labeling.export_paths import rebase_export
+
+    manifest = rebase_export(args.out, args.root, args.paths)
+    where = f"absolute under {manifest['root']}" if manifest["root"] else f"relative to {args.out}"
+    print(f"image lists of {args.out} now list paths {where}")
     return 0
 
 
