@@ -15,11 +15,14 @@ from app.error_dialog import show_error
 from app.workers import Task, TaskRunner
 from labeling.errors import BarnlabError, Cancelled
 from labeling.export import FORMATS, export
+from labeling.export_lists import PATH_MODES
 from labeling.import_coco import ImportReport, import_coco
 from labeling.project import Project
 from labeling.splits import MODES, SplitPlan, plan_split, save_split
 
 FORMAT_TEXT = {"coco": "COCO instances JSON, RLE masks", "semantic": "class-index PNG masks + fold lists"}
+PATHS_TEXT = {"absolute": "absolute: the lists load from any working folder",
+              "relative": "relative to the export folder: movable"}
 MODE_TEXT = {
     "blocks": "Each run's annotated frames are cut into contiguous temporal blocks; in every fold one block per run "
               "is validation, and frames within the buffer of it are left out of training.",
@@ -257,11 +260,22 @@ class ExportDialog(TaskDialog):
             self.split.setCurrentIndex(max(0, self.split.findData(split)))
         self.out = QLineEdit()
         self.out.setPlaceholderText("a new or empty folder")
-        self.force = QCheckBox("replace the folder if it is not empty")
+        self.paths = QComboBox()
+        for key in PATH_MODES:
+            self.paths.addItem(PATHS_TEXT[key], key)
+        self.paths.setToolTip("How folds/<i>/train.txt and the other lists name the images (semantic format)")
+        self.force = QCheckBox("replace the folder if it is an earlier export")
         self.form.addRow("&Format", self.format)
+        self.form.addRow("Image &paths", self.paths)
         self.form.addRow("&Split", self.split)
         self.form.addRow("&Output folder", _path_row(self.out, self._browse))
         self.form.addRow("", self.force)
+        self.format.currentIndexChanged.connect(self._show_paths)
+        self._show_paths()
+
+    def _show_paths(self) -> None:
+        """The path mode belongs to the semantic format's image lists only."""
+        self.form.setRowVisible(self.paths, self.format.currentData() == "semantic")
 
     def _browse(self) -> None:
         path = QFileDialog.getExistingDirectory(self, "Export into folder")
@@ -274,10 +288,11 @@ class ExportDialog(TaskDialog):
             raise BarnlabError("choose an output folder for the export")
         folder, fmt, split = self.folder, self.format.currentData(), self.split.currentData()
         force = self.force.isChecked()
+        paths = self.paths.currentData() if fmt == "semantic" else None
 
         def run(progress):
             with Project.open(folder) as project:
-                return export(project, Path(out).expanduser(), fmt, split, force, progress)
+                return export(project, Path(out).expanduser(), fmt, split, force, progress, paths)
 
         return run
 
@@ -285,7 +300,8 @@ class ExportDialog(TaskDialog):
         counts = manifest["counts"]
         annotations = sum(counts["annotations"].values())
         return (f"Exported {counts['frames']} frames, {annotations} annotations "
-                f"({manifest['format']}, split {manifest['split'] or 'none'}) to {self.out.text().strip()}")
+                f"({manifest['format']}{', ' + manifest['paths'] + ' paths' if manifest.get('paths') else ''}, "
+                f"split {manifest['split'] or 'none'}) to {self.out.text().strip()}")
 
 
 class ImportCocoDialog(TaskDialog):

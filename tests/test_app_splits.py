@@ -170,18 +170,40 @@ def test_export_dialog_writes_the_folder_with_its_manifest(qtbot, project, tmp_p
     assert dialog.go.isEnabled() and not dialog.stop.isEnabled()
 
 
+def test_export_dialog_offers_the_path_mode_for_semantic_and_refuses_to_replace_the_project(
+        qtbot, project, tmp_path, warnings_shown):
+    dialog = ExportDialog(project)
+    qtbot.addWidget(dialog)
+    dialog.show()
+    assert not dialog.paths.isVisible()  # coco lists no image paths
+    dialog.format.setCurrentIndex(dialog.format.findData("semantic"))
+    assert dialog.paths.isVisible() and dialog.paths.currentData() == "absolute"
+    dialog.paths.setCurrentIndex(dialog.paths.findData("relative"))
+    dialog.out.setText(str(tmp_path / "semantic"))
+    with qtbot.waitSignal(dialog.finishedWork, timeout=20000):
+        dialog.go.click()
+    assert json.loads((tmp_path / "semantic" / "manifest.json").read_text())["paths"] == "relative"
+    assert (tmp_path / "semantic" / "all.txt").read_text().startswith("runs/")
+    assert "semantic, relative paths" in dialog.status.text()
+    frames = project.folder / "frames"
+    before = sorted(p.name for p in frames.rglob("*"))
+    dialog.out.setText(str(frames))
+    dialog.force.setChecked(True)
+    run_dialog(qtbot, dialog)
+    assert len(warnings_shown) == 1 and f"{frames}: lies inside the project ({project.folder})" in warnings_shown[0]
+    assert sorted(p.name for p in frames.rglob("*")) == before
+
+
 def test_a_cancelled_export_leaves_nothing_on_disk(qtbot, project, tmp_path, monkeypatch):
     reached, release = threading.Event(), threading.Event()
 
-    def paused_export(*args, **kwargs):  # test double: the real export, held at its first progress report
-        progress = args[-1]
-
-        def held(done, total, text=""):
+    def paused_export(project, out, fmt, split, force, progress, paths):  # test double: the real export,
+        def held(done, total, text=""):                                  # held at its first progress report
             reached.set()
             release.wait(10)
             progress(done, total, text)
 
-        return export(*args[:-1], held)
+        return export(project, out, fmt, split, force, held, paths)
 
     monkeypatch.setattr(dataset_dialogs, "export", paused_export)
     dialog = ExportDialog(project)
