@@ -42,8 +42,8 @@ def export(project, out_dir: str | Path, format: str = "coco", split: str | None
         raise BarnlabError(f"--paths applies to the semantic format only, not to {format}")
     if paths is not None and paths not in PATH_MODES:
         raise BarnlabError(f"unknown path mode {paths!r}; use one of {', '.join(PATH_MODES)}")
-    progress(0, 1, "reading project")
     out = check_target(out_dir, protected_paths(project), force, progress)
+    progress(0, 1, "reading project")
     export_set = collect(project, split)
     if not export_set.frames:
         raise BarnlabError(f"{project.folder}: nothing to export, no frame has an annotation")

@@ -16,6 +16,7 @@ from labeling.errors import InputError
 from labeling.export_folder import MANIFEST, content_hash, read_manifest
 from labeling.progress import Progress, silent
 
+RELATIONS = ("is", "holds", "lies inside")
 REPLACEABLE = "--force replaces only an unchanged earlier barnlab export or an empty folder"
 
 
@@ -39,17 +40,22 @@ def check_target(out: str | Path, protected: list[tuple[Path, str]], force: bool
     out = Path(out).expanduser().resolve()
     if out.exists() and not out.is_dir():
         raise InputError(out, "exists and is a file; choose a folder for the export")
-    for path, what in protected:
-        relation = ("is" if out == path else "holds" if path.is_relative_to(out)
-                    else "lies inside" if out.is_relative_to(path) else None)
-        if relation:
-            where = "" if out == path else f" ({path})"
-            raise InputError(out, f"{relation} {what}{where}; export to a folder outside projects and recordings")
+    clashes = [(relation, path, what) for path, what in protected for relation in [_relation(out, path)] if relation]
+    if clashes:  # the closest one: "is the source of run 'demo'" before "lies inside the project"
+        relation, path, what = min(clashes, key=lambda clash: RELATIONS.index(clash[0]))
+        where = "" if out == path else f" ({path})"
+        raise InputError(out, f"{relation} {what}{where}; export to a folder outside projects and recordings")
     if out.is_dir() and any(out.iterdir()):
         if not force:
             raise InputError(out, "exists and is not empty; pass --force to replace it")
         _check_replaceable(out, progress)
     return out
+
+
+def _relation(out: Path, path: Path) -> str | None:
+    if out == path:
+        return "is"
+    return "holds" if path.is_relative_to(out) else "lies inside" if out.is_relative_to(path) else None
 
 
 def _check_replaceable(out: Path, progress: Progress) -> None:

@@ -170,7 +170,7 @@ def test_export_dialog_writes_the_folder_with_its_manifest(qtbot, project, tmp_p
     assert dialog.go.isEnabled() and not dialog.stop.isEnabled()
 
 
-def test_export_dialog_offers_the_path_mode_for_semantic_and_refuses_to_replace_the_project(
+def test_export_dialog_offers_the_path_mode_for_semantic_and_refuses_to_replace_frames(
         qtbot, project, tmp_path, warnings_shown):
     dialog = ExportDialog(project)
     qtbot.addWidget(dialog)
@@ -190,7 +190,7 @@ def test_export_dialog_offers_the_path_mode_for_semantic_and_refuses_to_replace_
     dialog.out.setText(str(frames))
     dialog.force.setChecked(True)
     run_dialog(qtbot, dialog)
-    assert len(warnings_shown) == 1 and f"{frames}: lies inside the project ({project.folder})" in warnings_shown[0]
+    assert len(warnings_shown) == 1 and f"{frames}: holds a frames folder of run 'morning'" in warnings_shown[0]
     assert sorted(p.name for p in frames.rglob("*")) == before
 
 

@@ -71,7 +71,9 @@ def _case(name: str, world: dict[str, Path]) -> tuple[Path, str]:
     if name == "source":
         return source, "is the source of run 'tum'; export to a folder outside projects and recordings"
     if name == "inside source":
-        return source / "rgb", f"lies inside the source of run 'tum' ({source})"
+        return source / "mask", f"lies inside the source of run 'tum' ({source})"
+    if name == "frames in source":
+        return source / "rgb", "is a frames folder of run 'tum'"
     if name == "new folder inside source":
         return source / "export", f"lies inside the source of run 'tum' ({source})"
     if name == "above source":
@@ -81,7 +83,11 @@ def _case(name: str, world: dict[str, Path]) -> tuple[Path, str]:
     if name == "above project":
         return world["root"], f"holds the project ({project})"
     if name == "runs/demo":
-        return project / "runs" / "demo", f"lies inside the project ({project})"
+        return project / "runs" / "demo", "is the source of run 'demo'"
+    if name == "runs/demo/color":
+        return project / "runs" / "demo" / "color", "is a frames folder of run 'demo'"
+    if name == "new folder inside project":
+        return project / "exports", f"lies inside the project ({project})"
     if name == "loose frames":
         return world["loose"], "is a frames folder of run 'loose'"
     link = world["root"] / f"link-{name.replace(' ', '-')}"
@@ -92,8 +98,8 @@ def _case(name: str, world: dict[str, Path]) -> tuple[Path, str]:
     return link, f"holds the source of run 'tum' ({source})"
 
 
-CASES = ["source", "inside source", "new folder inside source", "above source", "project", "above project",
-         "runs/demo", "loose frames", "symlink to source", "symlink above source"]
+CASES = ["source", "inside source", "frames in source", "new folder inside source", "above source", "project", "above project",
+         "runs/demo", "runs/demo/color", "new folder inside project", "loose frames", "symlink to source", "symlink above source"]
 
 
 @pytest.mark.parametrize("via", ["core", "cli"])
@@ -107,7 +113,8 @@ def test_force_never_replaces_or_writes_into_a_project_or_a_recording(world, nam
     message = _export_via(via, world["project"], out, capsys)
     assert message is not None and reason in message
     assert str(out.resolve()) in message  # names the folder (a symlink by what it points at)
-    assert _files(*data) == before and not (world["source"] / "export").exists()
+    assert _files(*data) == before
+    assert not (world["source"] / "export").exists() and not (world["project"] / "exports").exists()
     assert not [p for p in world["root"].rglob(".*tmp*")]  # no staging folder left behind
     with Project.open(world["project"]) as project:
         assert len(project.annotations()) == annotations and project.integrity_check() == "ok"
