@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from labeling.export_lists import PATH_MODES
+
 
 def register(sub) -> None:
     p = sub.add_parser("split", help="plan run-wise temporal train/val folds (with buffers) and store them")
@@ -37,7 +39,7 @@ def register(sub) -> None:
     p.add_argument("out", help="export folder (created; must be empty unless --force)")
     p.add_argument("--format", choices=("coco", "semantic"), required=True)
     p.add_argument("--split", metavar="NAME", help="stored split to write per fold and role")
-    p.add_argument("--paths", choices=("absolute", "relative"),
+    p.add_argument("--paths", choices=PATH_MODES,
                    help="semantic: list images by absolute path (default; loads from any working directory) "
                         "or relative to OUT (movable)")
     p.add_argument("--force", action="store_true", help="replace OUT if it is an unchanged earlier export")
@@ -47,7 +49,7 @@ def register(sub) -> None:
     p.add_argument("out", help="export folder, where it lies now")
     p.add_argument("--root", metavar="DIR", help="write absolute paths under DIR instead of OUT (where another "
                                                   "machine mounts the export)")
-    p.add_argument("--paths", choices=("absolute", "relative"), help="switch the path mode (default: keep it)")
+    p.add_argument("--paths", choices=PATH_MODES, help="switch the path mode (default: keep it)")
     p.set_defaults(run=_export_paths)
 
     p = sub.add_parser("import-coco", help="import masks from a COCO instances JSON (CVAT, other tools)")
