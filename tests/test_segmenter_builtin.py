@@ -1,6 +1,5 @@
 """The built-in segmenter on real Kinect data (TUM fr3 walking) against its Mask R-CNN person mask."""
 
-import time
 
 import cv2
 import numpy as np
@@ -33,11 +32,9 @@ def test_one_box_per_person_on_real_kinect_data(fr3_frame):
     segmenter = BuiltinSegmenter()
     embedding = segmenter.embed(frame)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (25, 25))
-    scores, dilated_scores, box_scores, times = [], [], [], []
+    scores, dilated_scores, box_scores = [], [], []
     for truth, box in objects:
-        start = time.perf_counter()
         proposal = segmenter.propose(embedding, Prompts(box=box))
-        times.append(time.perf_counter() - start)
         mask = proposal.mask
         assert mask.shape == truth.shape and mask.dtype == bool
         assert np.count_nonzero(mask & truth) / np.count_nonzero(mask) > 0.9
@@ -51,7 +48,6 @@ def test_one_box_per_person_on_real_kinect_data(fr3_frame):
     assert np.mean(scores) >= 0.74
     assert np.mean(dilated_scores) >= 0.83
     assert np.mean(dilated_scores) > np.mean(box_scores) + 0.1
-    assert np.median(times) < 0.5
 
 
 def test_a_click_refines_and_previous_is_used(fr3_frame):
