@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
+from app.progress_bar import end_line
 from labeling.errors import BarnlabError
 
 # Modules in app/commands, each with ``register(subparsers)``; listed in help order.
@@ -55,14 +57,40 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or (not argv[0].startswith("-") and argv[0] not in commands):
         argv = ["gui", *argv]
     args = parser.parse_args(argv)
+    _report_notices()
     try:
         return args.run(args) or 0
     except BarnlabError as exc:
-        print(f"barnlab: error: {exc}", file=sys.stderr)
-        return 1
+        return _fail(str(exc))
+    except OSError as exc:  # last resort: a failed file operation that no core function turned into an error
+        from labeling.atomic import os_error_message
+
+        return _fail(os_error_message(exc))
     except KeyboardInterrupt:
+        end_line()
         print("barnlab: interrupted", file=sys.stderr)
         return 130
+
+
+def _fail(message: str) -> int:
+    end_line()
+    print(f"barnlab: error: {message}", file=sys.stderr)
+    return 1
+
+
+class _Notices(logging.Handler):
+    """Prints the core's notices (the ``barnlab`` logger, e.g. stale staging removed) as ``barnlab: ...`` lines."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        end_line()
+        print(f"barnlab: {record.getMessage()}", file=sys.stderr)
+
+
+def _report_notices() -> None:
+    logger = logging.getLogger("barnlab")
+    if not any(isinstance(h, _Notices) for h in logger.handlers):
+        logger.addHandler(_Notices())
+        logger.propagate = False
 
 
 if __name__ == "__main__":

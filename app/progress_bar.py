@@ -9,6 +9,8 @@ import time
 class ProgressBar:
     """Redraws at most ten times a second; prints a final line when ``done == total``."""
 
+    unfinished: "ProgressBar | None" = None  # the bar whose line the cursor is on
+
     def __init__(self, label: str, stream=None, width: int = 30):
         self.label = label
         self.stream = stream or sys.stderr
@@ -29,4 +31,14 @@ class ProgressBar:
         self.stream.write(line.ljust(80))
         if finished:
             self.stream.write("\n")
+        ProgressBar.unfinished = None if finished else self
         self.stream.flush()
+
+
+def end_line() -> None:
+    """End an unfinished progress line, so that what is printed next starts on a line of its own."""
+    bar = ProgressBar.unfinished
+    if bar is not None:
+        ProgressBar.unfinished = None
+        bar.stream.write("\n")
+        bar.stream.flush()

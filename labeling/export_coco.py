@@ -15,6 +15,7 @@ from collections import Counter
 from pathlib import Path
 
 from labeling import masks
+from labeling.atomic import write_text
 from labeling.compositing import class_indices
 from labeling.errors import BarnlabError
 from labeling.export_folder import place_file
@@ -57,7 +58,7 @@ def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
         # Entries are serialised once and shared: a frame is in the train or val file of every fold.
         text = (f'{head[:-1]},"images":[{",".join(images[key] for key in keys)}],'
                 f'"annotations":[{",".join(part_annotations)}]}}')
-        (folder / part_file(part)).write_text(text, encoding="utf-8")
+        write_text(folder / part_file(part), text)
         counts[part_file(part)] = {"images": len(keys), "annotations": len(part_annotations)}
     progress(total, total, "json")
     return counts

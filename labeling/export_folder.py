@@ -5,13 +5,12 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
-import json
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from labeling.atomic import atomic_folder
+from labeling.atomic import atomic_folder, write_json
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 
@@ -74,6 +73,5 @@ def _file_digest(path: Path) -> bytes:
 def write_manifest(folder: Path, manifest: dict, progress: Progress = silent) -> dict:
     """Add the content hash to ``manifest`` and write it as ``manifest.json``; returns the written dict."""
     manifest = {**manifest, "content_hash": content_hash(folder, progress)}
-    with open(folder / MANIFEST, "w", encoding="utf-8") as f:
-        json.dump(manifest, f, indent=2)
+    write_json(folder / MANIFEST, manifest, indent=2)
     return manifest

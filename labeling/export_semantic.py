@@ -9,11 +9,12 @@ and ``folds/<i>/eval.txt`` listing image paths relative to the export folder,
 
 from __future__ import annotations
 
-import json
+import io
 from pathlib import Path
 
 import numpy as np
 
+from labeling.atomic import write_bytes, write_image, write_json, write_text
 from labeling.compositing import class_table, label_map, palette
 from labeling.export_folder import place_file
 from labeling.export_set import ExportFrame, ExportPart, ExportSet
@@ -49,10 +50,10 @@ def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
         lines = [image_name(f) + "\n" for f in part.frames]
         path = folder / list_file(part)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text("".join(lines), encoding="utf-8")
+        write_text(path, "".join(lines))
         counts[list_file(part)] = len(lines)
     table = [{"index": 0, "name": "background", "color": "#000000"}, *class_table(export.classes)]
-    (folder / "classes.json").write_text(json.dumps(table, indent=2), encoding="utf-8")
+    write_json(folder / "classes.json", table, indent=2)
     return counts
 
 
@@ -64,7 +65,7 @@ def _write_image(source: Path, target: Path) -> None:
     import cv2
 
     target.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(target), cv2.cvtColor(read_color(source), cv2.COLOR_RGB2BGR))
+    write_image(target, cv2.cvtColor(read_color(source), cv2.COLOR_RGB2BGR))
 
 
 def write_palette_png(path: Path, labels: np.ndarray, colours: bytes) -> None:
@@ -74,4 +75,6 @@ def write_palette_png(path: Path, labels: np.ndarray, colours: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     image = Image.fromarray(labels)
     image.putpalette(colours)
-    image.save(path, compress_level=1)  # masks are small at any level; level 1 is twice as fast as the default
+    encoded = io.BytesIO()
+    image.save(encoded, format="PNG", compress_level=1)  # masks are small at any level; level 1 is twice as fast
+    write_bytes(path, encoded.getvalue())

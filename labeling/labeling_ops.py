@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from labeling.atomic import atomic_file
+from labeling.atomic import atomic_file, write_image
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.project import Annotation, Project
@@ -69,13 +69,10 @@ def embed_run(project: Project, run: str, segmenter: Segmenter, progress: Progre
 
 def write_mask_png(path: Path, mask: np.ndarray) -> None:
     """Write an H×W bool mask as a uint8 PNG (255 = object) via a temporary file and rename."""
-    import cv2
-
     if path.suffix.lower() != ".png":
         raise InputError(path, "mask file must end in .png")
     with atomic_file(path) as temporary:
-        if not cv2.imwrite(str(temporary), mask.astype(np.uint8) * 255):
-            raise InputError(path, "cannot be written")
+        write_image(temporary, mask.astype(np.uint8) * 255)
 
 
 def _check_inside(prompts: Prompts, w: int, h: int) -> None:

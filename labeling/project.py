@@ -21,6 +21,7 @@ import numpy as np
 from labeling import masks
 from labeling.errors import BarnlabError, InputError
 from labeling.run import FrameRef, Intrinsics, Run
+from labeling.staging import sweep_project
 
 DB_NAME = "barnlab.sqlite"
 CACHE_NAME = "cache"
@@ -196,6 +197,7 @@ class Project:
         folder = Path(folder).expanduser().resolve()
         if not (folder / DB_NAME).is_file():
             raise InputError(folder, f"is not a barnlab project (no {DB_NAME}); create one with `barnlab new`")
+        sweep_project(folder)
         return cls._connect(folder)
 
     @classmethod

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from labeling.atomic import atomic_folder
+from labeling.atomic import atomic_folder, write_image, write_json, write_text
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.run import FrameRef, Run, read_color, read_depth
@@ -205,7 +205,7 @@ def composite_run(run: Run, out: str | Path, config: CompositeConfig = Composite
         shutil.copyfile(run.groundtruth, staging / "groundtruth.txt")
         info = {"source": run.source, "name": run.name, "intrinsics": dataclasses.asdict(k),
                 "depth_scale": run.depth_scale, "config": dataclasses.asdict(config), "coverage": coverage}
-        (staging / INFO_FILE).write_text(json.dumps(info, indent=1))
+        write_json(staging / INFO_FILE, info, indent=1)
     return _moved_run(run, new_refs, staging, out, info)
 
 
@@ -252,8 +252,7 @@ def _composite_frame(run: Run, ref: FrameRef, objects: list[PlacedCow], groundtr
     depth_path = folder / "depth" / ref.depth_path.name
     for path, image in ((color_path, cv2.cvtColor(color, cv2.COLOR_RGB2BGR)), (depth_path, depth),
                         (folder / MASKS_FOLDER / ref.color_path.name, mask.astype(np.uint8) * 255)):
-        if not cv2.imwrite(str(path), image):
-            raise InputError(path, "cannot be written")
+        write_image(path, image)
     return dataclasses.replace(ref, color_path=color_path, depth_path=depth_path)
 
 
@@ -263,9 +262,9 @@ def _write_lists(folder: Path, refs: list[FrameRef]) -> None:
 
     rgb = [f"{stamp(r.timestamp)} rgb/{r.color_path.name}" for r in refs]
     depth = [f"{stamp(r.depth_stamp)} depth/{r.depth_path.name}" for r in refs]
-    (folder / "rgb.txt").write_text("# timestamp filename\n" + "\n".join(rgb) + "\n")
-    (folder / "depth.txt").write_text("# timestamp filename\n" + "\n".join(depth) + "\n")
-    (folder / "associations.txt").write_text("\n".join(f"{a} {b}" for a, b in zip(rgb, depth)) + "\n")
+    write_text(folder / "rgb.txt", "# timestamp filename\n" + "\n".join(rgb) + "\n")
+    write_text(folder / "depth.txt", "# timestamp filename\n" + "\n".join(depth) + "\n")
+    write_text(folder / "associations.txt", "\n".join(f"{a} {b}" for a, b in zip(rgb, depth)) + "\n")
 
 
 def _moved_run(run: Run, refs: list[FrameRef], staging: Path, out: Path, info: dict) -> Run:

@@ -17,8 +17,9 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from labeling.atomic import atomic_folder
+from labeling.atomic import atomic_folder, write_json
 from labeling.errors import InputError
+from reconstruction.ply import check_ply, write_ply
 from reconstruction.tracker import TrackingResult, extract_mesh, extract_points
 from reconstruction.trajectory import Trajectory, read_tum, write_tum
 
@@ -45,27 +46,20 @@ def status_document(result: TrackingResult, run: str, mask_sources: list[str]) -
 
 
 def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sources: list[str]) -> Path:
-    """Write the four result files into ``folder`` atomically (replacing an older result there)."""
-    import open3d as o3d
+    """Write the four result files into ``folder`` atomically (replacing an older result there).
 
+    Each file is verified (PLY counts and sizes read back); a failed write raises
+    WriteError and leaves the older result as it was.
+    """
     folder = Path(folder)
     with atomic_folder(folder) as staging:
         write_tum(staging / "trajectory.tum", result.trajectory())
-        (staging / "status.json").write_text(json.dumps(status_document(result, run, mask_sources), indent=1))
+        write_json(staging / "status.json", status_document(result, run, mask_sources), indent=1)
         # Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all.
         weight = float(min(3, max(1, sum(f.integrated for f in result.frames))))
-        mesh, points = extract_mesh(result, weight, legacy=True), extract_points(result, weight, legacy=True)
-        if not (mesh.has_vertices() and o3d.io.write_triangle_mesh(str(staging / "mesh.ply"), mesh)):
-            _write_empty_ply(staging / "mesh.ply")
-        if not (points.has_points() and o3d.io.write_point_cloud(str(staging / "points.ply"), points)):
-            _write_empty_ply(staging / "points.ply")
+        write_ply(staging / "mesh.ply", extract_mesh(result, weight, legacy=True))
+        write_ply(staging / "points.ply", extract_points(result, weight, legacy=True))
     return folder
-
-
-def _write_empty_ply(path: Path) -> None:
-    """A valid PLY without vertices (Open3D refuses to write empty geometry)."""
-    path.write_text("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
-                    "property float z\nend_header\n")
 
 
 @dataclass
@@ -88,11 +82,13 @@ class StoredResult:
 
 
 def load_result(folder: str | Path) -> StoredResult:
-    """Read a result folder written by :func:`write_result`, or raise InputError naming what is missing."""
+    """Read a result folder written by :func:`write_result`, or raise InputError naming what is missing or cut off."""
     folder = Path(folder)
     missing = [name for name in FILES if not (folder / name).is_file()]
     if missing:
         raise InputError(folder, f"is not a complete reconstruction (missing {', '.join(missing)})")
+    for name in ("mesh.ply", "points.ply"):
+        check_ply(folder / name)
     try:
         status = json.loads((folder / "status.json").read_text())
     except json.JSONDecodeError as exc:

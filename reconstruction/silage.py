@@ -149,11 +149,7 @@ def model_points(result) -> np.ndarray:
 
 def write_height_map(volume: VolumeResult, path) -> None:
     """Save the height map image as PNG (rows along the alley), atomically."""
-    import cv2
-
-    from labeling.atomic import atomic_file
-    from labeling.errors import InputError
+    from labeling.atomic import atomic_file, write_image
 
     with atomic_file(path) as temporary:
-        if not cv2.imwrite(str(temporary), volume.height_image()[..., ::-1]):
-            raise InputError(path, "cannot write the height map image here")
+        write_image(temporary, np.ascontiguousarray(volume.height_image()[..., ::-1]))

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from labeling.atomic import atomic_file
+from labeling.atomic import atomic_file, write_text
 from labeling.errors import InputError
 
 
@@ -128,4 +128,4 @@ def format_tum(trajectory: Trajectory) -> str:
 def write_tum(path: str | Path, trajectory: Trajectory) -> None:
     """Write ``trajectory`` as a TUM file atomically (a temporary file renamed into place)."""
     with atomic_file(path) as temporary:
-        temporary.write_text(format_tum(trajectory), encoding="utf-8")
+        write_text(temporary, format_tum(trajectory))

@@ -11,7 +11,6 @@ Layout of a rendered run folder::
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from labeling import masks
 from labeling.demo.render import intrinsics, render_frame
 from labeling.demo.scene import FIRST_COW, FPS, FRAME_COUNT, LABEL_STRIDE, SILAGE, SPEED, DemoScene
 from labeling.demo.sensor import DEPTH_SCALE
-from labeling.atomic import atomic_folder
+from labeling.atomic import atomic_folder, write_image, write_json
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.project import DB_NAME, Project
@@ -58,7 +57,7 @@ def write_demo_run(folder: str | Path, size: str = "small", seed: int = 0, progr
         timestamps = TIME0 + scene.times()
         write_tum(temp / "groundtruth.txt", Trajectory(timestamps, np.stack(poses)))
         meta = _meta(scene, size, seed)
-        (temp / "meta.json").write_text(json.dumps(meta, indent=2))
+        write_json(temp / "meta.json", meta, indent=2)
     progress(FRAME_COUNT, FRAME_COUNT, "rendered")
     frames = [FrameRef(i, float(ts), folder / "color" / _name(i), folder / "depth" / _name(i), float(ts),
                        labeling=i % LABEL_STRIDE == 0) for i, ts in enumerate(timestamps)]
@@ -142,5 +141,4 @@ def _name(index: int) -> str:
 def _write_png(path: Path, image: np.ndarray) -> None:
     import cv2
 
-    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-        raise InputError(path, "cannot write image")
+    write_image(path, image, (cv2.IMWRITE_PNG_COMPRESSION, 1))

@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from labeling.atomic import write_image
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Intrinsics, Run
-from labeling.sources.common import ImportOptions, RawFrame, check_increasing, number_frames, pinhole, write_image
+from labeling.sources.common import ImportOptions, RawFrame, check_increasing, number_frames, pinhole
 
 
 def detect(path: Path) -> bool:

@@ -136,11 +136,3 @@ def inspect_file(path: Path, kind: str) -> tuple[int, int] | None:
 def natural_key(path: Path) -> tuple:
     """Sort key that orders ``frame2`` before ``frame10``."""
     return tuple(int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.stem))
-
-
-def write_image(path: Path, image, params: tuple[int, ...] = ()) -> None:
-    """Write ``image`` (BGR colour or uint16 depth) with OpenCV; an OSError names the file when it fails."""
-    import cv2
-
-    if not cv2.imwrite(str(path), image, list(params)):
-        raise OSError(f"{path}: could not be written (disk full or not writable?)")

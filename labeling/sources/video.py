@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from labeling.atomic import write_image
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Run
-from labeling.sources.common import ImportOptions, RawFrame, guessed_intrinsics, number_frames, pinhole, write_image
+from labeling.sources.common import ImportOptions, RawFrame, guessed_intrinsics, number_frames, pinhole
 
 SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg")
 JPEG_QUALITY = 95
