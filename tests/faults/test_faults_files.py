@@ -237,3 +237,20 @@ def test_kill_while_reconstruct_writes_keeps_the_cache_sound(project, capfd):
     assert code == 0
     assert f"removed 1 stale staging folder left by a killed barnlab in {results}" in err, err
     assert staging_left(project) == [] and run_names(project) == ["demo"]
+
+
+def test_a_failed_verified_write_names_the_target_and_keeps_its_content(tmp_path, small_disk):
+    from labeling.atomic import atomic_file, write_bytes
+    from labeling.errors import WriteError
+
+    disk = small_disk(tmp_path / "disk", "1m")
+    target = disk / "000001.npz"
+    with atomic_file(target) as temporary:
+        write_bytes(temporary, b"old embedding")
+    fill(disk, leave=0)
+    with pytest.raises(WriteError) as raised:
+        with atomic_file(target) as temporary:
+            write_bytes(temporary, b"\1" * 100_000)
+    assert raised.value.path == target and raised.value.problem == "no space left on device"
+    assert str(raised.value).endswith("cannot be written: no space left on device (0 B free of 1.0 MB)")
+    assert target.read_bytes() == b"old embedding" and staging_left(disk) == []
