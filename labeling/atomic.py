@@ -22,7 +22,8 @@ from labeling.errors import WriteError, shorten
 from labeling.staging import staging_name, sweep_once
 
 # errno values that mean "this write cannot succeed here", as opposed to a bug or a missing input.
-WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG}
+WRITE_ERRNOS = {errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS, errno.EACCES, errno.EPERM,
+                errno.EFBIG}
 
 
 def free_space(path: str | Path) -> str:

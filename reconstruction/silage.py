@@ -152,4 +152,4 @@ def write_height_map(volume: VolumeResult, path) -> None:
     from labeling.atomic import atomic_file, write_image
 
     with atomic_file(path) as temporary:
-        write_image(temporary, np.ascontiguousarray(volume.height_image()[..., ::-1]))
+        write_image(temporary, volume.height_image()[..., ::-1])

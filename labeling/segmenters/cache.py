@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import io
 import threading
 from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
 
-from labeling.atomic import atomic_file
+from labeling.atomic import atomic_file, write_bytes
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Segmenter
 
@@ -72,8 +73,10 @@ class EmbeddingCache:
         return Embedding(self.segmenter.name, (int(size[0]), int(size[1])), arrays)
 
     def _write(self, path: Path, embedding: Embedding) -> None:
-        with atomic_file(path) as temporary, open(temporary, "wb") as handle:
-            np.savez(handle, _image_size=np.array(embedding.image_size), **embedding.arrays)
+        encoded = io.BytesIO()
+        np.savez(encoded, _image_size=np.array(embedding.image_size), **embedding.arrays)
+        with atomic_file(path) as temporary:
+            write_bytes(temporary, encoded.getvalue())
 
 
 def _safe(name: str) -> str:
