@@ -90,7 +90,6 @@ def _report_notices() -> None:
     logger = logging.getLogger("barnlab")
     if not any(isinstance(h, _Notices) for h in logger.handlers):
         logger.addHandler(_Notices())
-        logger.propagate = False
 
 
 if __name__ == "__main__":
