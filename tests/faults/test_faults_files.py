@@ -50,10 +50,14 @@ def small_disk(tmp_path):
 
     def mount(folder: Path, size: str = "2m") -> Path:
         folder.mkdir(parents=True, exist_ok=True)
-        done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
-                              capture_output=True, text=True)
-        if done.returncode != 0:
-            reason = f"cannot mount a tmpfs to fill up (needs root): {done.stderr.strip()}"
+        try:
+            done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
+                                  capture_output=True, text=True)
+            problem = done.stderr.strip() if done.returncode else ""
+        except OSError as exc:  # no mount command here
+            problem = str(exc)
+        if problem:
+            reason = f"cannot mount a tmpfs to fill up (needs root on Linux): {problem}"
             if os.environ.get("CI") == "true":
                 pytest.fail(reason + "; under CI=true the full-disk tests must run")
             pytest.skip(reason)
