@@ -10,6 +10,7 @@ import shutil
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from labeling.atomic import write_json
 from labeling.errors import InputError
 from labeling.export_lists import is_list, relative_text
 from labeling.progress import Progress, silent
@@ -61,8 +62,7 @@ def _file_digest(folder: Path, name: str) -> bytes:
 def write_manifest(folder: Path, manifest: dict, progress: Progress = silent) -> dict:
     """Mark ``manifest`` as barnlab's, add the content hash and write it as ``manifest.json``; returns it."""
     manifest = {"tool": TOOL, **manifest, "content_hash": content_hash(folder, progress)}
-    with open(folder / MANIFEST, "w", encoding="utf-8") as f:
-        json.dump(manifest, f, indent=2)
+    write_json(folder / MANIFEST, manifest, indent=2)
     return manifest
 
 

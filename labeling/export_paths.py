@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from labeling.atomic import atomic_file
+from labeling.atomic import atomic_file, write_json, write_text
 from labeling.errors import BarnlabError, InputError
 from labeling.export_folder import MANIFEST, read_manifest
 from labeling.export_lists import PATH_MODES, is_list, list_line, list_names
@@ -39,11 +38,11 @@ def rebase_export(out: str | Path, root: str | Path | None = None, paths: str | 
         raise InputError(out, "holds no image lists (train.txt, eval.txt, test.txt or all.txt)")
     texts = {name: "".join(list_line(image, base) + "\n" for image in _checked(out, name)) for name in lists}
     for name, text in texts.items():
-        with atomic_file(out / name) as temporary:
-            temporary.write_text(text, encoding="utf-8")
+        with atomic_file(out / name, min_size=0) as temporary:  # a list may be empty (no test runs)
+            write_text(temporary, text)
     manifest = {**manifest, "paths": mode, "root": base.as_posix() if base else None}
     with atomic_file(out / MANIFEST) as temporary:
-        temporary.write_text(json.dumps(manifest, indent=2), encoding="utf-8")
+        write_json(temporary, manifest, indent=2)
     return manifest
 
 
