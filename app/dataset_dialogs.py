@@ -300,8 +300,10 @@ class ImportCocoDialog(TaskDialog):
         self.run.addItem("any run (match by file name)", None)
         for info in project.runs():
             self.run.addItem(info.name, info.name)
+        self.skip_invalid = QCheckBox("skip segmentations that do not fit their frame (default: import nothing)")
         self.form.addRow("&File", _path_row(self.file, self._browse))
         self.form.addRow("&Run", self.run)
+        self.form.addRow("", self.skip_invalid)
 
     def _browse(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "COCO annotations", "", "COCO JSON (*.json);;All files (*)")
@@ -312,11 +314,11 @@ class ImportCocoDialog(TaskDialog):
         path = self.file.text().strip()
         if not path:
             raise BarnlabError("choose a COCO JSON file to import")
-        folder, run = self.folder, self.run.currentData()
+        folder, run, skip_invalid = self.folder, self.run.currentData(), self.skip_invalid.isChecked()
 
         def job(progress):
             with Project.open(folder) as project:
-                return import_coco(project, Path(path).expanduser(), run, progress)
+                return import_coco(project, Path(path).expanduser(), run, progress, skip_invalid)
 
         return job
 
@@ -333,4 +335,5 @@ class ImportCocoDialog(TaskDialog):
                 f"{name} ({n})" for name, n in sorted(report.unknown_categories.items())))
         if report.skipped:
             lines.append("Skipped: " + ", ".join(f"{reason} ({n})" for reason, n in sorted(report.skipped.items())))
+        lines += report.invalid[:5] + ([f"… ({len(report.invalid) - 5} more)"] if len(report.invalid) > 5 else [])
         return "\n".join(lines)

@@ -8,6 +8,11 @@ or in every run (``run`` restricts it to one). Categories are matched to
 classes by name. Whatever cannot be matched is counted and reported, never
 dropped silently; everything matched is inserted in one transaction with
 source ``imported``.
+
+A file that is not what it claims is refused whole, naming the entry: missing
+or duplicate image and category ids, and segmentations that do not describe
+their frame (see :mod:`labeling.mask_check`); with ``skip_invalid`` such
+segmentations are skipped and listed in the report instead.
 """
 
 from __future__ import annotations
@@ -17,10 +22,8 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path, PurePosixPath
 
-from pycocotools import mask as coco_mask
-
-from labeling import masks
 from labeling.errors import InputError
+from labeling.mask_check import MaskError, checked_mask, polygon_mask
 from labeling.progress import Progress, silent
 
 
@@ -35,20 +38,22 @@ class ImportReport:
     ambiguous_images: list[str] = field(default_factory=list)
     unknown_categories: dict[str, int] = field(default_factory=dict)
     skipped: dict[str, int] = field(default_factory=dict)
+    invalid: list[str] = field(default_factory=list)  # with skip_invalid: each skipped segmentation and why
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def import_coco(project, json_path: str | Path, run: str | None = None, progress: Progress = silent) -> ImportReport:
-    """Add the annotations of ``json_path`` to ``project``; see the module docstring for the matching rules."""
+def import_coco(project, json_path: str | Path, run: str | None = None, progress: Progress = silent,
+                skip_invalid: bool = False) -> ImportReport:
+    """Add the annotations of ``json_path`` to ``project``; see the module docstring for the rules."""
     json_path = Path(json_path)
     coco = _load(json_path)
     runs = [project.run_info(run).name] if run else [r.name for r in project.runs()]
     frames = _frames_by_name(project, runs)
     classes = {c.name: c.name for c in project.classes()}
     classes.update({name.lower(): name for name in list(classes)})
-    categories = {c["id"]: c.get("name", str(c["id"])) for c in coco.get("categories", [])}
+    categories = {c["id"]: str(c.get("name", c["id"])) for c in coco["categories"]}
     report = ImportReport()
     matched = {}
     for image in coco["images"]:
@@ -75,13 +80,18 @@ def import_coco(project, json_path: str | Path, run: str | None = None, progress
             skipped["image size differs from the frame"] += 1
             continue
         try:
-            rle = _rle(ann.get("segmentation"), height, width)
-        except (ValueError, TypeError, KeyError):
-            skipped["unreadable segmentation"] += 1
+            rle, area = _rle(ann.get("segmentation"), height, width)
+        except MaskError as exc:
+            where = f"annotation {ann.get('id', '#' + str(done))} (image {ann['image_id']})"
+            if not skip_invalid:
+                raise InputError(json_path, f"{where}: {exc}; nothing was imported "
+                                            "(skip invalid segmentations to import the rest)") from None
+            skipped["invalid segmentation"] += 1
+            report.invalid.append(f"{where}: {exc}")
             continue
         if rle is None:
             skipped["no segmentation"] += 1
-        elif masks.area(rle) == 0:
+        elif area == 0:
             skipped["empty mask"] += 1
         elif (frame_run, index, cls, json.dumps(rle["counts"])) in existing:
             skipped["already in the project"] += 1
@@ -99,15 +109,37 @@ def import_coco(project, json_path: str | Path, run: str | None = None, progress
 
 
 def _load(path: Path) -> dict:
+    """The parsed file, its images, annotations and categories checked for shape and unique ids."""
     try:
         coco = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(path, "COCO file is missing") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(path, f"is not a JSON file ({exc})") from None
+    except IsADirectoryError:
+        raise InputError(path, "is a folder, not a COCO JSON file") from None
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise InputError(path, f"is not a JSON file ({str(exc)[:200]})") from None
     if not isinstance(coco, dict) or not isinstance(coco.get("images"), list) \
             or not isinstance(coco.get("annotations"), list):
         raise InputError(path, "is not a COCO instances file (needs 'images' and 'annotations' lists)")
+    coco.setdefault("categories", [])
+    for key, needed in (("images", ("id", "file_name")), ("annotations", ("image_id", "category_id")),
+                        ("categories", ("id",))):
+        if not isinstance(coco[key], list):
+            raise InputError(path, f"'{key}' is not a list")
+        for i, entry in enumerate(coco[key]):
+            if not isinstance(entry, dict):
+                raise InputError(path, f"{key}[{i}] is not an object")
+            for name in needed:
+                if name not in entry:
+                    raise InputError(path, f"{key}[{i}] has no '{name}'")
+                if not isinstance(entry[name], (int, str)) or isinstance(entry[name], bool):
+                    raise InputError(path, f"{key}[{i}] has '{name}' {str(entry[name])[:40]}, not a number or text")
+    for key, what in (("images", "image"), ("categories", "category")):
+        seen = Counter(entry["id"] for entry in coco[key])
+        repeated = [str(i) for i, n in seen.items() if n > 1]
+        if repeated:
+            raise InputError(path, f"{what} id {', '.join(repeated[:5])} is given to more than one {what}, so "
+                                   "its annotations cannot be placed; nothing was imported")
     return coco
 
 
@@ -145,15 +177,10 @@ def _match(image: dict, frames: dict[str, dict], restricted: bool) -> list[tuple
     return found
 
 
-def _rle(segmentation, height: int, width: int) -> dict | None:
-    """Polygons, uncompressed or compressed RLE -> compressed RLE with str counts; None when absent."""
+def _rle(segmentation, height: int, width: int) -> tuple[dict | None, int]:
+    """Polygons, uncompressed or compressed RLE -> checked compressed RLE and area; None when absent."""
     if not segmentation:
-        return None
-    if isinstance(segmentation, list):
-        polygons = [[float(v) for v in p] for p in segmentation if len(p) >= 6]
-        if not polygons:
-            raise ValueError("no polygon has three points")
-        return masks.normalized(coco_mask.merge(coco_mask.frPyObjects(polygons, height, width)))
-    if list(segmentation["size"]) != [height, width]:
-        raise ValueError("RLE size differs from the image")
-    return masks.normalized({"size": [height, width], "counts": segmentation["counts"]})
+        return None, 0
+    if isinstance(segmentation, dict):
+        return checked_mask(segmentation, height, width)
+    return polygon_mask(segmentation, height, width)

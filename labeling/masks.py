@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pycocotools import mask as coco_mask
 
+from labeling.errors import BarnlabError
+
 
 def encode(mask: np.ndarray) -> dict:
     """H×W bool mask -> ``{"size": [h, w], "counts": str}`` (compressed COCO RLE)."""
@@ -13,7 +15,11 @@ def encode(mask: np.ndarray) -> dict:
 
 def decode(rle: dict) -> np.ndarray:
     """COCO RLE (compressed or uncompressed counts) -> H×W bool mask."""
-    return coco_mask.decode(_compressed(rle)).astype(bool)
+    try:
+        return coco_mask.decode(_compressed(rle)).astype(bool)
+    except ValueError as exc:  # stored before barnlab checked masks (labeling.mask_check)
+        raise BarnlabError(f"a {rle['size'][1]}x{rle['size'][0]} mask cannot be decoded ({exc}); `barnlab annotations "
+                           "PROJECT --run R --frame I` lists a frame's masks and deletes one") from None
 
 
 def area(rle: dict) -> int:

@@ -20,6 +20,7 @@ import numpy as np
 
 from labeling import masks
 from labeling.errors import BarnlabError, InputError
+from labeling.mask_check import frame_mask
 from labeling.run import FrameRef, Intrinsics, Run
 
 DB_NAME = "barnlab.sqlite"
@@ -423,7 +424,7 @@ class Project:
 
     def _annotation_rows(self, items: Iterable[tuple[str, int, str, np.ndarray | dict, str, dict]]) -> list[tuple]:
         """Checked INSERT rows for ``(run, frame_index, class, mask or RLE, source, prompts)`` items."""
-        frame_ids = {}
+        frame_ids, sizes = {}, {}
         class_ids = {c.name: c.id for c in self.classes()}
         now = time.time()
         rows = []
@@ -434,29 +435,40 @@ class Project:
                 frame_ids[(run, index)] = self._frame_id(run, index)
             if class_name not in class_ids:
                 self.class_info(class_name)
-            rle = mask if isinstance(mask, dict) else masks.encode(mask)
-            rows.append((frame_ids[(run, index)], class_ids[class_name], json.dumps(rle), masks.area(rle),
+            if run not in sizes:
+                sizes[run] = self._frame_size(run)
+            rle, area = frame_mask(mask, run, index, sizes[run])
+            rows.append((frame_ids[(run, index)], class_ids[class_name], json.dumps(rle), area,
                          source, json.dumps(prompts), now, now))
         return rows
+
+    def _frame_size(self, run: str) -> tuple[int, int]:
+        """``(height, width)`` of the frames of ``run``: every mask stored on them has this size."""
+        row = self._db.execute("SELECT height, width FROM runs WHERE name = ?", (run,)).fetchone()
+        if row is None:
+            raise self._no_run(run)
+        return row
 
     def update_annotation(self, annotation_id: int, mask: np.ndarray | dict, source: str | None = None,
                           prompts: dict | None = None) -> Annotation:
         old = self.annotation(annotation_id)
-        rle = mask if isinstance(mask, dict) else masks.encode(mask)
+        rle, area = frame_mask(mask, old.run, old.frame_index, self._frame_size(old.run))
         with self._transaction() as db:
             db.execute("UPDATE annotations SET rle = ?, area = ?, source = ?, prompts = ?, updated = ? WHERE id = ?",
-                       (json.dumps(rle), masks.area(rle), source or old.source,
+                       (json.dumps(rle), area, source or old.source,
                         json.dumps(old.prompts if prompts is None else prompts), time.time(), annotation_id))
         return self.annotation(annotation_id)
 
     def restore_annotation(self, annotation: Annotation) -> Annotation:
         """Put back a deleted annotation with its id and history (for undo)."""
+        rle, area = frame_mask(annotation.rle, annotation.run, annotation.frame_index,
+                               self._frame_size(annotation.run))
         with self._transaction() as db:
             db.execute(
                 "INSERT INTO annotations (id, frame_id, class_id, rle, area, source, prompts, created, updated)"
                 " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (annotation.id, self._frame_id(annotation.run, annotation.frame_index),
-                 self.class_info(annotation.class_name).id, json.dumps(annotation.rle), annotation.area,
+                 self.class_info(annotation.class_name).id, json.dumps(rle), area,
                  annotation.source, json.dumps(annotation.prompts), annotation.created, time.time()))
         return self.annotation(annotation.id)
 

@@ -139,3 +139,40 @@ def test_round_trip_when_file_names_repeat_within_a_run(tmp_path):
         assert import_coco(fresh, tmp_path / "coco" / "annotations.json").imported == 4
         assert _mask_table(fresh) == _mask_table(project)
     project.close()
+
+
+def test_invalid_segmentations_refuse_the_file_or_are_skipped_and_listed(two_runs, tmp_path):
+    good = {"counts": _uncompressed_counts(np.pad(np.ones((4, 6), bool), ((3, 23), (5, 29)))), "size": [30, 40]}
+    images = [{"id": 1, "file_name": "a/000001.png", "width": 40, "height": 30}]
+    annotations = [{"id": 10, "image_id": 1, "category_id": 7, "segmentation": good},
+                   {"id": 11, "image_id": 1, "category_id": 7, "segmentation": {"counts": [5, 20], "size": [30, 40]}},
+                   {"id": 12, "image_id": 1, "category_id": 7, "segmentation": [[1, 1, 1e308, 1, 5, 5]]}]
+    path = _coco(tmp_path, images, annotations)
+    with pytest.raises(InputError, match="annotation 11 \\(image 1\\): RLE counts sum to 25, not the 40x30 frame's "
+                                         "1200 pixels; nothing was imported"):
+        import_coco(two_runs, path)
+    assert two_runs.annotations() == []
+    report = import_coco(two_runs, path, skip_invalid=True)
+    assert report.imported == 1 and report.skipped == {"invalid segmentation": 2}
+    assert report.invalid == ["annotation 11 (image 1): RLE counts sum to 25, not the 40x30 frame's 1200 pixels",
+                              "annotation 12 (image 1): polygon point (1e+308, 1) lies far outside the 40x30 frame"]
+    assert two_runs.annotations(run="a", frame_index=1)[0].area == 24
+
+
+def test_repeated_ids_and_missing_fields_refuse_the_file(two_runs, tmp_path):
+    image = {"id": 1, "file_name": "a/000001.png", "width": 40, "height": 30}
+    ann = {"id": 1, "image_id": 1, "category_id": 7, "segmentation": [[1, 1, 20, 1, 20, 20]]}
+    for images, annotations, categories, problem in [
+            ([image, {**image, "file_name": "a/000002.png"}], [ann], None, "image id 1 is given to more than one image"),
+            ([image], [ann], [{"id": 7, "name": "cow"}, {"id": 7, "name": "silage"}],
+             "category id 7 is given to more than one category"),
+            ([{"file_name": "a/000001.png"}], [ann], None, r"images\[0\] has no 'id'"),
+            ([image], [{**ann, "image_id": [1]}], None, r"annotations\[0\] has 'image_id' \[1\], not a number"),
+            ([image], [{"id": 1, "category_id": 7}], None, r"annotations\[0\] has no 'image_id'"),
+            ([image, 5], [ann], None, r"images\[1\] is not an object")]:
+        with pytest.raises(InputError, match=problem):
+            import_coco(two_runs, _coco(tmp_path, images, annotations, categories))
+    assert two_runs.annotations() == []
+    # repeated annotation ids place nothing wrongly (annotations name their image): both are imported
+    second = {**ann, "segmentation": [[21, 1, 39, 1, 39, 20]]}
+    assert import_coco(two_runs, _coco(tmp_path, [image], [ann, second])).imported == 2

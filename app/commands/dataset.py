@@ -44,6 +44,8 @@ def register(sub) -> None:
     p.add_argument("dir", help="project folder")
     p.add_argument("file", help="COCO instances JSON")
     p.add_argument("--run", dest="run_name", metavar="RUN", help="match images only against this run")
+    p.add_argument("--skip-invalid", action="store_true",
+                   help="skip segmentations that do not fit their frame and list them (default: import nothing)")
     p.add_argument("--json", action="store_true", help="print the import report as JSON")
     p.set_defaults(run=_import)
 
@@ -142,7 +144,7 @@ def _import(args) -> int:
     from labeling.project import Project
 
     with Project.open(args.dir) as project:
-        report = import_coco(project, args.file, args.run_name, ProgressBar("import"))
+        report = import_coco(project, args.file, args.run_name, ProgressBar("import"), args.skip_invalid)
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
         return 0
@@ -156,4 +158,8 @@ def _import(args) -> int:
         print(f"warning: unknown category {name!r}: {count} annotations skipped (add the class to import them)")
     for reason, count in report.skipped.items():
         print(f"skipped {count} annotations: {reason}")
+    for problem in report.invalid[:10]:
+        print(f"  {problem}")
+    if len(report.invalid) > 10:
+        print(f"  ... ({len(report.invalid) - 10} more; --json lists them all)")
     return 0
