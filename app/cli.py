@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "evaluate",
     "objects",
     "propagation",
+    "annotations",
     "dataset",
     "reconstruct",
     "volume",
