@@ -52,19 +52,25 @@ def test_label_keeps_the_chosen_mask(fr3_project, capsys):
     box = "520,100,620,470"
     with Project.open(fr3_project) as project:
         project.add_class("person", "#ffe119", 3)
-    for choice, shown in ((1, 1), (2, 2), (3, 1)):  # past the last choice it starts over
+    for choice in (1, 2):
         assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
                      "--box", box, "--choice", str(choice)]) == 0
-        assert f"mask {shown} of 2" in capsys.readouterr().out
+        assert f"mask {choice} of 2" in capsys.readouterr().out
     with Project.open(fr3_project) as project:
-        first, second, third = sorted(project.annotations("fr3", 0, "person"), key=lambda a: a.id)
-        assert [a.prompts["choice"] for a in (first, second, third)] == [0, 1, 0]  # the mask stored is kept
+        first, second = sorted(project.annotations("fr3", 0, "person"), key=lambda a: a.id)
+        assert [a.prompts["choice"] for a in (first, second)] == [0, 1]  # the mask stored is kept
         assert first.prompts["choices"] == second.prompts["choices"] == 2
         assert not np.array_equal(first.mask(), second.mask())
-        assert np.array_equal(first.mask(), third.mask())
+    for choice in (3, 5):  # past the last choice is an error, not another choice
+        assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
+                     "--box", box, "--choice", str(choice)]) == 1
+        assert (f"segmenter offers 2 mask(s) for these prompts on frame 0, so there is no choice {choice}; "
+                "nothing was saved") in capsys.readouterr().err
     assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
                  "--box", box, "--choice", "0"]) != 0
     assert "--choice counts from 1" in capsys.readouterr().err
+    with Project.open(fr3_project) as project:
+        assert len(project.annotations("fr3", 0, "person")) == 2
 
 
 def test_label_reports_user_errors(fr3_project, capsys):
@@ -74,8 +80,11 @@ def test_label_reports_user_errors(fr3_project, capsys):
                  "--box", "10,10,900,50"]) == 1
     assert "outside the 640x480 frame" in capsys.readouterr().err
     assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow",
-                 "--point", "10,10,1", "--model", "nope", "--models", "/nonexistent"]) == 1
+                 "--point", "10,10,1", "--model", "nope", "--models", str(fr3_project)]) == 1
     assert "no segmenter named 'nope'" in capsys.readouterr().err
+    assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow",
+                 "--point", "10,10,1", "--model", "nope", "--models", "/nonexistent"]) == 1
+    assert capsys.readouterr().err == "barnlab: error: /nonexistent: models folder is missing\n"
 
 
 def test_embed_is_resumable_and_label_uses_the_cache(tmp_path, capsys):
@@ -117,6 +126,21 @@ def test_models_lists_builtin_and_onnx_pairs(tmp_path, capsys, monkeypatch):
     line = next(l for l in out.splitlines() if l.startswith("tiny-sam2"))
     assert "sam2" in line and ("CPU" in line or "CUDA" in line)
     assert "half.encoder.onnx is missing" in out
+    assert main(["models", "--models", str(tmp_path / "nonexistent")]) == 1
+    assert capsys.readouterr().err == f"barnlab: error: {tmp_path / 'nonexistent'}: models folder is missing\n"
+
+
+def test_label_with_half_a_model_names_the_missing_file(tmp_path, capsys):
+    project, _ = demo_subset_project(tmp_path / "demo", [0], labeled=())
+    project.close()
+    models = tmp_path / "models"
+    doubles.write_pair(models, "whole", "sam1")
+    (models / "whole.encoder.onnx").rename(models / "half.encoder.onnx")
+    for name, missing in (("half", "half.decoder.onnx"), ("whole", "whole.encoder.onnx")):
+        assert main(["label", str(tmp_path / "demo"), "--run", "demo", "--frame", "0", "--class", "cow",
+                     "--point", "100,100,1", "--model", name, "--models", str(models)]) == 1
+        assert capsys.readouterr().err == (f"barnlab: error: {models / missing}: is missing: segmenter {name!r} "
+                                           f"needs both {name}.encoder.onnx and {name}.decoder.onnx\n")
 
 
 def test_embed_and_label_with_a_sam_onnx_double(fr3_project, tmp_path, capsys):

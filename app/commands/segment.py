@@ -64,10 +64,10 @@ def _point(text: str) -> tuple[float, float, bool]:
 
 def _models(args) -> int:
     from app.paths import models_dir_for
-    from labeling.segmenters.catalog import execution_provider, find_models, load_segmenter
+    from labeling.segmenters.catalog import execution_provider, existing_models_dir, find_models, load_segmenter
     from labeling.segmenters.onnx_sam import CONTRACTS, providers
 
-    folder = models_dir_for(args.models)
+    folder = existing_models_dir(models_dir_for(args.models))
     print(f"models folder: {folder}")
     print(f"{'name':28} {'contract':18} runs on")
     print(f"{'builtin':28} {'colour+depth':18} {execution_provider(load_segmenter('builtin'))}")

@@ -6,7 +6,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from labeling.errors import BarnlabError
+from labeling.errors import BarnlabError, InputError
 from labeling.segmenters.base import Segmenter
 
 BUILTIN = "builtin"
@@ -33,9 +33,16 @@ def models_dir(explicit: str | Path | None = None, default: str | Path | None = 
     return None
 
 
+def existing_models_dir(folder: str | Path) -> Path:
+    """``folder`` as a Path; InputError when it is not an existing folder."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(folder, "models folder is missing" if not folder.exists() else "is not a folder")
+    return folder
+
+
 def find_models(folder: str | Path | None) -> list[ModelSpec]:
     """SAM pairs in ``folder`` with their contract; lone halves and unknown models carry a ``problem``."""
-    from labeling.errors import InputError
     from labeling.segmenters.onnx_sam import detect_contract, open_session
 
     if folder is None or not Path(folder).is_dir():
@@ -67,11 +74,14 @@ def load_segmenter(name: str = BUILTIN, models_dir: str | Path | None = None) ->
         return BuiltinSegmenter()
     from labeling.segmenters.onnx_sam import OnnxSamSegmenter
 
-    folder = Path(models_dir) if models_dir else None
+    folder = existing_models_dir(models_dir) if models_dir else None
     if folder is not None:
         encoder, decoder = folder / (name + ENCODER_SUFFIX), folder / (name + DECODER_SUFFIX)
         if encoder.is_file() and decoder.is_file():
             return OnnxSamSegmenter(name, encoder, decoder)
+        if encoder.is_file() or decoder.is_file():
+            raise InputError(decoder if encoder.is_file() else encoder,
+                             f"is missing: segmenter {name!r} needs both {encoder.name} and {decoder.name}")
     found = [s.name for s in find_models(folder) if s.contract] if folder else []
     where = f"in {folder}" if folder else f"(no models folder: pass --models DIR or set {ENV_VAR})"
     raise BarnlabError(f"no segmenter named {name!r} {where}; available: {', '.join([BUILTIN, *found])}")
