@@ -19,7 +19,7 @@ class InputError(BarnlabError):
 
 
 class Cancelled(BarnlabError):
-    """Long work was cancelled by the user; nothing was written."""
+    """Long work was cancelled by the user; nothing was written, unless ``kept`` says what was."""
 
-    def __init__(self, what: str = "operation"):
-        super().__init__(f"{what} cancelled")
+    def __init__(self, what: str = "operation", kept: str | None = None):
+        super().__init__(f"{what} cancelled" + (f"; {kept}" if kept else ""))

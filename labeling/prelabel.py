@@ -22,7 +22,7 @@ import numpy as np
 
 from labeling import masks as rle
 from labeling.depth_steps import far_side_of_steps, log_depth
-from labeling.errors import InputError
+from labeling.errors import Cancelled, InputError
 from labeling.progress import Progress, silent
 from labeling.run import Frame
 from labeling.segmenters.onnx_sam import IMAGENET_MEAN, IMAGENET_STD, open_session
@@ -118,9 +118,10 @@ def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None
     :func:`instances`). On each frame they replace the earlier ``model``
     annotations of the model's classes; a class a person labeled there (source
     ``prompt`` or ``manual``) is skipped, unless ``overwrite``: then ``model`` and
-    ``propagated`` annotations are replaced and the person's kept. Nothing is
-    written until every frame is predicted (a cancelled run stores nothing); each
-    frame is then replaced in one transaction.
+    ``propagated`` annotations are replaced and the person's kept. Each frame is
+    stored in one transaction as soon as it is predicted, so a cancelled run
+    (``Cancelled`` from ``progress``, or Ctrl+C) keeps the frames done and raises
+    :class:`PrelabelCancelled`, which says how many.
     """
     from labeling.project import HUMAN_SOURCES
 
@@ -136,25 +137,36 @@ def prelabel(project, run: str, model_path: str | Path, frames: list[int] | None
         source.check_index(index)
     sources = ("model", "propagated") if overwrite else ("model",)
     named = [c for c in model.classes if c != BACKGROUND]
-    plans, skipped = [], []  # (frame, classes replaced, new items) per frame
-    for done, index in enumerate(indices):
-        progress(done, len(indices), f"frame {index}")
-        human = {a.class_name for a in project.annotations(run, index) if a.source in HUMAN_SOURCES}
-        classes = [c for c in named if overwrite or c not in human]
-        skipped += [(index, c) for c in named if c not in classes]
-        frame = source.load(index) if classes else None
-        found = model.masks(frame) if classes else {}
-        items = [(name, rle.encode(part), "model", {"model": model.path.name})
-                 for name in classes if name in found
-                 for part in (instances(found[name], depth=frame.depth) if known[name].motion == "moving"
-                              else [found[name]])]
-        plans.append((index, classes, items))
-    stored = replaced = 0
-    for index, classes, items in plans:
-        removed, added = project.replace_annotations(run, index, classes, sources, items)
-        stored, replaced = stored + len(added), replaced + len(removed)
+    skipped: list[tuple[int, str]] = []
+    stored = replaced = done = 0
+    try:
+        for done, index in enumerate(indices):
+            progress(done, len(indices), f"frame {index}")
+            human = {a.class_name for a in project.annotations(run, index) if a.source in HUMAN_SOURCES}
+            classes = [c for c in named if overwrite or c not in human]
+            skipped += [(index, c) for c in named if c not in classes]
+            frame = source.load(index) if classes else None
+            found = model.masks(frame) if classes else {}
+            items = [(name, rle.encode(part), "model", {"model": model.path.name})
+                     for name in classes if name in found
+                     for part in (instances(found[name], depth=frame.depth) if known[name].motion == "moving"
+                                  else [found[name]])]
+            removed, added = project.replace_annotations(run, index, classes, sources, items)
+            stored, replaced = stored + len(added), replaced + len(removed)
+        done = len(indices)
+    except (Cancelled, KeyboardInterrupt):
+        raise PrelabelCancelled(Prelabeled(stored, replaced, [s for s in skipped if s[0] in indices[:done]]),
+                                done, len(indices)) from None
     progress(len(indices), len(indices), f"{stored} masks")
     return Prelabeled(stored, replaced, skipped)
+
+
+class PrelabelCancelled(Cancelled):
+    """:func:`prelabel` stopped part way; ``done`` is what the ``frames_done`` frames stored before it hold."""
+
+    def __init__(self, done: Prelabeled, frames_done: int, frames: int):
+        super().__init__("prelabel", f"the {frames_done} of {frames} frames done are kept ({done.stored} masks)")
+        self.done, self.frames_done, self.frames = done, frames_done, frames
 
 
 def instances(mask: np.ndarray, min_area: int = MIN_INSTANCE_AREA, depth: np.ndarray | None = None

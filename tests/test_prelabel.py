@@ -20,8 +20,8 @@ from onnx import TensorProto, helper
 
 from labeling.demo import DemoScene, render_frame
 from labeling.demo.scene import FIRST_COW
-from labeling.errors import InputError
-from labeling.prelabel import IMAGENET_MEAN, IMAGENET_STD, SemanticModel, instances, prelabel
+from labeling.errors import Cancelled, InputError
+from labeling.prelabel import IMAGENET_MEAN, IMAGENET_STD, PrelabelCancelled, SemanticModel, instances, prelabel
 from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
 
@@ -306,6 +306,29 @@ def test_prelabel_replace_is_one_transaction_per_frame(colour_project, tmp_path)
         prelabel(colour_project, "r", path)
     assert colour_project.annotations("r", 2) == before
     assert len(colour_project.annotations("r", 0)) == 3  # frame 0 was replaced, in its own transaction
+
+
+def test_cancelled_prelabel_keeps_the_frames_done_and_says_how_many(colour_project, tmp_path):
+    path = semantic_test_double(tmp_path / "m.onnx")
+
+    def cancel_at_third(done, total, text):
+        if done == 2:
+            raise Cancelled("prelabel")
+
+    with pytest.raises(PrelabelCancelled) as stopped:
+        prelabel(colour_project, "r", path, frames=[0, 1, 2], progress=cancel_at_third)
+    assert str(stopped.value) == "prelabel cancelled; the 2 of 3 frames done are kept (6 masks)"
+    assert (stopped.value.frames_done, stopped.value.done.stored) == (2, 6)
+    assert {a.frame_index for a in colour_project.annotations("r")} == {0, 1}
+    assert len(colour_project.annotations("r", 1)) == 3
+
+    def interrupt_at_second(done, total, text):
+        if done == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(PrelabelCancelled, match="the 1 of 3 frames done are kept"):
+        prelabel(colour_project, "r", path, frames=[2, 0, 1], progress=interrupt_at_second)
+    assert {a.frame_index for a in colour_project.annotations("r")} == {0, 1, 2}
 
 
 def test_prelabel_rejects_unknown_class_names(colour_project, tmp_path):

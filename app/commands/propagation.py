@@ -56,14 +56,20 @@ def _propagate(args) -> int:
 
 
 def _prelabel(args) -> int:
+    import sys
+
     from app.progress_bar import ProgressBar
-    from labeling.prelabel import prelabel
+    from labeling.prelabel import PrelabelCancelled, prelabel
     from labeling.project import Project
 
     with Project.open(args.dir) as project:
         frames = _frame_selection(args.frames, len(project.run(args.run_name).frames))
-        done = prelabel(project, args.run_name, args.model_file, frames=frames, progress=ProgressBar("prelabel"),
-                        overwrite=args.overwrite)
+        try:
+            done = prelabel(project, args.run_name, args.model_file, frames=frames,
+                            progress=ProgressBar("prelabel"), overwrite=args.overwrite)
+        except PrelabelCancelled as stopped:
+            print(f"\nbarnlab: {stopped}", file=sys.stderr)
+            return 130
     print(f"stored {done.stored} masks" + (f", replacing {done.replaced} earlier ones" if done.replaced else ""))
     if done.skipped:
         frames_skipped = sorted({index for index, _ in done.skipped})
