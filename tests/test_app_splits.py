@@ -222,6 +222,28 @@ def test_import_dialog_reports_unmatched_images_and_unknown_categories(qtbot, pr
     fresh.close()
 
 
+def test_import_dialog_refuses_a_mask_that_does_not_fit_unless_told_to_skip_it(qtbot, project, tmp_path,
+                                                                                warnings_shown):
+    export(project, tmp_path / "coco", "coco")
+    coco = json.loads((tmp_path / "coco" / "annotations.json").read_text())
+    coco["annotations"][0]["segmentation"] = {"size": [48, 64], "counts": "!!!!garbage~~~~"}
+    (tmp_path / "bad.json").write_text(json.dumps(coco))
+    fresh = make_project(tmp_path / "fresh", RUNS, seed=4, labeled=0.0, images=False)
+    dialog = ImportCocoDialog(fresh)
+    qtbot.addWidget(dialog)
+    dialog.file.setText(str(tmp_path / "bad.json"))
+    run_dialog(qtbot, dialog)
+    assert len(warnings_shown) == 1 and "compressed RLE holds '!'" in warnings_shown[0]
+    assert "nothing was imported" in warnings_shown[0] and not any(fresh.iter_annotations())
+    dialog.skip_invalid.setChecked(True)
+    with qtbot.waitSignal(dialog.finishedWork, timeout=20000) as done:
+        dialog.go.click()
+    assert done.args[0].imported == len(coco["annotations"]) - 1 == sum(1 for _ in fresh.iter_annotations())
+    assert "invalid segmentation (1)" in dialog.status.text()
+    assert f"annotation {coco['annotations'][0]['id']} (image" in dialog.status.text()
+    fresh.close()
+
+
 def test_main_window_has_the_splits_tab_and_dataset_menu(qtbot, project, monkeypatch):
     create_split(project)
     window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
