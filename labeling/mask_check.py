@@ -50,11 +50,12 @@ def checked_mask(mask: np.ndarray | dict, height: int, width: int) -> tuple[dict
         rle = None
     else:
         raise MaskError(f"RLE counts must be a string or a list of integers, not {type(counts).__name__}")
-    if sum(runs) != height * width:
-        raise MaskError(f"RLE counts sum to {sum(runs)}, not the {width}x{height} frame's {height * width} pixels")
+    total = int(np.sum(runs, dtype=np.int64))
+    if total != height * width:
+        raise MaskError(f"RLE counts sum to {total}, not the {width}x{height} frame's {height * width} pixels")
     if rle is None:
         rle = masks.normalized({"size": [height, width], "counts": runs})
-    return rle, sum(runs[1::2])
+    return rle, int(np.sum(runs[1::2], dtype=np.int64))
 
 
 def frame_mask(mask: np.ndarray | dict, run: str, frame_index: int, size: tuple[int, int]) -> tuple[dict, int]:
@@ -65,36 +66,35 @@ def frame_mask(mask: np.ndarray | dict, run: str, frame_index: int, size: tuple[
         raise MaskError(f"run {run!r} frame {frame_index}: {exc}") from None
 
 
-def compressed_counts(text: str, pixels: int) -> list[int]:
-    """The run lengths of a compressed COCO RLE string (pycocotools' ``rleFrString``), checked for range.
+def compressed_counts(text: str, pixels: int) -> np.ndarray:
+    """The run lengths (int64) of a compressed COCO RLE string, as pycocotools' ``rleFrString`` reads it.
 
     pycocotools has no call that returns them without decoding, and decoding
-    trusts them, so they are read here first.
+    trusts them, so they are read (and checked to fit its uint32) here first.
     """
     if len(text) > CHARS_PER_COUNT * (pixels + 1):
         raise MaskError(f"compressed RLE of {len(text)} characters is too long for {pixels} pixels")
-    runs: list[int] = []
-    value = shift = 0
-    for char in text:
-        code = ord(char) - 48
-        if not 0 <= code < 64:
-            raise MaskError(f"compressed RLE holds {char!r}, which is not a COCO RLE character")
-        value |= (code & 0x1F) << shift
-        shift += 5
-        if code & 0x20:
-            if shift > 5 * CHARS_PER_COUNT:
-                raise MaskError("compressed RLE holds a count too long to be one")
-            continue
-        if code & 0x10:
-            value -= 1 << shift
-        if len(runs) > 2:
-            value += runs[-2]
-        if not 0 <= value <= MAX_COUNT:
-            raise MaskError(f"compressed RLE decodes to the run length {value}, outside 0..{MAX_COUNT}")
-        runs.append(value)
-        value = shift = 0
-    if shift:
+    codes = np.frombuffer(text.encode("utf-8", "replace"), np.uint8).astype(np.int64) - 48
+    if ((codes < 0) | (codes > 63)).any():
+        bad = next(c for c in text if not 48 <= ord(c) < 112)
+        raise MaskError(f"compressed RLE holds {bad!r}, which is not a COCO RLE character")
+    if not codes.size:
+        return codes
+    if codes[-1] & 0x20:
         raise MaskError("compressed RLE ends in the middle of a count")
+    last = np.flatnonzero((codes & 0x20) == 0)  # each count's last 5-bit chunk; the chunks before it have 0x20 set
+    first = np.concatenate([[0], last[:-1] + 1])
+    lengths = last - first + 1
+    if lengths.max() > CHARS_PER_COUNT:
+        raise MaskError("compressed RLE holds a count too long to be one")
+    shifts = 5 * (np.arange(codes.size) - np.repeat(first, lengths))
+    values = np.add.reduceat((codes & 0x1F) << shifts, first)
+    values -= np.where(codes[last] & 0x10, 1 << (5 * lengths), 0)  # the last chunk's 0x10 is the sign
+    runs = values.copy()  # from the third count on, each is stored as the difference to the one two before
+    runs[1::2], runs[2::2] = np.cumsum(values[1::2]), np.cumsum(values[2::2])
+    outside = (runs < 0) | (runs > MAX_COUNT)
+    if outside.any():
+        raise MaskError(f"compressed RLE decodes to the run length {runs[outside][0]}, outside 0..{MAX_COUNT}")
     return runs
 
 

@@ -36,17 +36,24 @@ def test_compressed_counts_read_back_what_pycocotools_wrote():
         rle = masks.encode(mask)
         runs = compressed_counts(rle["counts"], H * W)
         assert sum(runs) == H * W and sum(runs[1::2]) == mask.sum()
+        runs = runs.tolist()
         again = coco_mask.frPyObjects({"size": [H, W], "counts": runs}, H, W)
         assert again["counts"].decode() == rle["counts"]
         assert checked_mask(rle, H, W) == (rle, int(mask.sum()))
         assert checked_mask({"size": [H, W], "counts": runs}, H, W) == (rle, int(mask.sum()))
+    big = np.zeros((1080, 1920), bool)  # runs of up to 2 M pixels: counts of five chunks, large negative deltas
+    big[500:, 1700:] = True
+    big[3, 3] = True
+    rle = masks.encode(big)
+    runs = compressed_counts(rle["counts"], big.size).tolist()
+    assert runs == [3 * 1080 + 3, 1, 1700 * 1080 + 500 - (3 * 1080 + 4)] + [580, 500] * 219 + [580]
 
 
 @pytest.mark.parametrize("counts, problem", [
     ("!!!!garbage~~~~", "not a COCO RLE character"),
     ("PP", "ends in the middle of a count"),
     ("0", "sum to 0, not the 32x24 frame's 768 pixels"),
-    ("Y" * 40, "a count too long to be one"),
+    ("Y" * 40 + "0", "a count too long to be one"),
     ("0" * 6000, "6000 characters is too long for 768 pixels"),
     ([10, 20, 30], "sum to 60"),
     ([10, -20, 778], "-20, outside 0..4294967295"),
