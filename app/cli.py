@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "evaluate",
     "objects",
     "propagation",
+    "annotations",
     "dataset",
     "reconstruct",
     "volume",
