@@ -14,12 +14,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from labeling.atomic import free_space
 from labeling.errors import InputError
 
 # sqlite's primary result codes (https://www.sqlite.org/rescode.html) that a user's situation causes.
 SQLITE_BUSY, SQLITE_READONLY, SQLITE_IOERR, SQLITE_CORRUPT = 5, 8, 10, 11
 SQLITE_FULL, SQLITE_CANTOPEN, SQLITE_NOTADB = 13, 14, 26
-LOW_SPACE_MB = 1.0  # an I/O error with less free space than this is a full disk
+LOW_SPACE = 1 << 20  # bytes: an I/O error with less free space than this is a full disk
 
 
 class ReadOnlyProject(InputError):
@@ -41,22 +42,14 @@ class DamagedDatabase(InputError):
                                f"run `barnlab check {path.parent}` to see what can be recovered")
 
 
-def free_megabytes(path: Path) -> float:
-    """Free space on the file system that holds ``path`` (or its nearest existing folder)."""
-    while not path.exists() and path != path.parent:
-        path = path.parent
-    return shutil.disk_usage(path).free / 1e6
-
-
 def translate(exc: sqlite3.Error, path: Path) -> InputError | None:
     """The user-facing error for a sqlite failure on the database at ``path``; None where it is a bug."""
     if isinstance(exc, (sqlite3.IntegrityError, sqlite3.ProgrammingError, sqlite3.InterfaceError)):
         return None
     code = (getattr(exc, "sqlite_errorcode", None) or 0) & 0xFF
     if code in (SQLITE_FULL, SQLITE_IOERR):
-        free = free_megabytes(path.parent)
-        if code == SQLITE_FULL or free < LOW_SPACE_MB:
-            return DiskFull(path, f"disk full: the change was not saved; {free:.1f} MB free at {path.parent}")
+        if code == SQLITE_FULL or shutil.disk_usage(path.parent).free < LOW_SPACE:
+            return DiskFull(path, f"disk full: the change was not saved; {free_space(path.parent)} at {path.parent}")
         return InputError(path, f"disk I/O error ({exc}): the change was not saved")
     if code == SQLITE_READONLY:
         return ReadOnlyProject(path, f"{exc}; nothing was changed")

@@ -9,13 +9,13 @@ barnlab database and opens it read-only where the project cannot be written.
 from __future__ import annotations
 
 import os
-import secrets
 import sqlite3
 from pathlib import Path
 from typing import Callable
 
 from labeling.errors import InputError
 from labeling.project_database import Database, ReadOnlyProject, sqlite_errors
+from labeling.staging import staging_name
 
 DB_NAME = "barnlab.sqlite"
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -194,7 +194,7 @@ def create_database(folder: Path, fill: Callable[[Database], None]) -> None:
     half-made project and an existing database is never replaced.
     """
     path = folder / DB_NAME
-    staging = folder / f".{DB_NAME}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
+    staging = staging_name(path, "tmp")  # a killed `barnlab new` leaves it for labeling.staging to clean
     try:
         folder.mkdir(parents=True, exist_ok=True)
         if not os.access(folder, os.W_OK):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import threading
 from collections import OrderedDict
 from pathlib import Path
@@ -9,9 +10,8 @@ from typing import Callable
 
 import numpy as np
 
-from labeling.atomic import atomic_file
-from labeling.errors import InputError
-from labeling.project_database import free_megabytes
+from labeling.atomic import atomic_file, write_bytes
+from labeling.errors import WriteError
 from labeling.run import Frame
 from labeling.segmenters.base import Embedding, Segmenter
 
@@ -26,7 +26,7 @@ class EmbeddingCache:
     background worker may fill the cache while another thread reads it.
 
     A file that cannot be written (full disk, read-only project) raises
-    :class:`InputError`, unless ``on_write_error`` is given: then that callback gets
+    :class:`~labeling.errors.WriteError`, unless ``on_write_error`` is given: then that callback gets
     the problem as one line and the embedding is kept in memory only.
     """
 
@@ -81,14 +81,15 @@ class EmbeddingCache:
         return Embedding(self.segmenter.name, (int(size[0]), int(size[1])), arrays)
 
     def _write(self, path: Path, embedding: Embedding) -> None:
+        encoded = io.BytesIO()
+        np.savez(encoded, _image_size=np.array(embedding.image_size), **embedding.arrays)
         try:
-            with atomic_file(path) as temporary, open(temporary, "wb") as handle:
-                np.savez(handle, _image_size=np.array(embedding.image_size), **embedding.arrays)
-        except OSError as exc:
-            problem = f"cannot be written ({exc.strerror or exc}; {free_megabytes(path.parent):.1f} MB free)"
+            with atomic_file(path) as temporary:
+                write_bytes(temporary, encoded.getvalue())
+        except WriteError as exc:
             if self.on_write_error is None:
-                raise InputError(path, problem) from None
-            self.on_write_error(f"embedding cache {path} {problem}; it is computed again next time")
+                raise
+            self.on_write_error(f"embedding cache {exc}; it is computed again next time")
 
 
 def _safe(name: str) -> str:

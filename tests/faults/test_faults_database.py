@@ -147,10 +147,12 @@ def test_only_new_creates_a_database(tmp_path, capsys):
 
 # ----- a read-only project -------------------------------------------------------------------------
 
-READING = [["info"], ["info", "--json"], ["splits"], ["splits", "--show", "s"], ["check"]]
+READING = [["info"], ["info", "--json"], ["splits"], ["splits", "--show", "s"], ["check"],
+           ["annotations", "--run", "a", "--frame", "0"]]
 WRITING = [LABEL, ["split", "--name", "t"], ["splits", "--delete", "s"], ["embed"],
            ["propagate", "--run", "a", "--from", "0", "--to", "1"], ["reconstruct", "--run", "a"],
-           ["volume", "--run", "a"], ["import-coco", "{coco}"]]
+           ["volume", "--run", "a"], ["import-coco", "{coco}"], ["annotations", "--run", "a", "--frame", "0",
+                                                                  "--delete", "1"]]
 
 
 def test_read_only_project_reads_and_refuses_writes(project, tmp_path, capsys):
@@ -346,7 +348,7 @@ def test_full_disk_keeps_the_masks_when_only_the_embedding_cache_cannot_be_writt
         fill_disk(disk, 150_000)
         rc, out, err = barnlab(capsys, "label", folder, *LABEL[1:-1], "10,10,300,200")
         assert rc == 0 and out.startswith("saved annotation"), err
-        assert err.startswith("warning: embedding cache ") and "No space left on device" in err
+        assert err.startswith("warning: embedding cache ") and "no space left on device" in err
         rc, out, err = barnlab(capsys, "propagate", folder, "--run", "a", "--from", "0", "--to", "1", "--class",
                                "cow", "--overwrite")
         assert rc == 0 and out.startswith("propagated ") and out.split()[2] == "cow", err
@@ -367,7 +369,8 @@ def test_full_disk_refuses_commits_with_one_line_and_rolls_back(tmp_path, capsys
             filler = fill_disk(disk, 0)
             for command in (LABEL, ["split", "--name", "t", "--folds", "2"], ["splits", "--delete", "s"]):
                 rc, _, err = barnlab(capsys, command[0], folder, *command[1:])
-                assert_one_error_line(rc, err, f"{folder / DB}: disk full: the change was not saved; 0.0 MB free at")
+                assert_one_error_line(rc, err, f"{DB}: disk full: the change was not saved; 0 B free of ",
+                                      f" at {folder}")
         finally:
             if holder is not None:
                 holder.close()
