@@ -280,8 +280,7 @@ class LabelEditor(QObject):
         if self.class_name is None:
             self.message.emit("No class to accept into")
             return
-        source = "manual" if self.prompts.is_empty() else "prompt"
-        self.undo_stack.push(AddAnnotationCommand(self, self.class_name, self.proposal.mask, source))
+        self.undo_stack.push(AddAnnotationCommand(self, self.class_name, self.proposal))
 
     # ----- prompts and proposal -----------------------------------------------
 

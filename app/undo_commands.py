@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from PySide6.QtGui import QUndoCommand
 
+from labeling.actions import Accepted, accept_proposal, delete_annotation, frame_status, redo_accept, undo_accept
 from labeling.errors import BarnlabError
 from labeling.project import Annotation
 from labeling.segmenters.base import Prompts, Proposal
@@ -60,34 +61,30 @@ class PromptCommand(QUndoCommand):
 
 @stored
 class AddAnnotationCommand(QUndoCommand):
-    """Accept a mask into a class: add on first redo, restore on later redos, delete on undo."""
+    """Accept the proposal into a class (:func:`labeling.actions.accept_proposal`); undo takes it back."""
 
-    def __init__(self, editor: "LabelEditor", class_name: str, mask: np.ndarray, source: str):
+    def __init__(self, editor: "LabelEditor", class_name: str, proposal: Proposal):
         super().__init__(f"Accept {class_name}")
         self.editor = editor
         self.where = (editor.run.name, editor.index)
-        self.class_name, self.mask, self.source = class_name, mask, source
+        self.class_name, self.proposal = class_name, proposal
         self.prompt_state = editor.prompt_state()
-        self.old_status = editor.project.frame_statuses(editor.run.name).get(editor.index, "todo")
-        self.annotation: Annotation | None = None
+        self.accepted: Accepted | None = None
 
     def redo(self) -> None:
         project = self.editor.project
         self.editor.show_frame(*self.where)
-        if self.annotation is None:
-            self.annotation = project.add_annotation(*self.where, self.class_name, self.mask, self.source,
-                                                     self.prompt_state[0].to_json())
+        if self.accepted is None:
+            self.accepted = accept_proposal(project, *self.where, self.class_name, self.proposal,
+                                            self.prompt_state[0], self.editor.segmenter_name)
         else:
-            project.restore_annotation(self.annotation)
-        if self.old_status == "todo":
-            project.set_frame_status(*self.where, "in_progress")
+            self.accepted = redo_accept(project, self.accepted)
         self.editor.set_prompt_state(Prompts(), None, recompute=False)
-        self.editor.annotations_changed(select=self.annotation.id)
+        self.editor.annotations_changed(select=self.accepted.annotation.id)
 
     def undo(self) -> None:
         self.editor.show_frame(*self.where)
-        self.editor.project.delete_annotation(self.annotation.id)
-        self.editor.project.set_frame_status(*self.where, self.old_status)
+        undo_accept(self.editor.project, self.accepted)
         self.editor.set_prompt_state(*self.prompt_state, recompute=False)
         self.editor.annotations_changed()
 
@@ -100,8 +97,9 @@ class DeleteAnnotationCommand(QUndoCommand):
         self.annotation = annotation
 
     def redo(self) -> None:
-        self.editor.show_frame(self.annotation.run, self.annotation.frame_index)
-        self.editor.project.delete_annotation(self.annotation.id)
+        a = self.annotation
+        self.editor.show_frame(a.run, a.frame_index)
+        delete_annotation(self.editor.project, a.run, a.frame_index, a.id)
         self.editor.annotations_changed()
 
     def undo(self) -> None:
@@ -138,7 +136,7 @@ class FrameStatusCommand(QUndoCommand):
         super().__init__(f"Mark frame {status}")
         self.editor = editor
         self.where = (editor.run.name, editor.index)
-        self.old = editor.project.frame_statuses(editor.run.name).get(editor.index, "todo")
+        self.old = frame_status(editor.project, *self.where)
         self.new = status
 
     def redo(self) -> None:

@@ -1,13 +1,12 @@
-"""One frame's annotations as a user lists and deletes them without the editor (``barnlab annotations``)."""
+"""One frame's annotations as a user lists them without the editor (``barnlab annotations``)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from labeling import masks
-from labeling.errors import BarnlabError
 from labeling.mask_check import MaskError, checked_mask
-from labeling.project import Annotation, Project
+from labeling.project import Project
 
 
 @dataclass(frozen=True)
@@ -38,13 +37,3 @@ def frame_annotations(project: Project, run: str, frame_index: int) -> list[Anno
         rows.append(AnnotationRow(a.id, a.class_name, a.source, a.area, bbox, a.updated, problem))
     return rows
 
-
-def delete_frame_annotation(project: Project, run: str, frame_index: int, annotation_id: int) -> Annotation:
-    """Delete annotation ``annotation_id`` of that frame (one transaction); returns what was deleted."""
-    project.run(run).check_index(frame_index)
-    found = {a.id: a for a in project.annotations(run, frame_index)}
-    if annotation_id not in found:
-        ids = ", ".join(map(str, found)) or "none"
-        raise BarnlabError(f"run {run!r} frame {frame_index} has no annotation {annotation_id} (its annotations: {ids})")
-    project.delete_annotation(annotation_id)
-    return found[annotation_id]

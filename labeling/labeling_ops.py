@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from labeling.actions import accept_proposal
 from labeling.atomic import atomic_file, write_image
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
@@ -23,8 +23,7 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
                 warn: Callable[[str], None] = logging.getLogger("barnlab").warning) -> Annotation:
     """Propose a mask for ``prompts`` on one frame (embedding it first if it is not cached) and store it.
 
-    The annotation has source ``prompt`` and keeps the prompts (with the choice made and how many the
-    segmenter offered); ``write_mask``
+    The annotation is stored as the GUI stores it (:func:`labeling.actions.accept_proposal`); ``write_mask``
     also writes the mask as a PNG (uint8, 255 = object), atomically. An embedding that cannot be cached
     (full disk) does not stop the mask from being saved: ``warn`` gets the problem.
     """
@@ -48,9 +47,7 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
         raise BarnlabError(f"the {segmenter.name} segmenter found nothing for these prompts on frame {frame_index}")
     if write_mask is not None:
         write_mask_png(Path(write_mask), proposal.mask)
-    return project.add_annotation(run, frame_index, class_name, proposal.mask, "prompt",
-                                  {**dataclasses.replace(prompts, choice=proposal.choice).to_json(),
-                                   "segmenter": segmenter.name, "score": proposal.score, "choices": proposal.choices})
+    return accept_proposal(project, run, frame_index, class_name, proposal, prompts, segmenter.name).annotation
 
 
 def embed_run(project: Project, run: str, segmenter: Segmenter, progress: Progress = silent,

@@ -19,12 +19,13 @@ def register(sub) -> None:
 def _annotations(args) -> int:
     from dataclasses import asdict
 
-    from labeling.frame_annotations import delete_frame_annotation, frame_annotations
+    from labeling.actions import delete_annotation
+    from labeling.frame_annotations import frame_annotations
     from labeling.project import Project
 
     with Project.open(args.dir, write=args.delete is not None) as project:
         if args.delete is not None:
-            gone = delete_frame_annotation(project, args.run_name, args.frame, args.delete)
+            gone = delete_annotation(project, args.run_name, args.frame, args.delete)
             print(f"deleted annotation {gone.id} ({gone.class_name}, {gone.source}, {gone.area} pixels) "
                   f"from {gone.run} frame {gone.frame_index}")
             return 0
