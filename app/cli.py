@@ -14,6 +14,10 @@ import sys
 from app.progress_bar import end_line
 from labeling.errors import BarnlabError
 
+# The option that sets each setting a core error names (``BarnlabError.setting``).
+SETTING_OPTIONS = {"run name": "--name", "stride": "--stride", "frames": "--frames", "prompts": "--box/--point",
+                   "source and target frames": "--from/--to", "replace": "--force", "test runs": "--test-run"}
+
 # Modules in app/commands, each with ``register(subparsers)``; listed in help order.
 COMMAND_MODULES = (
     "project",
@@ -62,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.run(args) or 0
     except BarnlabError as exc:
-        return _fail(str(exc))
+        option = SETTING_OPTIONS.get(exc.setting)
+        return _fail(f"{exc} ({option})" if option else str(exc))
     except OSError as exc:  # last resort: a failed file operation that no core function turned into an error
         from labeling.atomic import os_error_message
 

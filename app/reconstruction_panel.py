@@ -263,10 +263,7 @@ class ReconstructionPanel(QWidget):
             self.volume_label.setText(self.current.volume_problem)
             self.height_map.clear()
             return
-        self.volume_label.setText(f"<b>{volume.volume_m3:.3f} m³</b> over {volume.length_m:.2f} m of feed alley<br>"
-                                  f"<b>{volume.volume_per_m:.3f} m³/m</b>, highest "
-                                  f"{volume.summary()['max_height_m']:.2f} m ({volume.cell_size * 100:g} cm grid)<br>"
-                                  "height map (alley left to right):")
+        self.volume_label.setText(f"{volume.describe()}<br>height map (alley left to right):")
         pixmap = QPixmap.fromImage(to_qimage(volume.height_image())).transformed(QTransform().rotate(-90))
         self.height_map.setPixmap(pixmap.scaled(280, 120, Qt.AspectRatioMode.KeepAspectRatio,
                                                 Qt.TransformationMode.SmoothTransformation))

@@ -18,22 +18,7 @@ from app.split_timeline import RunTrack, SplitTimeline
 from labeling.errors import BarnlabError
 from labeling.project import Project
 from labeling.split_balance import BalanceReport, balance_report
-from labeling.splits import SplitResult, load_split
-
-
-def describe(params: dict) -> str:
-    """A split's parameters in one line."""
-    if params["mode"] == "blocks":
-        if params["buffer_seconds"] is not None:
-            buffer = f"buffer {params['buffer_seconds']:g} s"
-        else:
-            buffer = f"buffer {params['buffer_frames']} frames"
-        parts = [f"blocks, {params['folds']} folds", buffer]
-    else:
-        parts = [f"leave-one-run-out, {params['folds']} folds"]
-    parts.append("test runs: " + (", ".join(params["test_runs"]) or "none"))
-    parts.append(f"seed {params['seed']}")
-    return "  ·  ".join(parts)
+from labeling.splits import SplitResult, describe_split, load_split
 
 
 def _heading(text: str) -> QLabel:
@@ -182,7 +167,7 @@ class SplitsPanel(QWidget):
             self.warnings.setText("")
         else:
             created = next(s.created for s in self.project.splits() if s.name == name)
-            self.params.setText(f"<b>{name}</b>  ·  {describe(self.result.params)}  ·  created "
+            self.params.setText(f"<b>{name}</b>  ·  {describe_split(self.result.params)}  ·  created "
                                 f"{time.strftime('%Y-%m-%d %H:%M', time.localtime(created))}")
             self._show_warnings(self.report.warnings)
         self._show_fold(self.folds.currentIndex())

@@ -18,16 +18,32 @@ def shorten(name: str | Path, limit: int = MAX_NAME) -> str:
 
 
 class BarnlabError(Exception):
-    """Base class: the CLI prints it as one line, the GUI shows it in a dialog."""
+    """Base class: the CLI prints it as one line, the GUI shows it in a dialog.
+
+    The text names settings as the user knows them ("the run name"), never a CLI option; ``setting`` names the
+    one to change, so the CLI can add its option (``app.cli.SETTING_OPTIONS``).
+    """
+
+    def __init__(self, *args, setting: str | None = None):
+        super().__init__(*args)
+        self.setting = setting
+
+
+class RunExists(BarnlabError):
+    """A run of that name is already in the project (or its folder is)."""
+
+    def __init__(self, name: str, where: str | Path):
+        super().__init__(f"a run named {name!r} already exists in {where}; choose another run name",
+                         setting="run name")
 
 
 class InputError(BarnlabError):
     """A file or folder the user gave us is unusable."""
 
-    def __init__(self, path: str | Path, problem: str):
+    def __init__(self, path: str | Path, problem: str, setting: str | None = None):
         self.path = Path(path)
         self.problem = problem
-        super().__init__(f"{shorten(path)}: {problem}")
+        super().__init__(f"{shorten(path)}: {problem}", setting=setting)
 
 
 class WriteError(BarnlabError):

@@ -30,7 +30,7 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
     from labeling.segmenters.catalog import load_segmenter
 
     if prompts.is_empty():
-        raise BarnlabError("no prompt given: pass --box x0,y0,x1,y1 and/or --point x,y,1|0")
+        raise BarnlabError("no prompt given: give a box and/or points", setting="prompts")
     project.class_info(class_name)
     loaded = project.run(run)
     loaded.check_index(frame_index)

@@ -20,7 +20,7 @@ from typing import Iterable, Iterator
 import numpy as np
 
 from labeling import masks
-from labeling.errors import BarnlabError, InputError
+from labeling.errors import BarnlabError, InputError, RunExists
 from labeling.mask_check import frame_mask
 from labeling.project_database import Database, ReadOnlyProject
 from labeling.project_records import Annotation, ClassInfo, RunInfo, annotation_from_row
@@ -130,7 +130,7 @@ class Project(SplitStore):
         k = run.intrinsics
         with self._transaction() as db:
             if db.execute("SELECT 1 FROM runs WHERE name = ?", (run.name,)).fetchone():
-                raise BarnlabError(f"a run named {run.name!r} already exists in {self.folder}; pass another --name")
+                raise RunExists(run.name, self.folder)
             cursor = db.execute(
                 "INSERT INTO runs (name, source, source_format, width, height, fx, fy, cx, cy, distortion,"
                 " depth_scale, groundtruth, meta, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",

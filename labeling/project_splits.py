@@ -30,7 +30,8 @@ class SplitStore:
         with self._transaction() as db:
             if db.execute("SELECT 1 FROM splits WHERE name = ?", (name,)).fetchone():
                 if not replace:
-                    raise BarnlabError(f"{self.folder}: a split named {name!r} exists; pass --force to replace it")
+                    raise BarnlabError(f"{self.folder}: a split named {name!r} exists; replace it or choose "
+                                       "another name", setting="replace")
                 db.execute("DELETE FROM splits WHERE name = ?", (name,))
             split_id = db.execute("INSERT INTO splits (name, params, created) VALUES (?, ?, ?)",
                                   (name, json.dumps(params), time.time())).lastrowid

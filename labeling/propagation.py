@@ -287,7 +287,8 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
     from labeling.segmenters.catalog import load_segmenter, models_dir as resolve_models_dir
 
     if from_index == to_index:
-        raise BarnlabError(f"--from and --to are both frame {from_index}; propagate needs two frames")
+        raise BarnlabError(f"the source and target frame are both frame {from_index}; propagation needs two frames",
+                           setting="source and target frames")
     the_run = project.run(run)
     for index in (from_index, to_index):
         the_run.check_index(index)

@@ -65,6 +65,21 @@ class SplitPlan:
                    tuple(params["test_runs"]), params["seed"])
 
 
+def describe_split(params: dict) -> str:
+    """A stored split's parameters (:meth:`SplitPlan.params`) in one line, as the GUI and the CLI show them."""
+    if params["mode"] == "blocks":
+        if params["buffer_seconds"] is not None:
+            buffer = f"buffer {params['buffer_seconds']:g} s"
+        else:
+            buffer = f"buffer {params['buffer_frames']} frames"
+        parts = [f"blocks, {params['folds']} folds", buffer]
+    else:
+        parts = [f"leave-one-run-out, {params['folds']} folds"]
+    parts.append("test runs: " + (", ".join(params["test_runs"]) or "none"))
+    parts.append(f"seed {params['seed']}")
+    return ", ".join(parts)
+
+
 @dataclass(frozen=True)
 class SplitResult:
     """Role of every annotated frame in every fold: ``roles[(run, frame_index)][fold]``."""
@@ -110,8 +125,8 @@ def plan_split(project, plan: SplitPlan) -> SplitResult:
     run_names = [r.name for r in project.runs()]
     unknown = [r for r in plan.test_runs if r not in run_names]
     if unknown:
-        raise BarnlabError(f"{project.folder}: no run named {', '.join(map(repr, unknown))} for --test-run "
-                           f"(runs: {', '.join(run_names) or 'none'})")
+        raise BarnlabError(f"{project.folder}: no run named {', '.join(map(repr, unknown))} for the test runs "
+                           f"(runs: {', '.join(run_names) or 'none'})", setting="test runs")
     labeled = {name: project.labeled_frames(name) for name in run_names}
     labeled = {name: frames for name, frames in labeled.items() if frames}
     if not labeled:

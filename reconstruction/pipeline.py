@@ -32,7 +32,7 @@ def select_frames(project, run: str, selection: str) -> list[int] | None:
     if selection == "labeled":
         frames = project.labeled_frames(run)
         if not frames:
-            raise BarnlabError(f"run {run!r} has no labeled frames; use --frames all")
+            raise BarnlabError(f"run {run!r} has no annotated frames; use all frames instead", setting="frames")
         return frames
     raise BarnlabError(f"unknown frame selection {selection!r}; use one of {', '.join(FRAME_SELECTIONS)}")
 

@@ -35,6 +35,11 @@ class VolumeResult:
                 "cell_size_m": self.cell_size, "floor_plane": list(self.floor_plane),
                 "max_height_m": float(self.height_map.max(initial=0.0))}
 
+    def describe(self) -> str:
+        """The measurement in one sentence, as the GUI and the CLI show it."""
+        return (f"{self.volume_m3:.3f} m³ over {self.length_m:.2f} m of feed alley = {self.volume_per_m:.3f} m³/m "
+                f"(highest {self.summary()['max_height_m']:.2f} m, {self.cell_size * 100:g} cm grid)")
+
     def height_image(self) -> np.ndarray:
         """The height map as an RGB uint8 image (turbo colour map, black outside the windrow)."""
         import cv2

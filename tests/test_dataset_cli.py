@@ -17,7 +17,7 @@ def test_split_export_import_commands(tmp_path, capsys):
     assert "stored split 'cv': blocks, 4 folds, buffer 1 frames, test runs: c, seed 0" in out
     assert "   - test          6" in out
     assert main(["split", project_dir, "--name", "cv"]) == 1
-    assert "exists; pass --force" in capsys.readouterr().err
+    assert "a split named 'cv' exists; replace it or choose another name (--force)" in capsys.readouterr().err
     assert main(["split", project_dir, "--name", "runs", "--mode", "leave-one-run-out", "--buffer-seconds", "0.5",
                  "--json"]) == 0
     planned = json.loads(capsys.readouterr().out)

@@ -189,7 +189,7 @@ def test_cli_propagate(demo):
     assert len(again) == len(after) and again[-1].created > after[-1].created
     result = subprocess.run([sys.executable, "-m", "app.cli", "propagate", str(demo.project.folder), "--run", "demo",
                              "--from", "1", "--to", "1"], capture_output=True, text=True)
-    assert result.returncode == 1 and "both frame 1" in result.stderr
+    assert result.returncode == 1 and "both frame 1; propagation needs two frames (--from/--to)" in result.stderr
 
 
 @pytest.mark.parametrize("contract", ["sam1", "sam2"])

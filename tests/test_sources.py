@@ -258,7 +258,7 @@ def test_cli_format_and_option_errors(fr1_rpy: Path, tmp_path: Path, capsys) -> 
                  "--depth-scale", "5208"]) == 0
     assert "imported run 'fr1': 120 frames, 12 for labeling (tum)" in capsys.readouterr().out
     assert main(["import", str(folder), str(fr1_rpy), "--name", "fr1"]) == 1
-    assert "a run named 'fr1' already exists" in capsys.readouterr().err
+    assert f"a run named 'fr1' already exists in {folder}; choose another run name (--name)\n" in capsys.readouterr().err
     with Project.open(folder) as project:
         run = project.run("fr1")
     assert run.intrinsics.fx == 535.4 and run.depth_scale == 5208 and run.meta["camera"] == "tum-fr3"

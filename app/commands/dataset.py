@@ -65,7 +65,7 @@ def register(sub) -> None:
 def _split(args) -> int:
     from labeling.project import Project
     from labeling.split_balance import balance_report
-    from labeling.splits import SplitPlan, plan_split, save_split
+    from labeling.splits import SplitPlan, describe_split, plan_split, save_split
 
     plan = SplitPlan(args.mode, args.folds, args.buffer, args.buffer_seconds, tuple(args.test_run), args.seed)
     with Project.open(args.dir) as project:
@@ -75,7 +75,7 @@ def _split(args) -> int:
     if args.json:
         print(json.dumps({"name": args.name, "params": result.params, "balance": report.to_dict()}, indent=2))
         return 0
-    print(f"stored split {args.name!r}: {_describe(result.params)}")
+    print(f"stored split {args.name!r}: {describe_split(result.params)}")
     _print_balance(report)
     return 0
 
@@ -83,7 +83,7 @@ def _split(args) -> int:
 def _splits(args) -> int:
     from labeling.project import Project
     from labeling.split_balance import balance_report
-    from labeling.splits import load_split
+    from labeling.splits import describe_split, load_split
 
     with Project.open(args.dir, write=bool(args.delete)) as project:
         if args.delete:
@@ -98,7 +98,7 @@ def _splits(args) -> int:
                 print(json.dumps({"name": args.show, "params": result.params, "timeline": timeline,
                                   "balance": report.to_dict()}, indent=2))
                 return 0
-            print(f"split {args.show!r}: {_describe(result.params)}")
+            print(f"split {args.show!r}: {describe_split(result.params)}")
             for fold, runs in timeline.items():
                 print(f"fold {fold}:")
                 for run, spans in runs.items():
@@ -111,15 +111,8 @@ def _splits(args) -> int:
     elif not splits:
         print("no splits; plan one with `barnlab split DIR --name NAME`")
     for s in [] if args.json else splits:
-        print(f"{s.name:20} {_describe(s.params)}")
+        print(f"{s.name:20} {describe_split(s.params)}")
     return 0
-
-
-def _describe(params: dict) -> str:
-    buffer = (f"buffer {params['buffer_seconds']} s" if params["buffer_seconds"] is not None
-              else f"buffer {params['buffer_frames']} frames")
-    test = ", ".join(params["test_runs"]) or "none"
-    return f"{params['mode']}, {params['folds']} folds, {buffer}, test runs: {test}, seed {params['seed']}"
 
 
 def _print_balance(report) -> None:

@@ -22,9 +22,9 @@ def _composite(args) -> int:
     from pathlib import Path
 
     from app.progress_bar import ProgressBar
-    from labeling.errors import BarnlabError, InputError
+    from labeling.errors import InputError
     from labeling.project import Project
-    from labeling.sources import tum
+    from labeling.sources import check_run_name, tum
     from labeling.sources.common import ImportOptions
     from reconstruction.dynamic_objects import CompositeConfig, add_to_project, composite_run
 
@@ -34,8 +34,8 @@ def _composite(args) -> int:
     name = args.name or Path(args.out).name
     project = Project.open(args.project) if args.project else None
     try:
-        if project is not None and any(info.name == name for info in project.runs()):
-            raise BarnlabError(f"a run named {name!r} already exists in {project.folder}; pass another --name")
+        if project is not None:
+            check_run_name(project, name)
         config = CompositeConfig(objects=args.objects, seed=args.seed)
         run = composite_run(tum.read(source, ImportOptions()), args.out, config, args.frames,
                             ProgressBar("composite objects"))

@@ -47,9 +47,7 @@ def _volume(args) -> int:
         print(json.dumps({"run": args.run_name, "reconstruction": str(result.folder), "classes": classes,
                           **volume.summary()}, indent=2))
         return 0
-    print(f"{'+'.join(classes)} volume: {volume.volume_m3:.3f} m^3 over {volume.length_m:.2f} m of feed alley "
-          f"= {volume.volume_per_m:.3f} m^3/m (highest {volume.summary()['max_height_m']:.2f} m, "
-          f"{volume.cell_size * 100:g} cm grid)")
+    print(f"{'+'.join(classes)} volume: {volume.describe()}")
     print(f"reconstruction: {result.folder}")
     if args.height_map:
         print(f"height map: {args.height_map}")

@@ -15,7 +15,7 @@ import shutil
 from pathlib import Path
 
 from labeling.atomic import atomic_folder
-from labeling.errors import BarnlabError, InputError
+from labeling.errors import BarnlabError, InputError, RunExists
 from labeling.progress import Progress, silent
 from labeling.run import Run
 from labeling.sources import bag, folders, tum, video
@@ -53,9 +53,9 @@ def import_run(project, source: str | Path, *, name: str | None = None, format: 
     if not source.exists():
         raise InputError(source, "does not exist")
     if stride < 1:
-        raise BarnlabError(f"--stride must be at least 1, got {stride}")
+        raise BarnlabError(f"the stride must be at least 1, got {stride}", setting="stride")
     name = name or (source.name if source.is_dir() else source.stem)
-    _check_name(project, name)
+    check_run_name(project, name)
     options = ImportOptions(stride, camera, intrinsics, depth_scale, fps)
     module = FORMATS[fmt]
     if not hasattr(module, "extract"):
@@ -69,7 +69,7 @@ def _extract_and_add(project, module, source: Path, name: str, options: ImportOp
     """Decode into a temporary folder, validate, rename it to ``runs/<name>`` and store the run."""
     final = project.folder / RUNS_FOLDER / name
     if final.exists():
-        raise BarnlabError(f"{final} already exists; pass another --name")
+        raise RunExists(name, final.parent)
     try:
         with atomic_folder(final) as staging:
             run = dataclasses.replace(module.extract(source, options, staging, progress), name=name)
@@ -102,8 +102,9 @@ def _moved(run: Run, old: Path, new: Path) -> Run:
     return dataclasses.replace(run, frames=frames)
 
 
-def _check_name(project, name: str) -> None:
+def check_run_name(project, name: str) -> None:
+    """Refuse a run name that is not a plain folder name or that the project already has."""
     if not name or name.startswith(".") or "/" in name or "\\" in name:
         raise BarnlabError(f"run name {name!r} must be non-empty, hold no path separator and not start with '.'")
     if any(info.name == name for info in project.runs()):
-        raise BarnlabError(f"a run named {name!r} already exists in {project.folder}; pass another --name")
+        raise RunExists(name, project.folder)
