@@ -21,6 +21,7 @@ from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayo
 from app.canvas import to_qimage
 from app.workers import Task, TaskRunner
 from labeling.errors import BarnlabError, Cancelled
+from reconstruction.choices import ODOMETRY_METHODS
 
 if TYPE_CHECKING:
     from reconstruction.comparison import Comparison
@@ -31,7 +32,6 @@ MASKINGS = {  # label: (mask sources, policy for frames without annotations)
     "residual against the model (no labels)": ("residual", "skip"),
     "cow annotations + residual": ("annotations,residual", "nearest"),
 }
-METHODS = ("p2p", "hybrid", "intensity")
 COLOURINGS = ("images", "classes")
 
 
@@ -76,7 +76,7 @@ class ReconstructionPanel(QWidget):
         self.jobs = TaskRunner(1, self)
         self.run_box, self.masking_box, self.method_box = QComboBox(), QComboBox(), QComboBox()
         self.masking_box.addItems(list(MASKINGS))
-        self.method_box.addItems(list(METHODS))
+        self.method_box.addItems(list(ODOMETRY_METHODS))
         self.voxel_box = QDoubleSpinBox()
         self.voxel_box.setRange(0.5, 5.0)
         self.voxel_box.setSingleStep(0.5)

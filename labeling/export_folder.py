@@ -11,13 +11,14 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from labeling.atomic import write_json
+from labeling.choices import EXPORT_FORMATS
 from labeling.errors import InputError
 from labeling.export_lists import is_list, relative_text
 from labeling.progress import Progress, silent
 
 MANIFEST = "manifest.json"
 TOOL = "barnlab-export"  # manifest["tool"] of every export
-FORMAT_NAMES = ("coco", "semantic")
+FORMAT_NAMES = EXPORT_FORMATS
 
 
 def place_file(source: Path, target: Path) -> None:

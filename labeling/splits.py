@@ -24,9 +24,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from labeling.choices import SPLIT_MODES
 from labeling.errors import BarnlabError
 
-MODES = ("blocks", "leave-one-run-out")
+MODES = SPLIT_MODES
 ROLES = ("train", "val", "buffer", "test")
 
 

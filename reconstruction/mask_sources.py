@@ -25,9 +25,9 @@ import numpy as np
 
 from labeling.errors import BarnlabError
 from labeling.run import Frame
+from reconstruction.choices import MISSING_POLICIES
 
 SOURCE_NAMES = ("annotations", "model", "residual", "none")
-MISSING_POLICIES = ("skip", "nearest")
 
 
 @dataclass

@@ -12,10 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from labeling.errors import BarnlabError
+from reconstruction.choices import ODOMETRY_METHODS
 from labeling.run import Frame, Intrinsics
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
 
-METHODS = ("p2p", "hybrid", "intensity")
+METHODS = ODOMETRY_METHODS
 UNSOLVABLE = ("Singular 6x6 linear system", "Invalid inlier_count")
 
 

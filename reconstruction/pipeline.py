@@ -11,11 +11,11 @@ from typing import Sequence
 
 from labeling.errors import BarnlabError
 from labeling.progress import Progress, silent
+from reconstruction.choices import FRAME_SELECTIONS
 from reconstruction.mask_sources import build_mask_sources
 from reconstruction.results import cache_folder, result_key, write_result
 from reconstruction.tracker import Tracker, TrackerConfig, TrackingResult
 
-FRAME_SELECTIONS = ("all", "labeled")
 
 
 @dataclass

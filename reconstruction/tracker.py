@@ -40,11 +40,12 @@ from labeling.errors import BarnlabError
 from labeling.progress import Progress, silent
 from labeling.projection import back_project, project_points, transform_points
 from labeling.run import Frame, Run
+from reconstruction.choices import TRACKING_MODES
 from reconstruction.mask_sources import MaskContext, MaskSource, union
 from reconstruction.odometry import OdometryConfig, OdometryEstimate, register
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
 
-MODES = ("frame-to-model", "frame-to-frame")
+MODES = TRACKING_MODES
 STATUSES = ("tracked", "recovered", "lost")
 STAGES = ("load", "mask", "raycast", "track", "integrate")
 

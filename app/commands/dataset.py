@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from labeling.choices import EXPORT_FORMATS, SPLIT_MODES
 from labeling.export_lists import PATH_MODES
 
 
@@ -11,7 +12,7 @@ def register(sub) -> None:
     p = sub.add_parser("split", help="plan run-wise temporal train/val folds (with buffers) and store them")
     p.add_argument("dir", help="project folder")
     p.add_argument("--name", required=True, help="name to store the split under")
-    p.add_argument("--mode", choices=("blocks", "leave-one-run-out"), default="blocks",
+    p.add_argument("--mode", choices=SPLIT_MODES, default="blocks",
                    help="blocks: K contiguous blocks per run (default); leave-one-run-out: one fold per run")
     p.add_argument("--folds", type=int, default=5, metavar="K", help="number of folds in blocks mode (default 5)")
     buffer = p.add_mutually_exclusive_group()
@@ -37,7 +38,7 @@ def register(sub) -> None:
     p = sub.add_parser("export", help="write a COCO or semantic-segmentation training set")
     p.add_argument("dir", help="project folder")
     p.add_argument("out", help="export folder (created; must be empty unless --force)")
-    p.add_argument("--format", choices=("coco", "semantic"), required=True)
+    p.add_argument("--format", choices=EXPORT_FORMATS, required=True)
     p.add_argument("--split", metavar="NAME", help="stored split to write per fold and role")
     p.add_argument("--paths", choices=PATH_MODES,
                    help="semantic: list images by absolute path (default; loads from any working directory) "

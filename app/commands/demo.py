@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from labeling.choices import DEMO_SIZES
+
 
 def register(sub) -> None:
     p = sub.add_parser("demo", help="create the synthetic barn demo project (or reuse it) and open the app")
@@ -11,7 +13,7 @@ def register(sub) -> None:
     p.add_argument("--no-open", action="store_true", help="only create the project, do not open the app")
     p.add_argument("--with-labels", action="store_true",
                    help="also store the exact cow and silage masks as annotations on every labeling frame")
-    p.add_argument("--size", choices=("small", "large"), default="small", help="320x240 (default) or 640x480")
+    p.add_argument("--size", choices=DEMO_SIZES, default="small", help="320x240 (default) or 640x480")
     p.add_argument("--seed", type=int, default=0, help="scene seed; the same seed gives the same run")
     p.set_defaults(run=_demo)
 

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-FORMATS = ("tum", "folders", "bag", "video")
-CAMERAS = ("tum-fr1", "tum-fr2", "tum-fr3")
+from labeling.choices import SOURCE_FORMATS, TUM_CAMERAS
 
 
 def register(sub) -> None:
@@ -14,10 +13,10 @@ def register(sub) -> None:
     p.add_argument("dir", help="project folder")
     p.add_argument("source", help="TUM folder, folder of color/ (+ depth/) images, .bag file or video file")
     p.add_argument("--name", help="run name (default: the source's folder or file name)")
-    p.add_argument("--format", choices=FORMATS, help="source format (default: detected)")
+    p.add_argument("--format", choices=SOURCE_FORMATS, help="source format (default: detected)")
     p.add_argument("--stride", type=_positive_int, default=1, metavar="N",
                    help="label every Nth frame (all frames are kept for reconstruction; default 1)")
-    p.add_argument("--camera", choices=CAMERAS, help="TUM camera preset (default: from the folder name, "
+    p.add_argument("--camera", choices=TUM_CAMERAS, help="TUM camera preset (default: from the folder name, "
                                                      "else the ROS default 525/525/319.5/239.5)")
     p.add_argument("--intrinsics", type=_intrinsics, metavar="FX,FY,CX,CY", help="pinhole intrinsics in pixels")
     p.add_argument("--depth-scale", type=float, metavar="S",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from reconstruction.choices import DEVICES, FRAME_SELECTIONS, MISSING_POLICIES, ODOMETRY_METHODS, TRACKING_MODES
+
 
 def register(sub) -> None:
     p = sub.add_parser("reconstruct", help="track a run with dynamic objects masked out and build its TSDF model")
@@ -10,16 +12,16 @@ def register(sub) -> None:
     p.add_argument("--mask-source", default="annotations", metavar="SOURCES",
                    help="annotations, model, residual or none; a comma list combines them (default annotations)")
     p.add_argument("--classes", default="cow", help="comma list of classes to mask out (default cow)")
-    p.add_argument("--missing-masks", choices=("skip", "nearest"), default="skip",
+    p.add_argument("--missing-masks", choices=MISSING_POLICIES, default="skip",
                    help="frames without annotations: no mask, or the nearest labeled frame's mask grown by the gap")
     p.add_argument("--model-file", help="semantic ONNX model for --mask-source model")
-    p.add_argument("--method", choices=("p2p", "hybrid", "intensity"), default="p2p",
+    p.add_argument("--method", choices=ODOMETRY_METHODS, default="p2p",
                    help="odometry error (default p2p)")
-    p.add_argument("--mode", choices=("frame-to-model", "frame-to-frame"), default="frame-to-model")
+    p.add_argument("--mode", choices=TRACKING_MODES, default="frame-to-model")
     p.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default 0.01)")
     p.add_argument("--depth-max", type=float, default=3.0, help="ignore depth beyond this many metres (default 3)")
-    p.add_argument("--device", choices=("cpu", "cuda"), help="default: cuda when available, else cpu")
-    p.add_argument("--frames", choices=("all", "labeled"), default="all")
+    p.add_argument("--device", choices=DEVICES, help="default: cuda when available, else cpu")
+    p.add_argument("--frames", choices=FRAME_SELECTIONS, default="all")
     p.add_argument("--out", help="result folder (default: the project's cache, where the app finds it)")
     p.set_defaults(run=_reconstruct)
 

@@ -11,10 +11,11 @@ from labeling.demo import sensor
 from labeling.demo.raycast import cast
 from labeling.demo.scene import LIGHT, DemoScene
 from labeling.errors import BarnlabError
+from labeling.choices import DEMO_SIZES
 from labeling.projection import back_project
 from labeling.run import Intrinsics
 
-SIZES = {"small": (320, 240), "large": (640, 480)}
+SIZES = dict(zip(DEMO_SIZES, ((320, 240), (640, 480)), strict=True))
 
 
 def intrinsics(size: str) -> Intrinsics:

@@ -15,13 +15,14 @@ import shutil
 from pathlib import Path
 
 from labeling.atomic import atomic_folder
+from labeling.choices import SOURCE_FORMATS
 from labeling.errors import BarnlabError, InputError, RunExists
 from labeling.progress import Progress, silent
 from labeling.run import Run
 from labeling.sources import bag, folders, tum, video
 from labeling.sources.common import ImportOptions, validate_run
 
-FORMATS = {"tum": tum, "folders": folders, "bag": bag, "video": video}
+FORMATS = dict(zip(SOURCE_FORMATS, (tum, folders, bag, video), strict=True))
 RUNS_FOLDER = "runs"
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from labeling.choices import TUM_CAMERAS
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Intrinsics, Run
@@ -21,11 +22,11 @@ from labeling.sources.common import ImportOptions, RawFrame, check_increasing, i
 DEPTH_SCALE = 5000.0
 MAX_DIFFERENCE = 0.02
 ROS_DEFAULT = (525.0, 525.0, 319.5, 239.5)
-CAMERAS: dict[str, tuple[tuple[float, float, float, float], tuple[float, ...]]] = {
-    "tum-fr1": ((517.3, 516.5, 318.6, 255.3), (0.2624, -0.9531, -0.0054, 0.0026, 1.1633)),
-    "tum-fr2": ((520.9, 521.0, 325.1, 249.7), (0.2312, -0.7849, -0.0033, -0.0001, 0.9172)),
-    "tum-fr3": ((535.4, 539.2, 320.1, 247.6), ()),
-}
+CAMERAS: dict[str, tuple[tuple[float, float, float, float], tuple[float, ...]]] = dict(zip(TUM_CAMERAS, (
+    ((517.3, 516.5, 318.6, 255.3), (0.2624, -0.9531, -0.0054, 0.0026, 1.1633)),
+    ((520.9, 521.0, 325.1, 249.7), (0.2312, -0.7849, -0.0033, -0.0001, 0.9172)),
+    ((535.4, 539.2, 320.1, 247.6), ()),
+), strict=True))
 _SEQUENCE_CAMERA = re.compile(r"(?:freiburg|fr)[_-]?([123])(?!\d)")
 
 
