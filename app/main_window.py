@@ -7,6 +7,7 @@ and reach the menus by name through :meth:`MainWindow.menu`. ``window.editor.pro
 
 from __future__ import annotations
 
+import functools
 import sys
 from pathlib import Path
 from typing import Callable
@@ -14,17 +15,19 @@ from typing import Callable
 from PySide6.QtCore import QSettings, Qt
 from PySide6.QtGui import QAction, QActionGroup, QIcon, QKeySequence
 from PySide6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QHBoxLayout, QLabel, QMainWindow, QMenu,
-                               QProgressBar, QPushButton, QSizePolicy, QSlider, QSpinBox, QStackedWidget, QTabWidget,
+                               QSizePolicy, QSlider, QSpinBox, QStackedWidget, QTabWidget,
                                QToolBar, QVBoxLayout, QWidget)
 
+from app.actions import ACTIONS, MENU_ORDER, menu_layout, slot_of, toolbar_sections
 from app.canvas import TOOLS, Canvas
 from app.classes_panel import ClassDialog, ClassesPanel
 from app.error_dialog import install_excepthook, show_error
 from app.frame_strip import STATE_TEXT, FrameStrip, StateLegend
 from app.label_editor import LabelEditor
 from app.run_browser import RunBrowser
-from app.shortcuts import BY_NAME, SHORTCUTS
+from app.segmenter_menu import SegmenterMenu
 from app.shortcuts_dialog import ShortcutsDialog
+from app.status_bar import StatusWidgets
 import assets
 from app import reconstruction_panel, splits_panel
 from app.theme import apply_theme
@@ -112,49 +115,27 @@ class MainWindow(QMainWindow):
         self.welcome.recentChosen.connect(self.open_project)
 
     def _build_actions(self) -> None:
-        e = self.editor
-        slots = {
-            "project.new": self.new_project, "project.open": self.choose_project,
-            "project.import": self.import_run, "project.quit": self.close,
-            "frame.prev": lambda: e.step(-1), "frame.next": lambda: e.step(1),
-            "frame.next_unlabeled": e.go_next_unlabeled,
-            "frame.done": lambda: e.set_status("done"), "frame.skip": lambda: e.set_status("skipped"),
-            "tool.points": lambda: self.set_tool("points"), "tool.box": lambda: self.set_tool("box"),
-            "tool.brush": lambda: self.set_tool("brush"), "tool.eraser": lambda: self.set_tool("eraser"),
-            "tool.smaller": lambda: self.radius.setValue(max(1, round(self.radius.value() / 1.25))),
-            "tool.larger": lambda: self.radius.setValue(max(self.radius.value() + 1,
-                                                            round(self.radius.value() * 1.25))),
-            "edit.accept": e.accept, "edit.clear": e.clear_prompts, "edit.next_choice": e.next_choice,
-            "edit.delete": self.delete_annotation,
-            "edit.select_next": e.select_next_annotation,
-            "edit.propagate": e.propagate, "edit.undo": e.undo_stack.undo, "edit.redo": e.undo_stack.redo,
-            "view.depth": self.toggle_depth, "view.masks": self.toggle_masks,
-            "view.less_opaque": lambda: self.opacity_slider.setValue(self.opacity_slider.value() - 10),
-            "view.more_opaque": lambda: self.opacity_slider.setValue(self.opacity_slider.value() + 10),
-            "view.fit": self.canvas.fit, "help.shortcuts": self.show_shortcuts,
-        }
-        for shortcut in SHORTCUTS:
-            if shortcut.name in slots:
-                self._add_action(shortcut.name, shortcut.text, shortcut.keys, slots[shortcut.name])
-        for number, key in enumerate(BY_NAME["class.select"].keys, start=1):
-            self._add_action(f"class.select.{number}", f"Class {number}", (key,),
-                             lambda n=number: self.select_class_number(n))
+        for action in ACTIONS:
+            if action.id == "class.select":
+                for number, key in enumerate(action.keys, start=1):
+                    self._add_action(f"class.select.{number}", f"Class {number}", (key,),
+                                     functools.partial(self.select_class_number, number))
+            elif action.slot is not None:
+                self._add_action(action.id, action.text, action.keys, slot_of(self, action)).setCheckable(
+                    action.checkable)
         # Tab picks a mask only while the frame has the keyboard focus; elsewhere (the 3D tab's form) it moves it
         next_choice = self.actions_by_name["edit.next_choice"]
         next_choice.setShortcutContext(Qt.ShortcutContext.WidgetShortcut)
         self.canvas.addAction(next_choice)
         tools = QActionGroup(self)
         for tool in TOOLS:
-            action = self.actions_by_name[f"tool.{tool}"]
-            action.setCheckable(True)
-            tools.addAction(action)
-        for name in ("view.depth", "view.masks"):
-            self.actions_by_name[name].setCheckable(True)
+            tools.addAction(self.actions_by_name[f"tool.{tool}"])
         self.actions_by_name["view.masks"].setChecked(True)
-        e.undo_stack.canUndoChanged.connect(self.actions_by_name["edit.undo"].setEnabled)
-        e.undo_stack.canRedoChanged.connect(self.actions_by_name["edit.redo"].setEnabled)
-        self.actions_by_name["edit.undo"].setEnabled(False)
-        self.actions_by_name["edit.redo"].setEnabled(False)
+        undo, redo = self.actions_by_name["edit.undo"], self.actions_by_name["edit.redo"]
+        self.editor.undo_stack.canUndoChanged.connect(undo.setEnabled)
+        self.editor.undo_stack.canRedoChanged.connect(redo.setEnabled)
+        undo.setEnabled(False)
+        redo.setEnabled(False)
 
     def _add_action(self, name: str, text: str, keys: tuple[str, ...], slot) -> QAction:
         action = QAction(text, self)
@@ -167,41 +148,25 @@ class MainWindow(QMainWindow):
 
     def _build_menus(self) -> None:
         a = self.actions_by_name
-        groups = {
-            "Project": ["project.new", "project.open", None, "project.import", None, "project.quit"],
-            "Edit": ["edit.undo", "edit.redo", None, "edit.accept", "edit.clear", "edit.next_choice",
-                     "edit.select_next", "edit.delete", None, "edit.propagate"],
-            "Frame": ["frame.prev", "frame.next", "frame.next_unlabeled", None, "frame.done", "frame.skip"],
-            "Tools": ["tool.points", "tool.box", "tool.brush", "tool.eraser", None, "tool.smaller", "tool.larger"],
-            "Classes": [],
-            "Segmenter": [],
-            "View": ["view.depth", "view.masks", "view.less_opaque", "view.more_opaque", "view.fit", None],
-            "Help": ["help.shortcuts"],
-        }
-        for title, names in groups.items():
+        for title in MENU_ORDER:
             menu = self.menuBar().addMenu(f"&{title}")
             self.menus[title.lower()] = menu
-            for name in names:
+            for name in menu_layout(title):
                 menu.addSeparator() if name is None else menu.addAction(a[name])
+        self.menus["view"].addSeparator()  # the docks' toggles follow
         self.recent_menu = QMenu("Open &recent", self)
         self.menus["project"].insertMenu(a["project.import"], self.recent_menu)
         self.recent_menu.aboutToShow.connect(self._fill_recent)
         self.menus["classes"].aboutToShow.connect(self._fill_classes_menu)
-        self.menus["segmenter"].aboutToShow.connect(self._fill_segmenter_menu)
+        self.segmenter_menu = SegmenterMenu(self.menus["segmenter"], self)
         self.menus["help"].addAction("Open &demo project", self.open_demo)
         self.menus["help"].addAction("&About barnlab", self._about)
 
     def _build_toolbar(self) -> None:
-        a = self.actions_by_name
         bar = QToolBar("Tools")
         bar.setObjectName("toolsBar")
         bar.setMovable(False)
         bar.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
-        for name, text in (("tool.points", "Points"), ("tool.box", "Box"), ("tool.brush", "Brush"),
-                           ("tool.eraser", "Eraser")):
-            a[name].setIconText(text)
-            bar.addAction(a[name])
-        bar.addWidget(QLabel("  Radius "))
         self.radius = QSpinBox()
         self.radius.setRange(1, 200)
         self.radius.setValue(8)
@@ -209,29 +174,36 @@ class MainWindow(QMainWindow):
         self.radius.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
         self.radius.valueChanged.connect(self._radius_changed)
         self.radius.editingFinished.connect(self.canvas.setFocus)  # back to the keyboard shortcuts
-        bar.addWidget(self.radius)
-        bar.addSeparator()
-        for name, text in (("edit.accept", "Accept"), ("edit.clear", "Clear"), ("edit.propagate", "Propagate"),
-                           ("edit.undo", "Undo"), ("edit.redo", "Redo")):
-            a[name].setIconText(text)
-            bar.addAction(a[name])
-        bar.addSeparator()
-        a["view.depth"].setIconText("Depth")
-        bar.addAction(a["view.depth"])
-        bar.addWidget(QLabel("  Opacity "))
         self.opacity_slider = QSlider(Qt.Orientation.Horizontal)
         self.opacity_slider.setRange(0, 100)
         self.opacity_slider.setValue(round(self.opacity * 100))
         self.opacity_slider.setFixedWidth(120)
         self.opacity_slider.setFocusPolicy(Qt.FocusPolicy.NoFocus)
         self.opacity_slider.valueChanged.connect(self._opacity_changed)
-        bar.addWidget(self.opacity_slider)
-        for name in ("edit.accept", "edit.clear", "edit.propagate", "tool.points", "tool.box", "tool.brush",
-                     "tool.eraser", "view.depth", "edit.undo", "edit.redo"):
-            keys = a[name].shortcut().toString(QKeySequence.SequenceFormat.NativeText)
-            a[name].setToolTip(f"{a[name].text()} ({keys})")
+        widgets = {0: ("  Radius ", self.radius), 2: ("  Opacity ", self.opacity_slider)}
+        for section, actions in enumerate(toolbar_sections()):
+            if section:
+                bar.addSeparator()
+            for action in actions:
+                button = self.actions_by_name[action.id]
+                button.setIconText(action.toolbar[1])
+                keys = button.shortcut().toString(QKeySequence.SequenceFormat.NativeText)
+                button.setToolTip(f"{button.text()} ({keys})")
+                bar.addAction(button)
+            if section in widgets:
+                text, widget = widgets[section]
+                bar.addWidget(QLabel(text))
+                bar.addWidget(widget)
         self.addToolBar(bar)
         self.toolbar = bar
+
+    def scale_brush(self, factor: float) -> None:
+        """Tools -> Smaller/Larger brush: the radius times ``factor``, by at least one pixel."""
+        value = self.radius.value()
+        self.radius.setValue(max(1, round(value * factor)) if factor < 1 else max(value + 1, round(value * factor)))
+
+    def change_opacity(self, step: int) -> None:
+        self.opacity_slider.setValue(self.opacity_slider.value() + step)
 
     def _build_docks(self) -> None:
         self.runs = RunBrowser()
@@ -248,28 +220,7 @@ class MainWindow(QMainWindow):
         self.classes_panel.setMinimumWidth(270)
 
     def _build_status_bar(self) -> None:
-        bar = self.statusBar()
-        self.position_label = QLabel()
-        self.position_label.setMinimumWidth(260)
-        self.segmenter_label = QLabel("Segmenter: loading…")
-        self.choice_label = QLabel()  # which of the segmenter's masks for these prompts is shown
-        self.choice_label.hide()
-        self.embedding_bar = QProgressBar()
-        self.embedding_bar.setFixedWidth(170)
-        self.embedding_bar.setFormat("Embeddings %v/%m")
-        self.embedding_bar.setRange(0, 1)
-        self.embedding_bar.hide()
-        self.busy_label = QLabel()
-        self.busy_bar = QProgressBar()
-        self.busy_bar.setFixedWidth(140)
-        self.cancel_button = QPushButton("Cancel")
-        self.cancel_button.setFocusPolicy(Qt.FocusPolicy.NoFocus)
-        self.cancel_button.clicked.connect(self.editor.jobs.cancel_all)
-        for widget in (self.busy_label, self.busy_bar, self.cancel_button):
-            widget.hide()
-        for widget in (self.choice_label, self.position_label, self.busy_label, self.busy_bar, self.cancel_button,
-                       self.segmenter_label, self.embedding_bar):
-            bar.addPermanentWidget(widget)
+        self.status = StatusWidgets(self.statusBar(), self.editor.jobs.cancel_all)
 
     def _connect_editor(self) -> None:
         e = self.editor
@@ -282,9 +233,9 @@ class MainWindow(QMainWindow):
         e.proposalChanged.connect(self._show_proposal)
         e.statesChanged.connect(self._show_states)
         e.classChanged.connect(self._show_classes)
-        e.segmenterChanged.connect(self._show_segmenter)
-        e.embeddingProgress.connect(self._show_embeddings)
-        e.busy.connect(self._show_busy)
+        e.segmenterChanged.connect(lambda: self.status.show_segmenter(self.editor.segmenter))
+        e.embeddingProgress.connect(self.status.show_embeddings)
+        e.busy.connect(self.status.show_busy)
         e.error.connect(lambda exc: show_error(self, exc))
         e.message.connect(lambda text: self.statusBar().showMessage(text, 5000))
 
@@ -413,7 +364,7 @@ class MainWindow(QMainWindow):
 
     def load_segmenter(self, name: str) -> None:
         models_dir, loader = self.editor.models_dir, self.segmenter_loader
-        self.segmenter_label.setText(f"Segmenter: loading {name}…")
+        self.status.segmenter_label.setText(f"Segmenter: loading {name}…")
 
         def done(segmenter: Segmenter) -> None:
             self.settings.setValue("segmenter", name)
@@ -426,47 +377,7 @@ class MainWindow(QMainWindow):
         if self.editor.segmenter is None and name != "builtin":
             self.load_segmenter("builtin")
         else:
-            self._show_segmenter()
-
-    def _fill_segmenter_menu(self) -> None:
-        """Built-in plus every ``NAME.encoder.onnx`` in the models folder (checked when chosen, not here)."""
-        from labeling.segmenters.catalog import ENCODER_SUFFIX
-
-        menu = self.menus["segmenter"]
-        menu.clear()
-        group = QActionGroup(menu)
-        folder = self.editor.models_dir
-        names = sorted(p.name[:-len(ENCODER_SUFFIX)] for p in folder.glob("*" + ENCODER_SUFFIX)) \
-            if folder is not None and folder.is_dir() else []
-        for name in ["builtin", *names]:
-            text = "Built-in (colour + depth GrabCut, no model file)" if name == "builtin" else f"SAM model {name}"
-            action = menu.addAction(text, lambda n=name: self.load_segmenter(n))
-            action.setCheckable(True)
-            action.setChecked(name == self.editor.segmenter_name and self.editor.segmenter is not None)
-            group.addAction(action)
-        menu.addSeparator()
-        where = menu.addAction(f"Models folder: {folder or 'none'}…", self._choose_models_dir)
-        where.setToolTip("a folder with NAME.encoder.onnx and NAME.decoder.onnx pairs")
-
-    def _choose_models_dir(self) -> None:
-        folder = QFileDialog.getExistingDirectory(self, "Folder with NAME.encoder.onnx and NAME.decoder.onnx")
-        if folder:
-            self.settings.setValue("modelsDir", folder)
-            self.editor.models_dir = Path(folder)
-
-    def _show_segmenter(self) -> None:
-        from labeling.segmenters.catalog import execution_provider
-
-        segmenter = self.editor.segmenter
-        if segmenter is None:
-            self.segmenter_label.setText("Segmenter: none")
-            return
-        model = getattr(segmenter, "encoder_path", None)
-        provider = execution_provider(segmenter).removeprefix(f"{segmenter.name} ")
-        self.segmenter_label.setText(f"Segmenter: {segmenter.name} · {model.name if model else 'no model file'}"
-                                     f" · {provider}")
-        self.segmenter_label.setToolTip(f"model files: {model}, {segmenter.decoder_path}" if model
-                                        else "the built-in segmenter needs no model file")
+            self.status.show_segmenter(self.editor.segmenter)
 
     # ----- classes -------------------------------------------------------
 
@@ -651,35 +562,12 @@ class MainWindow(QMainWindow):
         colors = {c.name: c.color for c in self.editor.classes()}
         self.canvas.set_proposal(self.editor.proposal_outline(), colors.get(self.editor.class_name, "#ffffff"))
         self.canvas.set_prompts(self.editor.prompts)
-        self._show_choice()
-
-    def _show_choice(self) -> None:
-        proposal = self.editor.proposal
-        offered = proposal is not None and proposal.choices > 1
-        self.choice_label.setVisible(offered)
-        if offered:
-            keys = BY_NAME["edit.next_choice"].keys[0]
-            self.choice_label.setText(f"mask {proposal.choice + 1} of {proposal.choices} ({keys}: next)")
+        self.status.show_choice(self.editor.proposal)
 
     def _show_classes(self) -> None:
         e = self.editor
         counts = e.project.labeled_counts(e.run.name) if e.project and e.run else {}
         self.classes_panel.set_classes(e.classes(), e.class_name, counts)
-
-    def _show_embeddings(self, done: int, total: int) -> None:
-        self.embedding_bar.setVisible(total > 0)
-        self.embedding_bar.setMaximum(max(total, 1))
-        self.embedding_bar.setValue(done)
-        self.embedding_bar.setToolTip(f"{done} of {total} labeling frames of the run have a cached embedding")
-
-    def _show_busy(self, text: str, done: int, total: int) -> None:
-        working = total != 0
-        for widget in (self.busy_label, self.busy_bar, self.cancel_button):
-            widget.setVisible(working)
-        if working:
-            self.busy_label.setText(text)
-            self.busy_bar.setRange(0, max(total, 0))  # (0, 0): a busy indicator until progress arrives
-            self.busy_bar.setValue(done)
 
     def _hover(self, x: float, y: float) -> None:
         e = self.editor
@@ -694,10 +582,10 @@ class MainWindow(QMainWindow):
         e.hover(under)
         if under is not None:
             text += f"  ·  {under.class_name} #{under.id}"
-        self.position_label.setText(text)
+        self.status.position_label.setText(text)
 
     def _unhover(self) -> None:
-        self.position_label.setText("")
+        self.status.position_label.setText("")
         self.editor.hover(None)
 
     # ----- closing -------------------------------------------------------

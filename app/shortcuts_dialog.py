@@ -1,10 +1,10 @@
-"""Help -> Shortcuts: the shortcut table, grouped."""
+"""Help -> Shortcuts: the action table (:data:`app.actions.ACTIONS`) with its keys, grouped."""
 
 from __future__ import annotations
 
 from PySide6.QtWidgets import QDialog, QDialogButtonBox, QHeaderView, QTreeWidget, QTreeWidgetItem, QVBoxLayout
 
-from app.shortcuts import SHORTCUTS, keys_text
+from app.actions import ACTIONS, keys_text
 
 
 class ShortcutsDialog(QDialog):
@@ -16,7 +16,7 @@ class ShortcutsDialog(QDialog):
         self.table.setHeaderLabels(["Keys", "Action"])
         self.table.setRootIsDecorated(False)
         groups: dict[str, QTreeWidgetItem] = {}
-        for shortcut in SHORTCUTS:
+        for shortcut in ACTIONS:
             if shortcut.group not in groups:
                 groups[shortcut.group] = QTreeWidgetItem(self.table, [shortcut.group, ""])
                 font = groups[shortcut.group].font(0)

@@ -79,7 +79,7 @@ def tab(qtbot, window) -> None:
 def test_tab_cycles_the_choices_undoably_and_accept_stores_the_chosen_mask(qtbot, demo):
     segmenter = ChoiceSegmenterDouble()
     window = clicked_window(qtbot, demo, segmenter)
-    editor, label = window.editor, window.choice_label
+    editor, label = window.editor, window.status.choice_label
     clicked = editor.proposal
     assert radius_at(clicked.mask, 100, 100) == 10
     assert not label.isHidden() and label.text() == "mask 1 of 3 (Tab: next)"
@@ -154,6 +154,6 @@ def test_tab_does_nothing_when_the_segmenter_offers_one_mask(qtbot, demo):
     steps, shown = editor.undo_stack.count(), editor.proposal
     key(qtbot, window, Qt.Key.Key_Tab)
     assert editor.undo_stack.count() == steps and editor.proposal is shown and editor.prompts.choice == 0
-    assert window.choice_label.isHidden() and window.canvas.hasFocus()
+    assert window.status.choice_label.isHidden() and window.canvas.hasFocus()
     assert "no other mask" in window.statusBar().currentMessage()
     window.close()

@@ -62,9 +62,9 @@ def test_a_cancelled_import_leaves_the_project_unchanged(qtbot, tmp_path, fr1_rp
     monkeypatch.setattr(ImportDialog, "exec", lambda dialog: dialog.source.setText(str(fr1_rpy)) or 1)
     blocker = window.editor.run_job(lambda _p: time.sleep(0.3), "a job before the import", lambda _r: None)
     window.import_run()
-    assert window.busy_label.text().startswith("Importing")
-    window.cancel_button.click()  # the queued import is dropped before it starts
-    assert not window.busy_label.isVisible()
+    assert window.status.busy_label.text().startswith("Importing")
+    window.status.cancel_button.click()  # the queued import is dropped before it starts
+    assert not window.status.busy_label.isVisible()
     qtbot.waitUntil(lambda: blocker.done.is_set() and not window.editor.jobs.busy())
     assert window.editor.project.runs() == []
     window.close()
@@ -172,8 +172,8 @@ def test_depth_view_and_cursor_readout(qtbot, labeled):
     point = window.canvas.mapFromScene(100.5, 200.5)
     qtbot.mouseMove(window.canvas.viewport(), point)
     expected = editor.frame.depth[200, 100] / editor.run.depth_scale
-    assert f"x 100, y 200" in window.position_label.text()
-    assert f"depth {expected:.3f} m" in window.position_label.text()
+    assert f"x 100, y 200" in window.status.position_label.text()
+    assert f"depth {expected:.3f} m" in window.status.position_label.text()
     window.close()
 
 
@@ -222,7 +222,7 @@ def test_segmenter_menu_switches_to_an_onnx_model(qtbot, labeled, tmp_path):
     [tiny] = [a for a in menu.actions() if "tiny" in a.text()]
     tiny.trigger()
     qtbot.waitUntil(lambda: window.editor.segmenter.name == "tiny", timeout=20000)
-    text = window.segmenter_label.text()
+    text = window.status.segmenter_label.text()
     assert "tiny.encoder.onnx" in text and text.endswith("CPU")
     window.editor.add_point(160, 120, True)
     qtbot.waitUntil(lambda: window.editor.proposal is not None, timeout=20000)
@@ -302,7 +302,7 @@ def test_the_mask_under_the_cursor_gets_a_bright_outline(qtbot, labeled):
     plain_border, plain_inside = colours()
     qtbot.mouseMove(canvas.viewport(), canvas.mapFromScene(*inside))
     assert editor.hovered_id == top.id
-    assert f"{top.class_name} #{top.id}" in window.position_label.text()
+    assert f"{top.class_name} #{top.id}" in window.status.position_label.text()
     lit_border, lit_inside = colours()
     changed = sum(a != b for a, b in zip(plain_border, lit_border))
     assert changed > 0.8 * len(points) and lit_inside == plain_inside

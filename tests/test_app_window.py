@@ -12,7 +12,7 @@ from PySide6.QtCore import QElapsedTimer, Qt, QTimer
 from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import QMessageBox
 
-from app.shortcuts import SHORTCUTS
+from app.actions import ACTIONS
 from labeling.demo.demo_run import exact_masks
 from labeling.project import Project
 from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture)
@@ -191,8 +191,8 @@ def test_frame_stepping_never_stalls_the_event_loop(qtbot, demo):
     qtbot.waitUntil(lambda: not editor.embedder.busy() and not editor.proposer.busy(), timeout=10000)
     cached = [i for i in editor.order if editor.cache.has("demo", i)]
     assert cached[:4] == [0, 1, 2, 3]  # the current frame and the next ones were prefetched
-    qtbot.waitUntil(lambda: window.embedding_bar.value() == len(cached), timeout=5000)  # the bar follows its signal
-    assert window.embedding_bar.maximum() == len(DEMO_FRAMES)
+    qtbot.waitUntil(lambda: window.status.embedding_bar.value() == len(cached), timeout=5000)  # the bar follows its signal
+    assert window.status.embedding_bar.maximum() == len(DEMO_FRAMES)
     assert len(segmenter.embedded) == len(set(segmenter.embedded))  # no frame embedded twice
     window.close()
 
@@ -271,11 +271,11 @@ def test_every_shortcut_has_an_action_and_a_help_row(qtbot):
 
     window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
     bound = {s.toString() for a in window.actions() for s in a.shortcuts()}
-    for shortcut in SHORTCUTS:
+    for shortcut in ACTIONS:
         for keys in shortcut.keys:
             assert QKeySequence(keys).toString() in bound, keys
     dialog = ShortcutsDialog(window)
     rows = [dialog.table.topLevelItem(g).child(r).text(1) for g in range(dialog.table.topLevelItemCount())
             for r in range(dialog.table.topLevelItem(g).childCount())]
-    assert rows == [s.text for s in SHORTCUTS]
+    assert rows == [s.text for s in ACTIONS]
     window.close()

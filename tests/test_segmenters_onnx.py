@@ -51,6 +51,7 @@ def test_contracts_are_detected_and_listed(models, tmp_path):
     try:
         lonely = {s.name: s for s in catalog.find_models(models)}["lonely"]
         assert lonely.contract is None and "lonely.decoder.onnx is missing" in lonely.problem
+        assert catalog.model_names(models) == sorted(f"double-{c}" for c in CONTRACTS)  # the menu's: pairs only
     finally:
         (models / "lonely.encoder.onnx").unlink()
     segmenter = _segmenter(models, "sam2")

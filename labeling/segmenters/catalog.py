@@ -41,6 +41,15 @@ def existing_models_dir(folder: str | Path) -> Path:
     return folder
 
 
+def model_names(folder: str | Path | None) -> list[str]:
+    """The names of the SAM pairs in ``folder`` (both halves there), without opening them; [] without a folder."""
+    if folder is None or not Path(folder).is_dir():
+        return []
+    folder = Path(folder)
+    return sorted(p.name[:-len(ENCODER_SUFFIX)] for p in folder.glob("*" + ENCODER_SUFFIX)
+                  if (folder / (p.name[:-len(ENCODER_SUFFIX)] + DECODER_SUFFIX)).is_file())
+
+
 def find_models(folder: str | Path | None) -> list[ModelSpec]:
     """SAM pairs in ``folder`` with their contract; lone halves and unknown models carry a ``problem``."""
     from labeling.segmenters.onnx_sam import detect_contract, open_session
