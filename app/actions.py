@@ -25,9 +25,9 @@ class Action:
 
 A = Action
 ACTIONS: tuple[Action, ...] = (
-    A("project.new", "New project…", ("Ctrl+N",), "Project", "new_project", menu=("Project", 0)),
-    A("project.open", "Open project…", ("Ctrl+O",), "Project", "choose_project", menu=("Project", 0)),
-    A("project.import", "Import run…", ("Ctrl+I",), "Project", "import_run", menu=("Project", 1)),
+    A("project.new", "New project…", ("Ctrl+N",), "Project", "projects.new", menu=("Project", 0)),
+    A("project.open", "Open project…", ("Ctrl+O",), "Project", "projects.choose", menu=("Project", 0)),
+    A("project.import", "Import run…", ("Ctrl+I",), "Project", "projects.import_run", menu=("Project", 1)),
     A("project.quit", "Quit", ("Ctrl+Q",), "Project", "close", menu=("Project", 2)),
     A("frame.prev", "Previous frame", ("A", "Left"), "Frames", "editor.step", (-1,), menu=("Frame", 0)),
     A("frame.next", "Next frame", ("D", "Right"), "Frames", "editor.step", (1,), menu=("Frame", 0)),

@@ -7,25 +7,23 @@ and reach the menus by name through :meth:`MainWindow.menu`. ``window.editor.pro
 
 from __future__ import annotations
 
-import functools
 import sys
 from pathlib import Path
 from typing import Callable
 
 from PySide6.QtCore import QSettings, Qt
-from PySide6.QtGui import QAction, QActionGroup, QIcon, QKeySequence
-from PySide6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QHBoxLayout, QLabel, QMainWindow, QMenu,
-                               QSizePolicy, QSlider, QSpinBox, QStackedWidget, QTabWidget,
-                               QToolBar, QVBoxLayout, QWidget)
+from PySide6.QtGui import QAction, QIcon
+from PySide6.QtWidgets import (QApplication, QDockWidget, QHBoxLayout, QLabel, QMainWindow, QMenu, QSizePolicy,
+                               QStackedWidget, QTabWidget, QVBoxLayout, QWidget)
 
-from app.actions import ACTIONS, MENU_ORDER, menu_layout, slot_of, toolbar_sections
-from app.canvas import TOOLS, Canvas
-from app.classes_panel import ClassDialog, ClassesPanel
+from app.window_actions import build_actions, build_menus, build_toolbar
+from app.canvas import Canvas
+from app.classes_panel import ClassesPanel
 from app.error_dialog import install_excepthook, show_error
 from app.frame_strip import STATE_TEXT, FrameStrip, StateLegend
 from app.label_editor import LabelEditor
+from app.project_controller import ProjectController
 from app.run_browser import RunBrowser
-from app.segmenter_menu import SegmenterMenu
 from app.shortcuts_dialog import ShortcutsDialog
 from app.status_bar import StatusWidgets
 import assets
@@ -33,11 +31,8 @@ from app import reconstruction_panel, splits_panel
 from app.theme import apply_theme
 from app.welcome import WelcomePage
 from labeling import overlay
-from labeling.errors import BarnlabError
-from labeling.project import Project
 from labeling.segmenters.base import Segmenter
 
-RECENT_KEY, RECENT_MAX = "recentProjects", 8
 SegmenterLoader = Callable[[str, "Path | None"], Segmenter]
 
 
@@ -56,6 +51,7 @@ class MainWindow(QMainWindow):
         self.settings = QSettings("barnlab", "barnlab")
         self.segmenter_loader = segmenter_loader
         self.editor = LabelEditor(self)
+        self.projects = ProjectController(self)
         self.editor.models_dir = models_dir or self._default_models_dir()
         self.opacity = 0.45
         self.depth_view = False
@@ -63,9 +59,9 @@ class MainWindow(QMainWindow):
         self.actions_by_name: dict[str, QAction] = {}
         self.menus: dict[str, QMenu] = {}
         self._build_central()
-        self._build_actions()
-        self._build_menus()
-        self._build_toolbar()
+        build_actions(self)
+        build_menus(self)
+        self.toolbar = build_toolbar(self)
         self._build_docks()
         self._build_status_bar()
         self._connect_editor()
@@ -109,93 +105,10 @@ class MainWindow(QMainWindow):
         self.canvas.hovered.connect(self._hover)
         self.canvas.left.connect(self._unhover)
         self.strip.frameChosen.connect(self.editor.go_to)
-        self.welcome.newRequested.connect(self.new_project)
-        self.welcome.openRequested.connect(self.choose_project)
-        self.welcome.demoRequested.connect(self.open_demo)
+        self.welcome.newRequested.connect(self.projects.new)
+        self.welcome.openRequested.connect(self.projects.choose)
+        self.welcome.demoRequested.connect(self.projects.open_demo)
         self.welcome.recentChosen.connect(self.open_project)
-
-    def _build_actions(self) -> None:
-        for action in ACTIONS:
-            if action.id == "class.select":
-                for number, key in enumerate(action.keys, start=1):
-                    self._add_action(f"class.select.{number}", f"Class {number}", (key,),
-                                     functools.partial(self.select_class_number, number))
-            elif action.slot is not None:
-                self._add_action(action.id, action.text, action.keys, slot_of(self, action)).setCheckable(
-                    action.checkable)
-        # Tab picks a mask only while the frame has the keyboard focus; elsewhere (the 3D tab's form) it moves it
-        next_choice = self.actions_by_name["edit.next_choice"]
-        next_choice.setShortcutContext(Qt.ShortcutContext.WidgetShortcut)
-        self.canvas.addAction(next_choice)
-        tools = QActionGroup(self)
-        for tool in TOOLS:
-            tools.addAction(self.actions_by_name[f"tool.{tool}"])
-        self.actions_by_name["view.masks"].setChecked(True)
-        undo, redo = self.actions_by_name["edit.undo"], self.actions_by_name["edit.redo"]
-        self.editor.undo_stack.canUndoChanged.connect(undo.setEnabled)
-        self.editor.undo_stack.canRedoChanged.connect(redo.setEnabled)
-        undo.setEnabled(False)
-        redo.setEnabled(False)
-
-    def _add_action(self, name: str, text: str, keys: tuple[str, ...], slot) -> QAction:
-        action = QAction(text, self)
-        action.setShortcuts([QKeySequence(k) for k in keys])
-        action.setShortcutContext(Qt.ShortcutContext.WindowShortcut)
-        action.triggered.connect(lambda _checked=False: slot())
-        self.addAction(action)
-        self.actions_by_name[name] = action
-        return action
-
-    def _build_menus(self) -> None:
-        a = self.actions_by_name
-        for title in MENU_ORDER:
-            menu = self.menuBar().addMenu(f"&{title}")
-            self.menus[title.lower()] = menu
-            for name in menu_layout(title):
-                menu.addSeparator() if name is None else menu.addAction(a[name])
-        self.menus["view"].addSeparator()  # the docks' toggles follow
-        self.recent_menu = QMenu("Open &recent", self)
-        self.menus["project"].insertMenu(a["project.import"], self.recent_menu)
-        self.recent_menu.aboutToShow.connect(self._fill_recent)
-        self.menus["classes"].aboutToShow.connect(self._fill_classes_menu)
-        self.segmenter_menu = SegmenterMenu(self.menus["segmenter"], self)
-        self.menus["help"].addAction("Open &demo project", self.open_demo)
-        self.menus["help"].addAction("&About barnlab", self._about)
-
-    def _build_toolbar(self) -> None:
-        bar = QToolBar("Tools")
-        bar.setObjectName("toolsBar")
-        bar.setMovable(False)
-        bar.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
-        self.radius = QSpinBox()
-        self.radius.setRange(1, 200)
-        self.radius.setValue(8)
-        self.radius.setSuffix(" px")
-        self.radius.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
-        self.radius.valueChanged.connect(self._radius_changed)
-        self.radius.editingFinished.connect(self.canvas.setFocus)  # back to the keyboard shortcuts
-        self.opacity_slider = QSlider(Qt.Orientation.Horizontal)
-        self.opacity_slider.setRange(0, 100)
-        self.opacity_slider.setValue(round(self.opacity * 100))
-        self.opacity_slider.setFixedWidth(120)
-        self.opacity_slider.setFocusPolicy(Qt.FocusPolicy.NoFocus)
-        self.opacity_slider.valueChanged.connect(self._opacity_changed)
-        widgets = {0: ("  Radius ", self.radius), 2: ("  Opacity ", self.opacity_slider)}
-        for section, actions in enumerate(toolbar_sections()):
-            if section:
-                bar.addSeparator()
-            for action in actions:
-                button = self.actions_by_name[action.id]
-                button.setIconText(action.toolbar[1])
-                keys = button.shortcut().toString(QKeySequence.SequenceFormat.NativeText)
-                button.setToolTip(f"{button.text()} ({keys})")
-                bar.addAction(button)
-            if section in widgets:
-                text, widget = widgets[section]
-                bar.addWidget(QLabel(text))
-                bar.addWidget(widget)
-        self.addToolBar(bar)
-        self.toolbar = bar
 
     def scale_brush(self, factor: float) -> None:
         """Tools -> Smaller/Larger brush: the radius times ``factor``, by at least one pixel."""
@@ -212,8 +125,8 @@ class MainWindow(QMainWindow):
         self.classes_panel = ClassesPanel()
         self.classes_panel.classChosen.connect(self.editor.select_class)
         self.classes_panel.visibilityChanged.connect(self._show_overlay)
-        self.classes_panel.editRequested.connect(self.edit_class)
-        self.classes_panel.addRequested.connect(self.add_class)
+        self.classes_panel.editRequested.connect(self.class_menu.edit)
+        self.classes_panel.addRequested.connect(self.class_menu.add)
         self.classes_panel.annotationChosen.connect(self.editor.select_annotation)
         self.add_panel("Classes", self.classes_panel, Qt.DockWidgetArea.RightDockWidgetArea)
         self.runs.setMinimumWidth(220)
@@ -260,99 +173,9 @@ class MainWindow(QMainWindow):
         """A top-level menu by its name ("project", "edit", "frame", "tools", "view", "help", …)."""
         return self.menus[name.lower()]
 
-    # ----- project -------------------------------------------------------
-
     def open_project(self, folder: str | Path) -> bool:
-        try:
-            project = Project.open(folder, write=False)
-        except BarnlabError as exc:
-            show_error(self, exc)
-            return False
-        self._remember(project.folder)
-        self.editor.set_project(project)
-        if project.readonly:
-            self.statusBar().showMessage(f"{project.folder} is read-only: you can look, but changes are not saved")
-        return True
-
-    def choose_project(self) -> None:
-        folder = QFileDialog.getExistingDirectory(self, "Open project")
-        if folder:
-            self.open_project(folder)
-
-    def new_project(self) -> None:
-        folder = QFileDialog.getExistingDirectory(self, "New project: choose an empty folder")
-        if not folder:
-            return
-        try:
-            project = Project.create(folder)
-        except BarnlabError as exc:
-            show_error(self, exc)
-            return
-        self._remember(project.folder)
-        self.editor.set_project(project)
-
-    def import_run(self) -> None:
-        from app.import_dialog import ImportDialog
-
-        if self.editor.project is None:
-            self.statusBar().showMessage("Open or create a project first", 5000)
-            return
-        dialog = ImportDialog(self)
-        while dialog.exec():
-            try:
-                options = dialog.options()
-                break
-            except BarnlabError as exc:
-                show_error(self, exc)
-        else:
-            return
-        folder = self.editor.project.folder
-
-        def job(progress):
-            from labeling.sources import import_run
-
-            with Project.open(folder) as project:
-                return import_run(project, options.pop("source"), progress=progress, **options)
-
-        self.editor.run_job(job, f"Importing {options['source'].name}", self._imported)
-
-    def _imported(self, info) -> None:
-        self.editor.open_run(info.name)
-        self._show_project_runs()
-        self.statusBar().showMessage(f"Imported run {info.name}: {info.frame_count} frames", 8000)
-
-    def open_demo(self) -> None:
-        from app.paths import default_demo_dir
-        from labeling.project import DB_NAME
-
-        folder = default_demo_dir()
-        if (folder / DB_NAME).is_file():
-            self.open_project(folder)
-            return
-
-        def job(progress):
-            from labeling.demo import create_demo_project
-
-            create_demo_project(folder, progress=progress).close()
-            return folder
-
-        self.editor.run_job(job, "Creating the demo project", self.open_project)
-
-    def _remember(self, folder: Path) -> None:
-        recent = [str(folder)] + [p for p in self.recent_projects() if p != str(folder)]
-        self.settings.setValue(RECENT_KEY, recent[:RECENT_MAX])
-        self.welcome.set_recent(self.recent_projects())
-
-    def recent_projects(self) -> list[str]:
-        value = self.settings.value(RECENT_KEY, [])
-        return [value] if isinstance(value, str) else list(value or [])
-
-    def _fill_recent(self) -> None:
-        self.recent_menu.clear()
-        for folder in self.recent_projects():
-            self.recent_menu.addAction(folder, lambda f=folder: self.open_project(f))
-        if self.recent_menu.isEmpty():
-            self.recent_menu.addAction("(none)").setEnabled(False)
+        """Open the project in ``folder`` (:meth:`ProjectController.open`); False (after a dialog) when it fails."""
+        return self.projects.open(folder)
 
     def _default_models_dir(self) -> Path | None:
         from app.paths import default_models_dir
@@ -381,64 +204,8 @@ class MainWindow(QMainWindow):
 
     # ----- classes -------------------------------------------------------
 
-    def select_class_number(self, number: int) -> None:
-        classes = self.editor.classes()
-        if number <= len(classes):
-            self.editor.select_class(classes[number - 1].name)
-
-    def _fill_classes_menu(self) -> None:
-        menu = self.menus["classes"]
-        menu.clear()
-        for number, info in enumerate(self.editor.classes(), start=1):
-            action = menu.addAction(f"{info.name}", lambda n=number: self.select_class_number(n))
-            action.setCheckable(True)
-            action.setChecked(info.name == self.editor.class_name)
-            if number <= 9:
-                action.setShortcut(QKeySequence(str(number)))
-                action.setShortcutContext(Qt.ShortcutContext.WidgetShortcut)  # the window's actions own the keys
-        menu.addSeparator()
-        for info in self.editor.classes():
-            shown = menu.addAction(f"Show {info.name}", lambda n=info.name: self.toggle_class_visibility(n))
-            shown.setCheckable(True)
-            shown.setChecked(info.name not in self.classes_panel.hidden)
-        menu.addSeparator()
-        menu.addAction("Edit current class…", lambda: self.edit_class(self.editor.class_name))
-        menu.addAction("Add class…", self.add_class)
-
-    def toggle_class_visibility(self, name: str) -> None:
-        self.classes_panel.set_hidden(name, name not in self.classes_panel.hidden)
-
-    def edit_class(self, name: str | None) -> None:
-        if self.editor.project is None or name is None:
-            return
-        dialog = ClassDialog(self.editor.project.class_info(name), self)
-        if dialog.exec():
-            values = dialog.values()
-            try:
-                info = self.editor.project.update_class(name, new_name=values["name"] or None, color=values["color"],
-                                                        priority=values["priority"], motion=values["motion"])
-            except BarnlabError as exc:
-                show_error(self, exc)
-                return
-            if self.editor.class_name == name:
-                self.editor.class_name = info.name
-            self.classes_panel.hidden.discard(name)
-            self._after_class_edit()
-
-    def add_class(self) -> None:
-        if self.editor.project is None:
-            return
-        dialog = ClassDialog(None, self)
-        if dialog.exec():
-            values = dialog.values()
-            try:
-                self.editor.project.add_class(values["name"], values["color"], values["priority"], values["motion"])
-            except BarnlabError as exc:
-                show_error(self, exc)
-                return
-            self._after_class_edit()
-
-    def _after_class_edit(self) -> None:
+    def classes_edited(self) -> None:
+        """A class was added or changed: show the new names, colours and counts."""
         self._show_classes()
         self._show_project_runs()
         if self.editor.index is not None:
@@ -450,11 +217,11 @@ class MainWindow(QMainWindow):
         self.actions_by_name[f"tool.{tool}"].setChecked(True)
         self.canvas.set_tool(tool)
 
-    def _radius_changed(self, value: int) -> None:
+    def radius_changed(self, value: int) -> None:
         self.editor.radius = value
         self.canvas.set_radius(value)
 
-    def _opacity_changed(self, value: int) -> None:
+    def opacity_changed(self, value: int) -> None:
         self.opacity = value / 100
         self._show_overlay()
 
@@ -481,7 +248,7 @@ class MainWindow(QMainWindow):
     def show_shortcuts(self) -> None:
         ShortcutsDialog(self).exec()
 
-    def _about(self) -> None:
+    def about(self) -> None:
         from PySide6.QtWidgets import QMessageBox
 
         QMessageBox.about(self, "About barnlab", "barnlab: label cows and silage in RGB-D barn runs.\n"
@@ -492,7 +259,7 @@ class MainWindow(QMainWindow):
     def _show_project(self) -> None:
         project = self.editor.project
         self.stack.setCurrentIndex(1 if project is not None else 0)
-        self.welcome.set_recent(self.recent_projects())
+        self.welcome.set_recent(self.projects.recent())
         self.setWindowTitle(f"barnlab — {project.folder}" if project else "barnlab")
         self._show_project_runs()
 

@@ -61,7 +61,7 @@ def test_a_cancelled_import_leaves_the_project_unchanged(qtbot, tmp_path, fr1_rp
     window.open_project(tmp_path / "p")
     monkeypatch.setattr(ImportDialog, "exec", lambda dialog: dialog.source.setText(str(fr1_rpy)) or 1)
     blocker = window.editor.run_job(lambda _p: time.sleep(0.3), "a job before the import", lambda _r: None)
-    window.import_run()
+    window.projects.import_run()
     assert window.status.busy_label.text().startswith("Importing")
     window.status.cancel_button.click()  # the queued import is dropped before it starts
     assert not window.status.busy_label.isVisible()
@@ -90,7 +90,7 @@ def test_help_opens_the_demo_project(qtbot, tmp_path, monkeypatch):
     demo_action.trigger()
     qtbot.waitUntil(lambda: window.editor.project is not None, timeout=20000)
     assert window.editor.run.name == "demo" and made == [tmp_path / "demo-project"]
-    assert window.recent_projects()[0] == str((tmp_path / "demo-project").resolve())
+    assert window.projects.recent()[0] == str((tmp_path / "demo-project").resolve())
     window.close()
     again = make_window(qtbot, double_loader(DiscSegmenterDouble()))
     demo_action = next(a for a in again.menu("help").actions() if "demo" in a.text())
@@ -143,7 +143,7 @@ def test_class_settings_visibility_and_selection(qtbot, labeled, monkeypatch):
         return 1
 
     monkeypatch.setattr(ClassDialog, "exec", edit)
-    window.edit_class("silage")
+    window.class_menu.edit("silage")
     info = editor.project.class_info("feed")
     assert (info.color, info.priority) == ("#ffe119", 5)
     assert tuple(editor.overlay(1.0, set())[y, x, :3]) == (255, 225, 25)
