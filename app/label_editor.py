@@ -78,8 +78,6 @@ class LabelEditor(QObject):
         self.cache: EmbeddingCache | None = None
         self._embedded: set[int] = set()
         self._embedding_jobs: dict[tuple[str, int], Task] = {}  # (run, frame) -> prefetch task
-        self._embed_locks: dict[tuple[str, int], threading.Lock] = {}
-        self._embed_locks_guard = threading.Lock()
         self._frames: OrderedDict[tuple[str, int], Frame] = OrderedDict()  # (run, frame) -> decoded frame
         self._frames_lock = threading.Lock()
         self._generation = 0  # bumped by every prompt change: proposals computed for older prompts are dropped
@@ -374,10 +372,10 @@ class LabelEditor(QObject):
             return
         generation, frame, prompts, cache, segmenter = (self._generation, self.frame, self.prompts, self.cache,
                                                         self.segmenter)
-        run_name, embed = self.run.name, self._embed
+        run_name = self.run.name
 
         def job(_progress):
-            return segmenter.propose(embed(cache, run_name, frame), prompts, previous)
+            return segmenter.propose(cache.get(run_name, frame), prompts, previous)
 
         task = Task(job, "proposal")
         task.signals.finished.connect(lambda result: self._embedding_done(run_name, frame.index))
@@ -434,19 +432,12 @@ class LabelEditor(QObject):
         for priority, index in enumerate(self.order[position:position + 1 + PREFETCH_AHEAD]):
             if index in self._embedded or (run.name, index) in self._embedding_jobs:
                 continue
-            task = Task(lambda _progress, i=index: self._embed(cache, run.name, self._decoded(run, i)),
+            task = Task(lambda _progress, i=index: cache.get(run.name, self._decoded(run, i)),
                         f"embedding frame {index}")
             task.signals.finished.connect(lambda _e, r=run.name, i=index: self._embedding_done(r, i))
             task.signals.failed.connect(lambda exc, r=run.name, i=index: self._embedding_failed(r, i, exc))
             self._embedding_jobs[(run.name, index)] = task
             self.embedder.start(task, PREFETCH_AHEAD - priority)
-
-    def _embed(self, cache: EmbeddingCache, run_name: str, frame: Frame):
-        """The frame's embedding; one lock per frame so the prefetcher and a proposal never both compute it."""
-        with self._embed_locks_guard:
-            lock = self._embed_locks.setdefault((run_name, frame.index), threading.Lock())
-        with lock:
-            return cache.get(run_name, frame)
 
     def _embedding_done(self, run_name: str, index: int) -> None:
         job = self._embedding_jobs.get((run_name, index))
@@ -504,10 +495,18 @@ class LabelEditor(QObject):
         """Run long work (import, demo, propagation) in the background with progress in the status bar."""
         task = Task(function, text)
         task.signals.progress.connect(lambda done, total, _t: self.busy.emit(text, done, max(total, 1)))
-        task.signals.finished.connect(lambda result: self.stopped or (self.busy.emit(text, 0, 0), on_done(result)))
-        task.signals.failed.connect(lambda exc: self.stopped or (self.busy.emit(text, 0, 0), self.error.emit(exc)))
+        task.signals.finished.connect(lambda result: self._job_ended(text, on_done, result))
+        task.signals.failed.connect(lambda exc: self._job_ended(text, self.error.emit, exc))
         self.busy.emit(text, 0, -1)
         return self.jobs.start(task)
+
+    def _job_ended(self, text: str, then: Callable, outcome) -> None:
+        """A background job ``text`` finished or failed: clear its progress, then hand ``outcome`` to ``then``
+        (nothing once the window has closed)."""
+        if self.stopped:
+            return
+        self.busy.emit(text, 0, 0)
+        then(outcome)
 
     def cancel_background(self) -> None:
         """Cancel all background work and wait for it (used before switching project)."""

@@ -75,3 +75,31 @@ def test_concurrent_readers_and_writer(tmp_path):
         t.join()
     assert not errors
     assert all(cache.has("r", i) for i in range(10))
+
+
+class SlowCountingSegmenter(CountingSegmenter):
+    """Test double: embeds slowly, so that threads asking for the same frame overlap."""
+
+    def embed(self, frame):
+        threading.Event().wait(0.05)
+        return super().embed(frame)
+
+
+def test_a_frame_asked_for_by_many_threads_at_once_is_computed_once(tmp_path):
+    segmenter = SlowCountingSegmenter()
+    cache = EmbeddingCache(tmp_path, segmenter)
+    start = threading.Barrier(6)
+    results = []
+
+    def ask(index):
+        start.wait()
+        results.append(float(cache.get("r", _frame(index, index)).arrays["mean"][0]))
+
+    threads = [threading.Thread(target=ask, args=(k % 2,)) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(results) == [0.0] * 3 + [1.0] * 3
+    assert segmenter.calls == 2  # one computation per frame, not one per thread
+    assert not cache._frame_locks  # nothing left behind for frames no longer asked for

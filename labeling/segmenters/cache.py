@@ -23,7 +23,8 @@ class EmbeddingCache:
     segmenter's ``cache_key`` where it has one, so a changed model gets fresh files) and are written
     atomically (temporary file, then rename), so a cancelled or crashed process
     never leaves a half-written embedding. One lock guards memory and disk, so a
-    background worker may fill the cache while another thread reads it.
+    background worker may fill the cache while another thread reads it, and a frame asked for by
+    several threads at once is computed once: the others wait for it.
 
     A file that cannot be written (full disk, read-only project) raises
     :class:`~labeling.errors.WriteError`, unless ``on_write_error`` is given: then that callback gets
@@ -38,6 +39,7 @@ class EmbeddingCache:
         self.memory_items = memory_items
         self._memory: OrderedDict[tuple[str, int], Embedding] = OrderedDict()
         self._lock = threading.RLock()
+        self._frame_locks: dict[tuple[str, int], threading.Lock] = {}  # frames being looked up or computed
 
     def path(self, run_name: str, frame_index: int) -> Path:
         return self.folder / _safe(run_name) / f"{frame_index:06d}.npz"
@@ -48,6 +50,17 @@ class EmbeddingCache:
 
     def get(self, run_name: str, frame: Frame) -> Embedding:
         key = (run_name, frame.index)
+        with self._lock:
+            frame_lock = self._frame_locks.setdefault(key, threading.Lock())
+        with frame_lock:
+            try:
+                return self._get(key, frame)
+            finally:
+                with self._lock:
+                    if self._frame_locks.get(key) is frame_lock:
+                        del self._frame_locks[key]
+
+    def _get(self, key: tuple[str, int], frame: Frame) -> Embedding:
         with self._lock:
             if key in self._memory:
                 self._memory.move_to_end(key)
