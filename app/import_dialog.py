@@ -5,17 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 from PySide6.QtWidgets import (QComboBox, QDialog, QDoubleSpinBox, QFileDialog, QFormLayout,
-                               QHBoxLayout, QLineEdit, QPushButton, QSpinBox, QWidget)
+                               QHBoxLayout, QLabel, QLineEdit, QPushButton, QSpinBox, QWidget)
 
 from app.dialog_buttons import ok_cancel
 from labeling.errors import BarnlabError
+from labeling.sources import describe_recording
 from labeling.sources.tum import CAMERAS
 
 FORMAT_HELP = {
     "": "detect from the source",
     "tum": "TUM RGB-D folder (rgb.txt, depth.txt)",
     "folders": "image folders (color/ or rgb/ or images/, optional depth/)",
-    "bag": "RealSense .bag recording",
+    "realsense": "RealSense recording (.bag, .db3)",
     "video": "video file (.mp4 …), colour only",
 }
 
@@ -38,6 +39,10 @@ class ImportDialog(QDialog):
         row.addWidget(file)
         source_row = QWidget()
         source_row.setLayout(row)
+        self.recording = QLabel()
+        self.recording.setWordWrap(True)
+        self.recording.hide()
+        self.source.editingFinished.connect(self._describe)
         self.name = QLineEdit()
         self.name.setPlaceholderText("default: the source's name")
         self.format = QComboBox()
@@ -70,18 +75,42 @@ class ImportDialog(QDialog):
         form.addRow("&Intrinsics", self.intrinsics)
         form.addRow("&Depth scale", self.depth_scale)
         form.addRow("Frame &rate", self.fps)
+        self.start = QDoubleSpinBox()
+        self.start.setRange(0.0, 1e6)
+        self.start.setSuffix(" s")
+        self.start.setToolTip("RealSense: skip this much of the recording's start")
+        self.duration = QDoubleSpinBox()
+        self.duration.setRange(0.0, 1e6)
+        self.duration.setSuffix(" s")
+        self.duration.setSpecialValueText("to the end")
+        self.duration.setToolTip("RealSense: import this much of the recording")
+        form.insertRow(1, "", self.recording)
+        form.addRow("St&art at", self.start)
+        form.addRow("D&uration", self.duration)
         form.addRow(ok_cancel(self, "Import"))
 
     def _browse_folder(self) -> None:
         path = QFileDialog.getExistingDirectory(self, "Recording folder")
         if path:
             self.source.setText(path)
+            self._describe()
 
     def _browse_file(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Recording file", "",
-                                              "Recordings (*.bag *.mp4 *.avi *.mov *.mkv);;All files (*)")
+                                              "Recordings (*.bag *.db3 *.mp4 *.avi *.mov *.mkv);;All files (*)")
         if path:
             self.source.setText(path)
+            self._describe()
+
+    def _describe(self) -> None:
+        """Show a RealSense recording's device, streams and duration under the source."""
+        text = self.source.text().strip()
+        try:
+            description = describe_recording(text) if text else None
+        except BarnlabError as exc:
+            description = str(exc)
+        self.recording.setText(description or "")
+        self.recording.setVisible(bool(description))
 
     def options(self) -> dict:
         """Keyword arguments for ``import_run`` (after ``project``); raises BarnlabError on bad input."""
@@ -100,4 +129,5 @@ class ImportDialog(QDialog):
         return {"source": Path(source).expanduser(), "name": self.name.text().strip() or None,
                 "format": self.format.currentData() or None, "stride": self.stride.value(),
                 "camera": self.camera.currentData(), "intrinsics": intrinsics,
-                "depth_scale": self.depth_scale.value() or None, "fps": self.fps.value() or None}
+                "depth_scale": self.depth_scale.value() or None, "fps": self.fps.value() or None,
+                "start": self.start.value(), "duration": self.duration.value() or None}

@@ -3,9 +3,11 @@
 # What static analysis cannot see, and is therefore named here:
 # - the CLI imports its command modules by name (app.cli.COMMAND_MODULES);
 # - pyvista imports its VTK modules lazily from tables in pyvista._vtk (the 3D preview uses pyvistaqt);
-# - Open3D's rendering resources (fonts, materials) are data files.
+# - Open3D's rendering resources (fonts, materials) are data files;
+# - pyrealsense2 is imported only when a RealSense recording is read (where it is installed).
 # Qt platform plugins (xcb, wayland, offscreen, ...), cv2, onnxruntime's provider libraries and
 # pycocotools' extension come from PyInstaller's own hooks.
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -31,7 +33,8 @@ def vtk_modules() -> list[str]:
 
 hidden = ([f"app.commands.{name}" for name in COMMAND_MODULES]
           + collect_submodules("app") + collect_submodules("labeling") + collect_submodules("reconstruction")
-          + collect_submodules("pyvistaqt") + ["vtkmodules.qt", "vtkmodules.util.data_model"] + vtk_modules())
+          + collect_submodules("pyvistaqt") + ["vtkmodules.qt", "vtkmodules.util.data_model"] + vtk_modules()
+          + (["pyrealsense2"] if importlib.util.find_spec("pyrealsense2") else []))
 datas = ([(str(root / "assets" / name), "assets") for name in ("barnlab.png", "barnlab.svg")]
          + collect_data_files("open3d", subdir="resources") + copy_metadata("barnlab"))
 # Never used by barnlab: Open3D-ML (TensorFlow/PyTorch ops), Open3D's Plotly viewer (rthook_open3d.py

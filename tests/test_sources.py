@@ -1,4 +1,4 @@
-"""Run sources and `barnlab import`: real TUM data, image folders, a RealSense bag test double, a written mp4."""
+"""Run sources and `barnlab import`: real TUM data, image folders, a written mp4 (RealSense recordings: test_sources_realsense.py)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from labeling.errors import Cancelled, InputError
+from labeling.errors import InputError
 from labeling.project import Project
-from labeling.sources import bag, import_run, tum
+from labeling.sources import import_run, tum
 
 
 @pytest.fixture
@@ -229,15 +229,6 @@ def test_empty_folder_and_unknown_layout(tmp_path: Path, project: Project) -> No
     assert_unchanged(project)
 
 
-def test_unreadable_bag_with_open3d_reader(tmp_path: Path, project: Project) -> None:
-    path = tmp_path / "broken.bag"
-    path.write_bytes(np.random.default_rng(1).bytes(4096))
-    with pytest.raises(InputError, match="cannot be read as a RealSense .bag") as err:
-        import_run(project, path)
-    assert err.value.path == path
-    assert_unchanged(project)
-
-
 def test_cli_reports_bad_input_in_one_line(tmp_path: Path, capsys) -> None:
     main(["new", str(tmp_path / "project")])
     (tmp_path / "empty").mkdir()
@@ -333,114 +324,6 @@ def test_folder_errors(tmp_path: Path, project: Project) -> None:
     (folder / "timestamps.txt").write_text("0.1\n0.2\n")
     with pytest.raises(InputError, match="lists 2 timestamps for 3 colour images"):
         import_run(project, folder, intrinsics=(60, 60, 32, 24))
-    assert_unchanged(project)
-
-
-# ----- RealSense bag (test double reader) ---------------------------------
-
-class TestDoubleBagReader:
-    """Stands in for ``open3d.t.io.RSBagReader``: real Open3D metadata and RGBDImage objects, made-up frames."""
-
-    __test__ = False
-
-    def __init__(self, frames: list[tuple[int, np.ndarray, np.ndarray]], fps: float = 30.0):
-        import open3d as o3d
-
-        self._frames = frames
-        self._next = 0
-        self._timestamp = 0
-        height, width = frames[0][1].shape[:2]
-        meta = o3d.t.io.RGBDVideoMetadata()
-        meta.intrinsics = o3d.camera.PinholeCameraIntrinsic(width, height, 615.9, 616.2, 321.4, 238.7)
-        meta.width, meta.height, meta.fps = width, height, fps
-        meta.depth_scale = 1000.0
-        meta.color_format, meta.depth_format = "RGB8", "Z16"
-        meta.device_name, meta.serial_number = "Intel RealSense D435", "843112071234"
-        meta.stream_length_usec = int(len(frames) / fps * 1e6)
-        self.metadata = meta
-        self.opened: str | None = None
-        self.closed = False
-
-    def open(self, filename: str) -> bool:
-        self.opened = filename
-        return True
-
-    def is_eof(self) -> bool:
-        return self._next >= len(self._frames)
-
-    def next_frame(self):
-        import open3d as o3d
-
-        timestamp, color, depth = self._frames[self._next]
-        self._next += 1
-        self._timestamp = timestamp
-        return o3d.t.geometry.RGBDImage(o3d.t.geometry.Image(color), o3d.t.geometry.Image(depth))
-
-    def get_timestamp(self) -> int:
-        return self._timestamp
-
-    def close(self) -> None:
-        self.closed = True
-
-
-def bag_frames(count: int, width: int = 64, height: int = 48) -> list[tuple[int, np.ndarray, np.ndarray]]:
-    rng = np.random.default_rng(3)
-    start = 1_712_000_000_000_000
-    return [(start + i * 33_333, *scene(rng, width, height)) for i in range(count)]
-
-
-def test_bag_extracted_once_into_project(tmp_path: Path, project: Project, monkeypatch) -> None:
-    frames = bag_frames(9)
-    reader = TestDoubleBagReader(frames)
-    monkeypatch.setattr(bag, "make_reader", lambda: reader)
-    source = tmp_path / "barn_run_07.bag"
-    source.write_bytes(b"#ROSBAG V2.0\n")
-    calls = []
-    info = import_run(project, source, stride=4, progress=lambda d, t, s: calls.append((d, t, s)))
-    assert reader.opened == str(source) and reader.closed
-    assert (info.name, info.frame_count, info.labeling_count, info.source_format) == ("barn_run_07", 9, 3, "bag")
-    run = project.run(info.name)
-    assert run.intrinsics.fx == 615.9 and run.intrinsics.cy == 238.7 and run.intrinsics.width == 64
-    assert run.depth_scale == 1000.0 and run.meta["device"] == "Intel RealSense D435"
-    assert [f.timestamp for f in run.frames] == pytest.approx([t * 1e-6 for t, _, _ in frames], abs=1e-6)
-    assert run.frames[0].color_path == project.folder / "runs" / "barn_run_07" / "color" / "000000.png"
-    for i in (0, 5, 8):
-        frame = run.load(i)
-        np.testing.assert_array_equal(frame.color, frames[i][1])
-        np.testing.assert_array_equal(frame.depth, frames[i][2])
-    assert [p.name for p in (project.folder / "runs").iterdir()] == ["barn_run_07"]
-    assert (9, 9, "extracting .bag frames") in calls
-
-
-def test_bag_in_bgr_order(tmp_path: Path, project: Project, monkeypatch) -> None:
-    frames = bag_frames(2)
-    reader = TestDoubleBagReader([(t, c[..., ::-1].copy(), d) for t, c, d in frames])
-    reader.metadata.color_format = "BGR8"
-    monkeypatch.setattr(bag, "make_reader", lambda: reader)
-    source = tmp_path / "bgr.bag"
-    source.write_bytes(b"#ROSBAG V2.0\n")
-    run = project.run(import_run(project, source).name)
-    np.testing.assert_array_equal(run.load(1).color, frames[1][1])
-
-
-def test_bag_cancel_and_bad_frame_leave_project_unchanged(tmp_path: Path, project: Project, monkeypatch) -> None:
-    source = tmp_path / "run.bag"
-    source.write_bytes(b"#ROSBAG V2.0\n")
-    monkeypatch.setattr(bag, "make_reader", lambda: TestDoubleBagReader(bag_frames(6)))
-
-    def cancel_after_three(done: int, total: int, text: str) -> None:
-        if done == 3:
-            raise Cancelled("import")
-
-    with pytest.raises(Cancelled):
-        import_run(project, source, progress=cancel_after_three)
-    assert_unchanged(project)
-
-    frames = bag_frames(4)
-    frames[2] = (frames[2][0], frames[2][1], frames[2][2][:24, :32].copy())
-    monkeypatch.setattr(bag, "make_reader", lambda: TestDoubleBagReader(frames))
-    with pytest.raises(InputError, match=r"frame 2: depth is uint16 \(24, 32\), expected uint16 \(48, 64\)"):
-        import_run(project, source)
     assert_unchanged(project)
 
 

@@ -1,18 +1,18 @@
-"""`barnlab import`: add a recording (TUM folder, image folders, RealSense .bag, video) to a project as a run."""
+"""`barnlab import`: add a recording (TUM folder, image folders, RealSense .bag/.db3, video) to a project as a run."""
 
 from __future__ import annotations
 
 import argparse
 
-FORMATS = ("tum", "folders", "bag", "video")
+FORMATS = ("tum", "folders", "realsense", "video")
 CAMERAS = ("tum-fr1", "tum-fr2", "tum-fr3")
 
 
 def register(sub) -> None:
     p = sub.add_parser("import", help="import a recording as a run (frames in folders are referenced, "
-                                      ".bag and video frames are extracted into the project)")
+                                      "RealSense and video frames are extracted into the project)")
     p.add_argument("dir", help="project folder")
-    p.add_argument("source", help="TUM folder, folder of color/ (+ depth/) images, .bag file or video file")
+    p.add_argument("source", help="TUM folder, folder of color/ (+ depth/) images, RealSense .bag/.db3 or video file")
     p.add_argument("--name", help="run name (default: the source's folder or file name)")
     p.add_argument("--format", choices=FORMATS, help="source format (default: detected)")
     p.add_argument("--stride", type=_positive_int, default=1, metavar="N",
@@ -21,9 +21,13 @@ def register(sub) -> None:
                                                      "else the ROS default 525/525/319.5/239.5)")
     p.add_argument("--intrinsics", type=_intrinsics, metavar="FX,FY,CX,CY", help="pinhole intrinsics in pixels")
     p.add_argument("--depth-scale", type=float, metavar="S",
-                   help="depth units per metre (default: TUM 5000, folders camera.json or 1000, bag metadata)")
+                   help="depth units per metre (default: TUM 5000, folders camera.json or 1000, RealSense the "
+                        "depth sensor's depth units)")
     p.add_argument("--fps", type=float, metavar="F", help="frame rate for timestamps when the source has none "
                                                           "(default 15)")
+    p.add_argument("--start", type=float, default=0.0, metavar="S",
+                   help="RealSense: skip the first S seconds of the recording")
+    p.add_argument("--duration", type=float, metavar="S", help="RealSense: import S seconds (default: to the end)")
     p.set_defaults(run=_import)
 
 
@@ -47,12 +51,12 @@ def _intrinsics(text: str) -> tuple[float, float, float, float]:
 def _import(args) -> int:
     from app.progress_bar import ProgressBar
     from labeling.project import Project
-    from labeling.sources import import_run
+    from labeling.sources import import_run, import_summary
 
     with Project.open(args.dir) as project:
         info = import_run(project, args.source, name=args.name, format=args.format, stride=args.stride,
                           camera=args.camera, intrinsics=args.intrinsics, depth_scale=args.depth_scale,
-                          fps=args.fps, progress=ProgressBar(f"import {args.source}"))
-    print(f"imported run {info.name!r}: {info.frame_count} frames, {info.labeling_count} for labeling "
-          f"({info.source_format})")
+                          fps=args.fps, start=args.start, duration=args.duration,
+                          progress=ProgressBar(f"import {args.source}"))
+        print(import_summary(project.run(info.name)))
     return 0

@@ -30,6 +30,8 @@ def _new(args) -> int:
 
 def project_summary(project) -> dict:
     """The facts `info` prints, as plain data."""
+    from labeling.sources import realsense
+
     runs = []
     for info in project.runs():
         run = project.run(info.name)
@@ -42,6 +44,7 @@ def project_summary(project) -> dict:
                            "distortion": list(k.distortion)},
             "depth_scale": run.depth_scale, "groundtruth": str(run.groundtruth) if run.groundtruth else None,
             "labeled": project.labeled_counts(info.name),
+            "recording": realsense.notes(run.meta) if run.source_format == "realsense" else None,
         })
     return {"project": str(project.folder),
             "classes": [{"name": c.name, "color": c.color, "priority": c.priority} for c in project.classes()],
@@ -64,6 +67,8 @@ def _info(args) -> int:
         depth = "yes" if run["has_depth"] else "no"
         print(f"{run['name']:24} {run['frames']:7d} {run['labeling_frames']:6d} {depth:>5}  "
               + " ".join(f"{run['labeled'].get(n, 0):8d}" for n in names))
+        if run["recording"]:
+            print(f"  {run['recording']}")
     if summary["splits"]:
         print("splits: " + ", ".join(summary["splits"]))
     return 0

@@ -1,6 +1,6 @@
 """Run sources: turn a recording into a stored run.
 
-One module per format (``tum``, ``folders``, ``bag``, ``video``), each with
+One module per format (``tum``, ``folders``, ``realsense``, ``video``), each with
 ``detect(path)`` and either ``read(path, options, progress) -> Run`` (frames are
 referenced where they lie) or ``extract(path, options, folder, progress) -> Run``
 (frames are decoded once into ``folder``). :func:`import_run` picks the format,
@@ -18,10 +18,10 @@ from labeling.atomic import atomic_folder
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.run import Run
-from labeling.sources import bag, folders, tum, video
+from labeling.sources import folders, realsense, tum, video
 from labeling.sources.common import ImportOptions, validate_run
 
-FORMATS = {"tum": tum, "folders": folders, "bag": bag, "video": video}
+FORMATS = {"tum": tum, "folders": folders, "realsense": realsense, "video": video}
 RUNS_FOLDER = "runs"
 
 
@@ -37,32 +37,55 @@ def detect_format(source: Path) -> str:
     if source.is_dir():
         raise InputError(source, "unknown layout: expected a TUM folder (rgb.txt, depth.txt), colour images in "
                          "color/, rgb/ or images/ (with depth/ for RGB-D), or images directly in the folder")
-    raise InputError(source, f"unknown layout: {source.suffix or 'this file'} is neither a RealSense .bag nor a "
-                     f"video ({', '.join(video.SUFFIXES)})")
+    raise InputError(source, f"unknown layout: {source.suffix or 'this file'} is neither a RealSense recording "
+                     f"({', '.join(realsense.SUFFIXES)}) nor a video ({', '.join(video.SUFFIXES)})")
 
 
 def import_run(project, source: str | Path, *, name: str | None = None, format: str | None = None,
                stride: int = 1, camera: str | None = None,
                intrinsics: tuple[float, float, float, float] | None = None, depth_scale: float | None = None,
-               fps: float | None = None, progress: Progress = silent):
-    """Import ``source`` into ``project`` as run ``name`` (default: the source's name) and return its RunInfo."""
+               fps: float | None = None, start: float = 0.0, duration: float | None = None,
+               progress: Progress = silent):
+    """Import ``source`` into ``project`` as run ``name`` (default: the source's name) and return its RunInfo.
+
+    ``stride`` marks every Nth frame for labeling; ``start`` and ``duration`` (seconds) take part of a
+    RealSense recording. Options are checked before any work.
+    """
     source = Path(source).expanduser().resolve()
     fmt = format or detect_format(source)
     if fmt not in FORMATS:
         raise BarnlabError(f"unknown format {fmt!r}; use one of {', '.join(FORMATS)}")
     if not source.exists():
         raise InputError(source, "does not exist")
-    if stride < 1:
-        raise BarnlabError(f"--stride must be at least 1, got {stride}")
+    options = ImportOptions(stride, camera, intrinsics, depth_scale, fps, start, duration)
+    options.check(source)
+    if (start or duration is not None) and fmt != "realsense":
+        raise InputError(source, "--start and --duration apply to RealSense recordings only")
     name = name or (source.name if source.is_dir() else source.stem)
     _check_name(project, name)
-    options = ImportOptions(stride, camera, intrinsics, depth_scale, fps)
     module = FORMATS[fmt]
     if not hasattr(module, "extract"):
         run = dataclasses.replace(module.read(source, options, progress), name=name)
         validate_run(run, progress)
         return project.add_run(run)
     return _extract_and_add(project, module, source, name, options, progress)
+
+
+def describe_recording(source: str | Path) -> str | None:
+    """Device, streams and duration of a RealSense recording, for a user choosing what to import; else None."""
+    source = Path(source).expanduser()
+    if source.suffix.lower() not in realsense.SUFFIXES:
+        return None
+    if not source.is_file():
+        raise InputError(source, "does not exist")
+    return realsense.describe(source).describe()
+
+
+def import_summary(run: Run) -> str:
+    """What an import stored, as the user reads it after the import (and, for a recording, what it left out)."""
+    text = (f"imported run {run.name!r}: {len(run.frames)} frames, {len(run.labeling_frames())} for labeling "
+            f"({run.source_format})")
+    return text + ("\n" + realsense.notes(run.meta) if run.source_format == "realsense" else "")
 
 
 def _extract_and_add(project, module, source: Path, name: str, options: ImportOptions, progress: Progress):

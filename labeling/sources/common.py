@@ -28,6 +28,23 @@ class ImportOptions:
     intrinsics: tuple[float, float, float, float] | None = None
     depth_scale: float | None = None
     fps: float | None = None
+    start: float = 0.0
+    duration: float | None = None
+
+    def check(self, source: Path) -> None:
+        """Refuse values no source can use (none may silently become a default); InputError names ``source``."""
+        problems = []
+        if self.stride < 1:
+            problems.append(f"--stride must be at least 1, got {self.stride}")
+        if self.intrinsics is not None:
+            problems += _focal_problems(*self.intrinsics[:2], "--intrinsics")
+        for flag, value in (("--depth-scale", self.depth_scale), ("--fps", self.fps), ("--duration", self.duration)):
+            if value is not None and not value > 0:
+                problems.append(f"{flag} must be positive, got {value:g}")
+        if not self.start >= 0:
+            problems.append(f"--start must be 0 or more seconds, got {self.start:g}")
+        if problems:
+            raise InputError(source, "; ".join(problems))
 
 
 @dataclass(frozen=True)
@@ -61,6 +78,22 @@ def pinhole(values: tuple[float, float, float, float], width: int, height: int,
     return Intrinsics(width, height, float(fx), float(fy), float(cx), float(cy), tuple(distortion))
 
 
+def check_camera(k: Intrinsics, depth_scale: float, where: Path, origin: str) -> None:
+    """InputError naming ``where`` when the camera from ``origin`` (a file, a recording) cannot be used."""
+    problems = _focal_problems(k.fx, k.fy, origin)
+    if k.width <= 0 or k.height <= 0:
+        problems.append(f"{origin} gives the image size {k.width}x{k.height}")
+    if not depth_scale > 0:
+        problems.append(f"{origin} gives the depth scale {depth_scale:g}; it must be positive")
+    if problems:
+        raise InputError(where, "; ".join(problems))
+
+
+def _focal_problems(fx: float, fy: float, origin: str) -> list[str]:
+    return [f"{origin} gives {name} = {value:g}; focal lengths must be positive"
+            for name, value in (("fx", fx), ("fy", fy)) if not value > 0]
+
+
 def guessed_intrinsics(width: int, height: int) -> Intrinsics:
     """A pinhole guess (about 62 degrees horizontal field of view) for colour-only sources without a calibration."""
     return Intrinsics(width, height, 0.83 * width, 0.83 * width, (width - 1) / 2, (height - 1) / 2)
@@ -89,6 +122,7 @@ def validate_run(run: Run, progress: Progress = silent) -> None:
         _check_sizes(run.intrinsics, color, depth)
         if done % 500 == 0:
             progress(done, total, "checking files")
+    check_camera(run.intrinsics, run.depth_scale, Path(run.source), "the source")
     for frame in (run.frames[0], run.frames[-1]):
         _check_sizes(run.intrinsics, (frame.color_path, image_size(frame.color_path)),
                      (frame.depth_path, image_size(frame.depth_path, depth=True)) if frame.depth_path else None)

@@ -130,4 +130,8 @@ def _camera_json(folder: Path) -> dict | None:
         missing.append("depth_scale")
     if missing:
         raise InputError(path, f"lacks a number for {', '.join(missing)}")
+    bad = [f"{key} = {camera[key]:g}" for key in (*CAMERA_KEYS[:4], "depth_scale")
+           if key in camera and not camera[key] > 0]
+    if bad:
+        raise InputError(path, f"gives {', '.join(bad)}; width, height, fx, fy and depth_scale must be positive")
     return camera

@@ -29,13 +29,21 @@ CAMERAS: dict[str, tuple[tuple[float, float, float, float], tuple[float, ...]]] 
 _SEQUENCE_CAMERA = re.compile(r"(?:freiburg|fr)[_-]?([123])(?!\d)")
 
 
+LISTS = ("rgb.txt", "depth.txt", "associations.txt")
+
+
 def detect(folder: Path) -> bool:
-    return folder.is_dir() and ((folder / "rgb.txt").is_file() or (folder / "associations.txt").is_file())
+    """A folder with any of the TUM lists (so that a folder missing some is told which)."""
+    return folder.is_dir() and any((folder / name).is_file() for name in LISTS)
 
 
 def read(folder: Path, options: ImportOptions, progress: Progress = silent) -> Run:
     """The run of a TUM sequence folder; frames are referenced in place."""
     associations = folder / "associations.txt"
+    lacking = [name for name in LISTS[:2] if not (folder / name).is_file()]
+    if not associations.is_file() and lacking:
+        raise InputError(folder, f"TUM folder has no associations.txt and no {' or '.join(lacking)}: it needs "
+                         "rgb.txt and depth.txt, or associations.txt")
     if associations.is_file():
         raw = _associations(associations)
         check_increasing([f.timestamp for f in raw], associations, [f.color_path.name for f in raw])

@@ -1,0 +1,133 @@
+"""Import parameters no source can use (issue 14, items 12 and 17): refused before any work, for every source
+type, with the value and the file named; the project stays unchanged."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from app.cli import main
+from labeling.errors import InputError
+from labeling.project import Project
+from labeling.sources import import_run
+
+RECORDING = Path(__file__).parents[1] / "data" / "realsense" / "with_imu.bag"
+BAD_OPTIONS = [
+    ({"depth_scale": 0.0}, "--depth-scale must be positive, got 0"),
+    ({"depth_scale": -5000.0}, "--depth-scale must be positive, got -5000"),
+    ({"intrinsics": (0.0, 525.0, 319.5, 239.5)}, "--intrinsics gives fx = 0; focal lengths must be positive"),
+    ({"intrinsics": (525.0, -1.0, 319.5, 239.5)}, "--intrinsics gives fy = -1"),
+    ({"fps": 0.0}, "--fps must be positive, got 0"),
+    ({"fps": -30.0}, "--fps must be positive, got -30"),
+    ({"stride": 0}, "--stride must be at least 1, got 0"),
+]
+
+
+def images(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    return rng.integers(0, 255, (48, 64, 3), np.uint8), rng.integers(500, 4000, (48, 64), np.uint16)
+
+
+def tum_folder(root: Path) -> Path:
+    folder = root / "rgbd_dataset_freiburg1_tiny"
+    (folder / "rgb").mkdir(parents=True)
+    (folder / "depth").mkdir()
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        color, depth = images(rng)
+        cv2.imwrite(str(folder / "rgb" / f"{i}.png"), color)
+        cv2.imwrite(str(folder / "depth" / f"{i}.png"), depth)
+    (folder / "rgb.txt").write_text("".join(f"{10 + i * 0.03:.6f} rgb/{i}.png\n" for i in range(3)))
+    (folder / "depth.txt").write_text("".join(f"{10.001 + i * 0.03:.6f} depth/{i}.png\n" for i in range(3)))
+    return folder
+
+
+def image_folder(root: Path) -> Path:
+    folder = root / "pairs"
+    (folder / "color").mkdir(parents=True)
+    (folder / "depth").mkdir()
+    rng = np.random.default_rng(1)
+    for i in range(3):
+        color, depth = images(rng)
+        cv2.imwrite(str(folder / "color" / f"{i:04d}.png"), color)
+        cv2.imwrite(str(folder / "depth" / f"{i:04d}.png"), depth)
+    (folder / "camera.json").write_text(json.dumps({"width": 64, "height": 48, "fx": 60.0, "fy": 60.0,
+                                                    "cx": 32.0, "cy": 24.0, "depth_scale": 1000.0}))
+    return folder
+
+
+def video(root: Path) -> Path:
+    path = root / "walk.mp4"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (64, 48))
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        writer.write(images(rng)[0])
+    writer.release()
+    return path
+
+
+def realsense(root: Path) -> Path:
+    pytest.importorskip("pyrealsense2")
+    return RECORDING
+
+
+SOURCES = {"tum": tum_folder, "folders": image_folder, "video": video, "realsense": realsense}
+
+
+@pytest.fixture
+def project(tmp_path: Path):
+    with Project.create(tmp_path / "project") as p:
+        yield p
+
+
+def assert_unchanged(project: Project) -> None:
+    assert project.runs() == []
+    assert not (project.folder / "runs").exists()
+
+
+@pytest.mark.parametrize("kind", SOURCES)
+@pytest.mark.parametrize("options, message", BAD_OPTIONS, ids=[m.split(",")[0] for _, m in BAD_OPTIONS])
+def test_unusable_option_refused_for_every_source(tmp_path: Path, project: Project, kind: str, options: dict,
+                                                  message: str) -> None:
+    source = SOURCES[kind](tmp_path)
+    calls = []
+    with pytest.raises(InputError, match=message.replace("(", r"\(")) as err:
+        import_run(project, source, progress=lambda *a: calls.append(a), **options)
+    assert err.value.path == source.resolve()
+    assert calls == []  # refused before any work
+    assert_unchanged(project)
+    assert import_run(project, source).frame_count >= 3  # the same source with sound options imports
+
+
+@pytest.mark.parametrize("key, value", [("fx", 0), ("fy", -2.5), ("width", 0), ("height", -48), ("depth_scale", 0)])
+def test_camera_json_with_unusable_values(tmp_path: Path, project: Project, key: str, value: float) -> None:
+    folder = image_folder(tmp_path)
+    camera = json.loads((folder / "camera.json").read_text())
+    (folder / "camera.json").write_text(json.dumps({**camera, key: value}))
+    with pytest.raises(InputError, match=f"gives {key} = {value:g};") as err:
+        import_run(project, folder)
+    assert err.value.path == folder.resolve() / "camera.json"
+    assert_unchanged(project)
+
+
+def test_cli_refuses_negative_depth_scale_in_one_line(tmp_path: Path, project: Project, capsys) -> None:
+    source = tum_folder(tmp_path)
+    assert main(["import", str(project.folder), str(source), "--depth-scale", "-5000"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == f"barnlab: error: {source}: --depth-scale must be positive, got -5000"
+    assert_unchanged(project)
+
+
+def test_tum_folder_without_its_lists_names_them(tmp_path: Path, project: Project) -> None:
+    folder = tum_folder(tmp_path)
+    (folder / "rgb.txt").unlink()
+    with pytest.raises(InputError, match="has no associations.txt and no rgb.txt: it needs rgb.txt and depth.txt"):
+        import_run(project, folder)
+    (folder / "depth.txt").unlink()
+    (folder / "groundtruth.txt").write_text("# nothing\n")
+    with pytest.raises(InputError, match="no rgb.txt or depth.txt"):
+        import_run(project, folder, format="tum")
+    assert_unchanged(project)
