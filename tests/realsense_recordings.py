@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -63,22 +64,34 @@ def stamp_ms(spec: Spec, n: int, stream: str) -> float:
 def color_image(spec: Spec, n: int) -> np.ndarray:
     """Frame ``n``'s colour as H×W×3 RGB: tiles of 32 pixels (they compress) and a square that moves."""
     width, height, _ = spec.color
-    y, x = np.mgrid[0:height, 0:width] // 32
-    image = np.stack([x * 255 // max(width // 32, 1), y * 255 // max(height // 32, 1),
-                      np.full_like(x, (40 * n) % 256)], axis=-1).astype(np.uint8)
+    image = _tiles(width, height).copy()
+    image[..., 2] = (40 * n) % 256
     s = height // 6
     image[s:2 * s, s + n * 8:2 * s + n * 8] = (250, 20, 120)
     return image
 
 
+@lru_cache(maxsize=4)
+def _tiles(width: int, height: int) -> np.ndarray:
+    y, x = np.mgrid[0:height, 0:width] // 32
+    return np.stack([x * 255 // max(width // 32, 1), y * 255 // max(height // 32, 1), np.zeros_like(x)],
+                    axis=-1).astype(np.uint8)
+
+
 def depth_image(spec: Spec, n: int) -> np.ndarray:
     """Frame ``n``'s raw depth as H×W uint16 (in ``depth_units``): floor steps of 16 rows and a nearer box."""
     width, height = spec.depth
-    y, x = np.mgrid[0:height, 0:width]
-    metres = 2.0 + 0.8 * (height - y // 16 * 16) / height
-    box = (abs(x - width // 2 - 4 * n) < width // 8) & (abs(y - height // 2) < height // 6)
-    metres = np.where(box, 1.2, metres)
-    return np.round(metres / spec.depth_units).astype(np.uint16)
+    depth = _floor(width, height, spec.depth_units).copy()
+    x0, y0 = width // 2 + 4 * n - width // 8, height // 2 - height // 6
+    depth[y0 + 1:y0 + 2 * (height // 6), max(x0 + 1, 0):x0 + 2 * (width // 8)] = round(1.2 / spec.depth_units)
+    return depth
+
+
+@lru_cache(maxsize=4)
+def _floor(width: int, height: int, units: float) -> np.ndarray:
+    y = np.arange(height)[:, None] // 16 * 16
+    metres = np.broadcast_to(2.0 + 0.8 * (height - y) / height, (height, width))
+    return np.round(metres / units).astype(np.uint16)
 
 
 def extrinsic_matrix(spec: Spec) -> np.ndarray:

@@ -13,21 +13,10 @@ import numpy as np
 import pytest
 
 from app.cli import main
+from import_project import assert_unchanged, project  # noqa: F401 (fixture)
 from labeling.errors import InputError
 from labeling.project import Project
 from labeling.sources import import_run, tum
-
-
-@pytest.fixture
-def project(tmp_path: Path):
-    with Project.create(tmp_path / "project") as p:
-        yield p
-
-
-def assert_unchanged(project: Project) -> None:
-    """A failed import leaves no run row and no runs/ folder."""
-    assert project.runs() == []
-    assert not (project.folder / "runs").exists()
 
 
 def association_rows(folder: Path) -> list[list[str]]:

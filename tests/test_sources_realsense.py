@@ -19,6 +19,7 @@ from labeling.sources.realsense_playback import Pairing
 pytest.importorskip("pyrealsense2")
 
 sys.path.insert(0, str(Path(__file__).parent))
+from import_project import assert_unchanged, project  # noqa: E402, F401 (fixture)
 from realsense_recordings import SPECS, SERIAL, Spec, color_image, depth_image, extrinsic_matrix, stamp_ms, write  # noqa: E402
 
 BAGS = Path(__file__).parent / "data" / "realsense"
@@ -38,17 +39,6 @@ def recording(request, db3_folder):
     """``recording(name)``: the path of SPECS[name] in this test's format."""
     folder = BAGS if request.param == "bag" else db3_folder
     return lambda name: folder / f"{name}.{request.param}"
-
-
-@pytest.fixture
-def project(tmp_path: Path):
-    with Project.create(tmp_path / "project") as p:
-        yield p
-
-
-def assert_unchanged(project: Project) -> None:
-    assert project.runs() == []
-    assert not (project.folder / "runs").exists()
 
 
 def reprojected(spec: Spec, n: int) -> tuple[np.ndarray, ...]:

@@ -23,7 +23,7 @@ from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Intrinsics, Run
 from labeling.sources.common import ImportOptions, RawFrame, check_camera, number_frames, pinhole, write_image
-from labeling.sources.realsense_playback import Playback, Recording
+from labeling.sources.realsense_playback import Playback, Recording, format_name
 
 SUFFIXES = (".bag", ".db3")
 DEFAULT_DEPTH_SCALE = 1000.0
@@ -80,32 +80,30 @@ def _intrinsics(playback: Playback, options: ImportOptions) -> tuple[Intrinsics,
     k = playback.color[1].get_intrinsics()
     if options.intrinsics is not None:
         return pinhole(options.intrinsics, k.width, k.height), None
-    coeffs = tuple(float(c) for c in k.coeffs)
-    note = None
-    if k.model != rs.distortion.brown_conrady:
-        if any(coeffs):
-            note = f"{k.model} {list(coeffs)} not applied"
-        coeffs = ()
-    return pinhole((k.fx, k.fy, k.ppx, k.ppy), k.width, k.height, coeffs if any(coeffs) else ()), note
+    values = (k.fx, k.fy, k.ppx, k.ppy)
+    coeffs = tuple(float(c) for c in k.coeffs) if any(k.coeffs) else ()
+    if coeffs and k.model != rs.distortion.brown_conrady:  # OpenCV's model is the SDK's Brown-Conrady
+        return pinhole(values, k.width, k.height), f"{k.model} {list(coeffs)} not applied"
+    return pinhole(values, k.width, k.height, coeffs), None
 
 
 def _write_frames(path: Path, playback: Playback, options: ImportOptions, folder: Path, recording: Recording,
                   progress: Progress) -> tuple[list[RawFrame], dict[str, int]]:
     import cv2
 
+    rgb = format_name(playback.color[1])
+    conversions = _conversions()
+    if rgb not in conversions:
+        raise InputError(path, f"colour stream format {rgb} is not supported (use rgb8, bgr8, rgba8, bgra8 or yuyv)")
+    convert = conversions[rgb]
     color_dir = folder / "color"
     color_dir.mkdir()
     depth_dir = None
     if playback.depth is not None:
         depth_dir = folder / "depth"
         depth_dir.mkdir()
-    fps = playback.color[1].fps()
     seconds = options.duration if options.duration is not None else max(recording.duration - options.start, 0.0)
-    expected = max(int(round(seconds * fps)), 1)
-    rgb = str(playback.color[1].format()).split(".")[-1]
-    conversions = _conversions()
-    if rgb not in conversions:
-        raise InputError(path, f"colour stream format {rgb} is not supported (use rgb8, bgr8, rgba8, bgra8 or yuyv)")
+    expected = max(int(round(seconds * playback.color[1].fps())), 1)
     raw: list[RawFrame] = []
     dropped = {"color_without_depth": 0, "depth_without_color": 0}
     first, began = None, time.monotonic()
@@ -126,7 +124,6 @@ def _write_frames(path: Path, playback: Playback, options: ImportOptions, folder
         else:
             color, depth = playback.aligned(pair)
             write_image(depth_dir / name, depth)
-        convert = conversions[rgb]
         write_image(color_dir / name, color if convert is None else cv2.cvtColor(color, convert))
         raw.append(RawFrame(stamp / 1000.0, color_dir / name, depth_dir / name if depth is not None else None,
                             pair.depth.get_timestamp() / 1000.0 if depth is not None else None))

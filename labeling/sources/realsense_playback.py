@@ -140,6 +140,7 @@ class Playback:
         self._closing = False
         self._stopped = threading.Event()
         self._started: list = []
+        self.pairing = Pairing(tolerance=500.0 / self.color[1].fps())
 
     def _profile(self, kind):
         for sensor in self.device.query_sensors():
@@ -168,16 +169,13 @@ class Playback:
     def pairs(self) -> Iterator[Pair]:
         """Every colour frame in recorded order with its depth frame; the caller closes the playback after."""
         self._start()
-        tolerance = 500.0 / self.color[1].fps()
-        pairing = Pairing(tolerance)
-        self.pairing = pairing
         color_uid = self.color[1].unique_id()
         while True:
             frame = self._next()
             if frame is None:
                 break
-            yield from pairing.add(frame, frame.get_profile().unique_id() == color_uid)
-        yield from pairing.finish()
+            yield from self.pairing.add(frame, frame.get_profile().unique_id() == color_uid)
+        yield from self.pairing.finish()
 
     def _start(self) -> None:
         self.player.set_status_changed_callback(self._status)
@@ -249,12 +247,17 @@ def _array(frame) -> np.ndarray:
     return np.asanyarray(frame.get_data())
 
 
+def format_name(profile) -> str:
+    """A stream profile's pixel format as the SDK names it (``rgb8``, ``z16``, ...)."""
+    return str(profile.format()).split(".")[-1]
+
+
 def _describe(profile) -> str:
-    text = f"{profile.stream_name().lower()} {profile.format()} {profile.fps()} fps".replace("format.", "")
+    size = ""
     if profile.is_video_stream_profile():
         video = profile.as_video_stream_profile()
-        text = f"{profile.stream_name().lower()} {video.width()}x{video.height()} " + text.split(" ", 1)[1]
-    return text
+        size = f" {video.width()}x{video.height()}"
+    return f"{profile.stream_name().lower()}{size} {format_name(profile)} {profile.fps()} fps"
 
 
 def _drain(q: queue.Queue) -> None:

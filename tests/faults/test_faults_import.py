@@ -4,6 +4,7 @@ type, with the value and the file named; the project stays unchanged."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import cv2
@@ -14,6 +15,9 @@ from app.cli import main
 from labeling.errors import InputError
 from labeling.project import Project
 from labeling.sources import import_run
+
+sys.path.insert(0, str(Path(__file__).parents[1]))
+from import_project import assert_unchanged, project  # noqa: E402, F401 (fixture)
 
 RECORDING = Path(__file__).parents[1] / "data" / "realsense" / "with_imu.bag"
 BAD_OPTIONS = [
@@ -27,19 +31,19 @@ BAD_OPTIONS = [
 ]
 
 
-def images(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    return rng.integers(0, 255, (48, 64, 3), np.uint8), rng.integers(500, 4000, (48, 64), np.uint16)
+def rgbd_pairs(color_dir: Path, depth_dir: Path, names: list[str], seed: int) -> None:
+    """Random 64×48 colour and 16-bit depth PNGs under the same names."""
+    rng = np.random.default_rng(seed)
+    color_dir.mkdir(parents=True)
+    depth_dir.mkdir()
+    for name in names:
+        cv2.imwrite(str(color_dir / name), rng.integers(0, 255, (48, 64, 3), np.uint8))
+        cv2.imwrite(str(depth_dir / name), rng.integers(500, 4000, (48, 64), np.uint16))
 
 
 def tum_folder(root: Path) -> Path:
     folder = root / "rgbd_dataset_freiburg1_tiny"
-    (folder / "rgb").mkdir(parents=True)
-    (folder / "depth").mkdir()
-    rng = np.random.default_rng(0)
-    for i in range(3):
-        color, depth = images(rng)
-        cv2.imwrite(str(folder / "rgb" / f"{i}.png"), color)
-        cv2.imwrite(str(folder / "depth" / f"{i}.png"), depth)
+    rgbd_pairs(folder / "rgb", folder / "depth", [f"{i}.png" for i in range(3)], 0)
     (folder / "rgb.txt").write_text("".join(f"{10 + i * 0.03:.6f} rgb/{i}.png\n" for i in range(3)))
     (folder / "depth.txt").write_text("".join(f"{10.001 + i * 0.03:.6f} depth/{i}.png\n" for i in range(3)))
     return folder
@@ -47,13 +51,7 @@ def tum_folder(root: Path) -> Path:
 
 def image_folder(root: Path) -> Path:
     folder = root / "pairs"
-    (folder / "color").mkdir(parents=True)
-    (folder / "depth").mkdir()
-    rng = np.random.default_rng(1)
-    for i in range(3):
-        color, depth = images(rng)
-        cv2.imwrite(str(folder / "color" / f"{i:04d}.png"), color)
-        cv2.imwrite(str(folder / "depth" / f"{i:04d}.png"), depth)
+    rgbd_pairs(folder / "color", folder / "depth", [f"{i:04d}.png" for i in range(3)], 1)
     (folder / "camera.json").write_text(json.dumps({"width": 64, "height": 48, "fx": 60.0, "fy": 60.0,
                                                     "cx": 32.0, "cy": 24.0, "depth_scale": 1000.0}))
     return folder
@@ -64,7 +62,7 @@ def video(root: Path) -> Path:
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (64, 48))
     rng = np.random.default_rng(2)
     for _ in range(3):
-        writer.write(images(rng)[0])
+        writer.write(rng.integers(0, 255, (48, 64, 3), np.uint8))
     writer.release()
     return path
 
@@ -75,17 +73,6 @@ def realsense(root: Path) -> Path:
 
 
 SOURCES = {"tum": tum_folder, "folders": image_folder, "video": video, "realsense": realsense}
-
-
-@pytest.fixture
-def project(tmp_path: Path):
-    with Project.create(tmp_path / "project") as p:
-        yield p
-
-
-def assert_unchanged(project: Project) -> None:
-    assert project.runs() == []
-    assert not (project.folder / "runs").exists()
 
 
 @pytest.mark.parametrize("kind", SOURCES)
