@@ -126,7 +126,7 @@ def write(spec: Spec, path) -> None:
         streams["depth"][1].register_extrinsics_to(streams["color"][1], extrinsics)
     motion = _motion(device, rs) if spec.imu else None
     recorder = rs.recorder(str(path), device)
-    sink = rs.frame_queue(1000)
+    sink = rs.frame_queue(1)  # holds no frames back from the sensors' pools
     sensors = [(sensor, [profile]) for sensor, profile in streams.values()] + ([motion] if motion else [])
     for sensor, profiles in sensors:
         sensor.open(profiles)

@@ -22,7 +22,8 @@ import numpy as np
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Intrinsics, Run
-from labeling.sources.common import ImportOptions, RawFrame, check_camera, number_frames, pinhole, write_image
+from labeling.sources.common import (ImportOptions, RawFrame, check_camera, check_increasing, number_frames, pinhole,
+                                     write_image)
 from labeling.sources.realsense_playback import Playback, Recording, format_name
 
 SUFFIXES = (".bag", ".db3")
@@ -52,6 +53,7 @@ def extract(path: Path, options: ImportOptions, folder: Path, progress: Progress
         window = f" between {options.start:g} s and {options.start + options.duration:g} s" \
             if options.duration is not None else f" after {options.start:g} s" if options.start else ""
         raise InputError(path, f"holds no colour frames{window} (recorded: {recording.duration:.1f} s)")
+    check_increasing([f.timestamp for f in raw], path, [f.color_path.name for f in raw])
     meta = {"device": recording.device, "serial": recording.serial, "streams": list(recording.streams),
             "recorded_seconds": recording.duration, "depth_units": units, "dropped": dropped}
     if distortion_note:

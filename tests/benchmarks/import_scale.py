@@ -27,10 +27,11 @@ from realsense_recordings import FPS, SPECS, write  # noqa: E402
 
 def import_once(recording: Path, frames: int, folder: Path) -> tuple[float, int, float]:
     """Import the first ``frames`` frames in a child process: (seconds, frames imported, peak RSS in MiB)."""
-    code = ("import resource, sys; from labeling.project import Project; from labeling.sources import import_run\n"
+    # VmHWM, not ru_maxrss: after exec, ru_maxrss starts at the parent's peak (the recorder's).
+    code = ("import re, sys; from labeling.project import Project; from labeling.sources import import_run\n"
             "with Project.create(sys.argv[1]) as p:\n"
             "    count = import_run(p, sys.argv[2], duration=float(sys.argv[3])).frame_count\n"
-            "print(count, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            "print(count, re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1))")
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-c", code, str(folder), str(recording), str((frames - 0.5) / FPS)],
                           check=True, capture_output=True, text=True, cwd=TESTS.parent)
@@ -63,6 +64,10 @@ def main() -> None:
         print(f"{'frames':>7} {'imported':>9} {'time s':>8} {'frames/s':>9} {'peak MiB':>9}")
         for frames, imported, seconds, rate, peak in rows:
             print(f"{frames:7d} {imported:9d} {seconds:8.1f} {rate:9.1f} {peak:9.0f}")
+        short = [(frames, imported) for frames, imported, *_ in rows if imported < min(frames, total)]
+        if short:
+            print(f"\nFEWER FRAMES than asked for {short}: the SDK's recorder drops frames when its writer "
+                  "falls behind (a busy machine); rerun")
         growth = rows[-1][4] - rows[0][4]
         print(f"\npeak memory from {rows[0][0]} to {rows[-1][0]} frames: {growth:+.0f} MiB "
               f"({'flat' if growth < 0.1 * rows[0][4] else 'GROWS'})")
