@@ -38,6 +38,7 @@ class Spec:
     translation: tuple[float, float, float] = (0.0, 0.0, 0.0)
     missing: dict[int, str] = field(default_factory=dict)
     imu: bool = False
+    one_sensor: bool = False            # colour and depth from one sensor, as on a D405
 
 
 DEVICE_NAME = "Intel RealSense D435I (software device)"
@@ -51,6 +52,8 @@ SPECS = {
     "missing_depth": Spec("missing_depth", 6, color=(424, 240, "rgb8"), depth=(480, 270), depth_units=0.0001,
                           color_focal=305.0, depth_focal=240.0, missing={2: "depth", 4: "color"}),
     "color_only": Spec("color_only", 3, color=(640, 480, "bgr8"), depth=None),
+    "d405_one_sensor": Spec("d405_one_sensor", 3, color=(424, 240, "rgb8"), depth=(424, 240), depth_units=0.0001,
+                            color_focal=228.0, depth_focal=215.0, one_sensor=True),
     "with_imu": Spec("with_imu", 4, color=(424, 240, "rgb8"), depth=(424, 240), color_focal=305.0,
                      depth_focal=212.0, imu=True, translation=(0.015, 0.0, 0.0)),
 }
@@ -116,7 +119,7 @@ def write(spec: Spec, path) -> None:
     streams["color"] = (color_sensor, _video(color_sensor, rs.stream.color, getattr(rs.format, fmt), width, height,
                                              3, 1, spec.color_focal, spec.distortion))
     if spec.depth is not None:
-        depth_sensor = device.add_sensor("Stereo Module")
+        depth_sensor = color_sensor if spec.one_sensor else device.add_sensor("Stereo Module")
         streams["depth"] = (depth_sensor, _video(depth_sensor, rs.stream.depth, rs.format.z16, *spec.depth, 2, 0,
                                                  spec.depth_focal, (0.0,) * 5))
         depth_sensor.add_read_only_option(rs.option.depth_units, spec.depth_units)
@@ -127,7 +130,8 @@ def write(spec: Spec, path) -> None:
     motion = _motion(device, rs) if spec.imu else None
     recorder = rs.recorder(str(path), device)
     sink = rs.frame_queue(1)  # holds no frames back from the sensors' pools
-    sensors = [(sensor, [profile]) for sensor, profile in streams.values()] + ([motion] if motion else [])
+    sensors = ([(color_sensor, [p for _, p in streams.values()])] if spec.one_sensor else
+               [(sensor, [profile]) for sensor, profile in streams.values()]) + ([motion] if motion else [])
     for sensor, profiles in sensors:
         sensor.open(profiles)
         sensor.start(sink)

@@ -68,11 +68,17 @@ def reprojected(spec: Spec, n: int) -> tuple[np.ndarray, ...]:
 
 
 def assert_aligned(spec: Spec, n: int, aligned: np.ndarray) -> None:
-    """The SDK's aligned depth agrees with our reprojection inside surfaces, and a plain resize would not."""
+    """The SDK's aligned depth agrees with our reprojection inside surfaces, and a plain resize would not.
+
+    Where depth pixels map to colour at about one to one, rounding leaves some colour pixels
+    without depth (0): those are holes, not disagreement, but they must stay few.
+    """
     u, v, z, interior = reprojected(spec, n)
-    agree = np.abs(aligned[v, u].astype(np.float64) - z) <= 1
-    assert agree[interior].mean() > 0.995, f"frame {n}: aligned depth agrees at {agree[interior].mean():.4f}"
-    assert agree.mean() > 0.9
+    seen = aligned[v, u].astype(np.float64)
+    filled = interior & (seen > 0)
+    agree = np.abs(seen - z) <= 1
+    assert filled.sum() > 0.9 * interior.sum(), f"frame {n}: {1 - filled.sum() / interior.sum():.3f} holes"
+    assert agree[filled].mean() > 0.995, f"frame {n}: aligned depth agrees at {agree[filled].mean():.4f}"
     naive = cv2.resize(depth_image(spec, n), spec.color[:2], interpolation=cv2.INTER_NEAREST)
     assert (naive[v, u] == z)[interior].mean() < 0.97  # the extrinsic and intrinsics matter
 
@@ -225,3 +231,12 @@ def test_import_dialog_shows_the_recording_and_passes_stride_start_duration(qtbo
     dialog.source.setText(str(source.with_suffix(".db3")))
     dialog._describe()
     assert "does not exist" in dialog.recording.text()
+
+
+def test_colour_and_depth_from_one_sensor(recording, project: Project) -> None:
+    spec = SPECS["d405_one_sensor"]
+    run = project.run(import_run(project, recording(spec.name)).name)
+    assert len(run.frames) == 3 and run.depth_scale == pytest.approx(10000.0, rel=1e-6)
+    for n in range(3):
+        np.testing.assert_array_equal(run.load(n).color, color_image(spec, n))
+        assert_aligned(spec, n, run.load(n).depth)

@@ -126,6 +126,7 @@ class Playback:
             raise InputError(path, f"cannot be read as a RealSense recording ({exc})") from None
         self.player = self.device.as_playback()
         self.player.set_real_time(False)
+        self._sensors = self.device.query_sensors()
         self.color = self._profile(rs.stream.color)
         self.depth = self._profile(rs.stream.depth)
         if self.color is None:
@@ -143,7 +144,8 @@ class Playback:
         self.pairing = Pairing(tolerance=500.0 / self.color[1].fps())
 
     def _profile(self, kind):
-        for sensor in self.device.query_sensors():
+        """``(sensor, profile)`` of the first video stream of ``kind``, or None."""
+        for sensor in self._sensors:
             for profile in sensor.get_stream_profiles():
                 if profile.stream_type() == kind and profile.is_video_stream_profile():
                     return sensor, profile.as_video_stream_profile()
@@ -153,7 +155,7 @@ class Playback:
         rs = self.rs
         info = {key: self.device.get_info(key) if self.device.supports(key) else "unknown"
                 for key in (rs.camera_info.name, rs.camera_info.serial_number)}
-        streams = tuple(_describe(p) for s in self.device.query_sensors() for p in s.get_stream_profiles())
+        streams = tuple(_describe(p) for s in self._sensors for p in s.get_stream_profiles())
         return Recording(info[rs.camera_info.name], info[rs.camera_info.serial_number], streams,
                          self.player.get_duration().total_seconds())
 
@@ -179,10 +181,12 @@ class Playback:
 
     def _start(self) -> None:
         self.player.set_status_changed_callback(self._status)
-        sensors = [self.color] + ([self.depth] if self.depth else [])
+        profiles: dict[int, list] = {}  # some cameras (D405) give colour and depth from one sensor
+        for sensor, profile in [self.color] + ([self.depth] if self.depth else []):
+            profiles.setdefault(id(sensor), [sensor]).append(profile)
         self.player.pause()  # so that no sensor misses frames while the next one starts
-        for sensor, profile in sensors:
-            sensor.open(profile)
+        for sensor, *wanted in profiles.values():
+            sensor.open(wanted)
             sensor.start(self._feed)
             self._started.append(sensor)
         self.player.resume()
