@@ -12,12 +12,14 @@ pixels with what was written.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
 
 FPS = 30
+FLUSH_EVERY = 4  # frame sets
 START_MS = 1_700_000_000_000.0  # global-time stamps, as a D435 records them
 COLOR_OFFSET_MS = 2.125          # colour exposes a little after depth: each keeps its own stamp
 
@@ -155,11 +157,25 @@ def write(spec: Spec, path) -> None:
             if stream == "depth":
                 frame.depth_units = spec.depth_units
             sensor.on_video_frame(frame)
+        if n % FLUSH_EVERY == FLUSH_EVERY - 1:
+            _flush(recorder)
     for sensor, _ in sensors:
         sensor.stop()
         sensor.close()
     recorder.pause()
     del recorder
+
+
+def _flush(recorder) -> None:
+    """Wait until the recorder has written every frame it holds.
+
+    Frames waiting in the recorder count against the software sensor's pool (16 frames); past
+    that the sensor drops new ones. ``pause`` waits for the writer; the writer's ``resume`` task
+    must run before the next frame takes its capture time, or the file's order breaks.
+    """
+    recorder.pause()
+    recorder.resume()
+    time.sleep(0.005)
 
 
 def _video(sensor, kind, fmt, width, height, bpp, uid, focal, distortion):
