@@ -19,7 +19,6 @@ from functools import lru_cache
 import numpy as np
 
 FPS = 30
-FLUSH_EVERY = 4  # frame sets
 START_MS = 1_700_000_000_000.0  # global-time stamps, as a D435 records them
 COLOR_OFFSET_MS = 2.125          # colour exposes a little after depth: each keeps its own stamp
 
@@ -108,8 +107,12 @@ def extrinsic_matrix(spec: Spec) -> np.ndarray:
     return transform
 
 
-def write(spec: Spec, path) -> None:
-    """Record ``spec`` to ``path`` with the installed SDK's recorder (its release picks rosbag 1 or ROS 2)."""
+def write(spec: Spec, path, rate: float | None = None) -> None:
+    """Record ``spec`` to ``path`` with the installed SDK's recorder (its release picks rosbag 1 or ROS 2).
+
+    ``rate`` (frame sets per second) paces a long recording, so that the frames the recorder
+    holds until its writer gets to them stay few.
+    """
     import pyrealsense2 as rs
 
     device = rs.software_device()
@@ -135,9 +138,16 @@ def write(spec: Spec, path) -> None:
     sensors = ([(color_sensor, [p for _, p in streams.values()])] if spec.one_sensor else
                [(sensor, [profile]) for sensor, profile in streams.values()]) + ([motion] if motion else [])
     for sensor, profiles in sensors:
+        # Frames waiting in the recorder count against the sensor's pool (16 by default), and past
+        # that the sensor drops new ones; 0 lifts the limit. (Flushing the recorder with pause and
+        # resume instead breaks the order of the file's capture times.)
+        sensor.set_option(rs.option.frames_queue_size, 0)
         sensor.open(profiles)
         sensor.start(sink)
+    began = time.monotonic()
     for n in range(spec.frames):
+        if rate:  # the recorder queues what its writer has not written yet: give it time
+            time.sleep(max(0.0, began + n / rate - time.monotonic()))
         if motion:
             _motion_frames(rs, spec, n, *motion)
         for stream, (sensor, profile) in streams.items():
@@ -157,25 +167,11 @@ def write(spec: Spec, path) -> None:
             if stream == "depth":
                 frame.depth_units = spec.depth_units
             sensor.on_video_frame(frame)
-        if n % FLUSH_EVERY == FLUSH_EVERY - 1:
-            _flush(recorder)
     for sensor, _ in sensors:
         sensor.stop()
         sensor.close()
     recorder.pause()
     del recorder
-
-
-def _flush(recorder) -> None:
-    """Wait until the recorder has written every frame it holds.
-
-    Frames waiting in the recorder count against the software sensor's pool (16 frames); past
-    that the sensor drops new ones. ``pause`` waits for the writer; the writer's ``resume`` task
-    must run before the next frame takes its capture time, or the file's order breaks.
-    """
-    recorder.pause()
-    recorder.resume()
-    time.sleep(0.005)
 
 
 def _video(sensor, kind, fmt, width, height, bpp, uid, focal, distortion):

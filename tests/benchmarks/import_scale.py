@@ -34,7 +34,9 @@ def import_once(recording: Path, frames: int, folder: Path) -> tuple[float, int,
             "print(count, re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1))")
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-c", code, str(folder), str(recording), str((frames - 0.5) / FPS)],
-                          check=True, capture_output=True, text=True, cwd=TESTS.parent)
+                          capture_output=True, text=True, cwd=TESTS.parent)
+    if done.returncode != 0:
+        sys.exit(f"importing {frames} frames failed:\n{done.stderr[-2000:]}")
     seconds = time.perf_counter() - start
     count, peak_kib = done.stdout.split()[-2:]
     return seconds, int(count), int(peak_kib) / 1024
@@ -54,7 +56,7 @@ def main() -> None:
         spec = dataclasses.replace(SPECS["with_imu"], name="barn_3min", frames=total, color=(640, 480, "rgb8"),
                                    depth=(640, 480), color_focal=615.0, depth_focal=425.0, imu=False)
         start = time.perf_counter()
-        write(spec, recording)
+        write(spec, recording, rate=2 * FPS)
         print(f"wrote {recording.name}: {total} frame sets of 640x480 colour and depth, "
               f"{recording.stat().st_size / 2**20:.0f} MiB, in {time.perf_counter() - start:.0f} s\n")
         rows = []
