@@ -313,12 +313,14 @@ class MainWindow(QMainWindow):
 
     def open_project(self, folder: str | Path) -> bool:
         try:
-            project = Project.open(folder)
+            project = Project.open(folder, write=False)
         except BarnlabError as exc:
             show_error(self, exc)
             return False
         self._remember(project.folder)
         self.editor.set_project(project)
+        if project.readonly:
+            self.statusBar().showMessage(f"{project.folder} is read-only: you can look, but changes are not saved")
         return True
 
     def choose_project(self) -> None:

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from labeling.atomic import atomic_file
+from labeling.atomic import atomic_file, write_image
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.project import Annotation, Project
@@ -17,12 +19,14 @@ from labeling.segmenters.cache import EmbeddingCache
 
 def label_frame(project: Project, run: str, frame_index: int, class_name: str, prompts: Prompts,
                 segmenter_name: str = "builtin", models_dir: str | Path | None = None,
-                write_mask: str | Path | None = None, segmenter: Segmenter | None = None) -> Annotation:
+                write_mask: str | Path | None = None, segmenter: Segmenter | None = None,
+                warn: Callable[[str], None] = logging.getLogger("barnlab").warning) -> Annotation:
     """Propose a mask for ``prompts`` on one frame (embedding it first if it is not cached) and store it.
 
     The annotation has source ``prompt`` and keeps the prompts (with the choice made and how many the
     segmenter offered); ``write_mask``
-    also writes the mask as a PNG (uint8, 255 = object), atomically.
+    also writes the mask as a PNG (uint8, 255 = object), atomically. An embedding that cannot be cached
+    (full disk) does not stop the mask from being saved: ``warn`` gets the problem.
     """
     from labeling.segmenters.catalog import load_segmenter
 
@@ -35,8 +39,11 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
     h, w = frame.color.shape[:2]
     _check_inside(prompts, w, h)
     segmenter = segmenter or load_segmenter(segmenter_name, models_dir)
-    embedding = EmbeddingCache(project.cache_dir, segmenter).get(run, frame)
+    embedding = EmbeddingCache(project.cache_dir, segmenter, on_write_error=warn).get(run, frame)
     proposal = segmenter.propose(embedding, prompts)
+    if prompts.choice >= proposal.choices:
+        raise BarnlabError(f"the {segmenter.name} segmenter offers {proposal.choices} mask(s) for these prompts on "
+                           f"frame {frame_index}, so there is no choice {prompts.choice + 1}; nothing was saved")
     if not proposal.mask.any():
         raise BarnlabError(f"the {segmenter.name} segmenter found nothing for these prompts on frame {frame_index}")
     if write_mask is not None:
@@ -69,13 +76,10 @@ def embed_run(project: Project, run: str, segmenter: Segmenter, progress: Progre
 
 def write_mask_png(path: Path, mask: np.ndarray) -> None:
     """Write an H×W bool mask as a uint8 PNG (255 = object) via a temporary file and rename."""
-    import cv2
-
     if path.suffix.lower() != ".png":
         raise InputError(path, "mask file must end in .png")
     with atomic_file(path) as temporary:
-        if not cv2.imwrite(str(temporary), mask.astype(np.uint8) * 255):
-            raise InputError(path, "cannot be written")
+        write_image(temporary, mask.astype(np.uint8) * 255)
 
 
 def _check_inside(prompts: Prompts, w: int, h: int) -> None:

@@ -4,15 +4,16 @@ Every user edit is one transaction, so a crash loses nothing that was reported
 as saved. Several processes may open one project at once: SQLite's WAL mode
 gives them safe shared access (readers never block, writers wait their turn).
 Frames are referenced by path; paths inside the project folder are stored
-relative to it so a project folder can be moved.
+relative to it so a project folder can be moved. Finding, creating and
+migrating the database is :mod:`labeling.project_schema`; every statement goes
+through :mod:`labeling.project_database`, which turns sqlite failures into
+clear errors.
 """
 
 from __future__ import annotations
 
 import json
-import sqlite3
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator
 
@@ -20,9 +21,14 @@ import numpy as np
 
 from labeling import masks
 from labeling.errors import BarnlabError, InputError
+from labeling.mask_check import frame_mask
+from labeling.project_database import Database, ReadOnlyProject
+from labeling.project_records import Annotation, ClassInfo, RunInfo, annotation_from_row
+from labeling.project_schema import DB_NAME, create_database, open_database
+from labeling.project_splits import SplitStore
 from labeling.run import FrameRef, Intrinsics, Run
+from labeling.staging import sweep_project
 
-DB_NAME = "barnlab.sqlite"
 CACHE_NAME = "cache"
 SOURCES = ("prompt", "manual", "propagated", "model", "groundtruth", "imported")
 HUMAN_SOURCES = ("prompt", "manual")  # made by a person in the editor: automatic runs never replace them
@@ -33,144 +39,13 @@ DEFAULT_CLASSES = (("cow", "#e6194b", 2), ("silage", "#3cb44b", 1))
 MOTIONS = ("moving", "static")
 STATIC_DEFAULT_CLASSES = ("silage",)
 
-# Each entry migrates the schema from version i to i + 1. Append, never edit.
-MIGRATIONS: tuple[str, ...] = (
-    """
-    CREATE TABLE runs (
-        id INTEGER PRIMARY KEY,
-        name TEXT NOT NULL UNIQUE,
-        source TEXT NOT NULL,
-        source_format TEXT NOT NULL,
-        width INTEGER NOT NULL, height INTEGER NOT NULL,
-        fx REAL NOT NULL, fy REAL NOT NULL, cx REAL NOT NULL, cy REAL NOT NULL,
-        distortion TEXT NOT NULL DEFAULT '[]',
-        depth_scale REAL NOT NULL,
-        groundtruth TEXT,
-        meta TEXT NOT NULL DEFAULT '{}',
-        created REAL NOT NULL
-    );
-    CREATE TABLE frames (
-        id INTEGER PRIMARY KEY,
-        run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
-        idx INTEGER NOT NULL,
-        timestamp REAL NOT NULL,
-        color_path TEXT NOT NULL,
-        depth_path TEXT,
-        depth_timestamp REAL,
-        labeling INTEGER NOT NULL DEFAULT 1,
-        status TEXT NOT NULL DEFAULT 'todo',
-        UNIQUE (run_id, idx)
-    );
-    CREATE TABLE classes (
-        id INTEGER PRIMARY KEY,
-        name TEXT NOT NULL UNIQUE,
-        color TEXT NOT NULL,
-        priority INTEGER NOT NULL
-    );
-    CREATE TABLE annotations (
-        id INTEGER PRIMARY KEY,
-        frame_id INTEGER NOT NULL REFERENCES frames(id) ON DELETE CASCADE,
-        class_id INTEGER NOT NULL REFERENCES classes(id) ON DELETE CASCADE,
-        rle TEXT NOT NULL,
-        area INTEGER NOT NULL,
-        source TEXT NOT NULL,
-        prompts TEXT NOT NULL DEFAULT '{}',
-        created REAL NOT NULL,
-        updated REAL NOT NULL
-    );
-    CREATE INDEX annotations_frame ON annotations(frame_id);
-    CREATE INDEX annotations_class ON annotations(class_id);
-    CREATE TABLE splits (
-        id INTEGER PRIMARY KEY,
-        name TEXT NOT NULL UNIQUE,
-        params TEXT NOT NULL,
-        created REAL NOT NULL
-    );
-    CREATE TABLE split_roles (
-        split_id INTEGER NOT NULL REFERENCES splits(id) ON DELETE CASCADE,
-        fold INTEGER NOT NULL,
-        frame_id INTEGER NOT NULL REFERENCES frames(id) ON DELETE CASCADE,
-        role TEXT NOT NULL,
-        PRIMARY KEY (split_id, fold, frame_id)
-    );
-    """,
-    """
-    ALTER TABLE classes ADD COLUMN motion TEXT NOT NULL DEFAULT 'moving';
-    UPDATE classes SET motion = 'static' WHERE name = 'silage';
-    """,
-    # Annotation ids are never reused (exports, undo and outside tools refer to them): rebuild the table with
-    # AUTOINCREMENT. Copying the rows with their ids sets sqlite_sequence to the largest one.
-    """
-    CREATE TABLE annotations_v3 (
-        id INTEGER PRIMARY KEY AUTOINCREMENT,
-        frame_id INTEGER NOT NULL REFERENCES frames(id) ON DELETE CASCADE,
-        class_id INTEGER NOT NULL REFERENCES classes(id) ON DELETE CASCADE,
-        rle TEXT NOT NULL,
-        area INTEGER NOT NULL,
-        source TEXT NOT NULL,
-        prompts TEXT NOT NULL DEFAULT '{}',
-        created REAL NOT NULL,
-        updated REAL NOT NULL
-    );
-    INSERT INTO annotations_v3 (id, frame_id, class_id, rle, area, source, prompts, created, updated)
-        SELECT id, frame_id, class_id, rle, area, source, prompts, created, updated FROM annotations;
-    DROP TABLE annotations;
-    ALTER TABLE annotations_v3 RENAME TO annotations;
-    CREATE INDEX annotations_frame ON annotations(frame_id);
-    CREATE INDEX annotations_class ON annotations(class_id);
-    """,
-)
-SCHEMA_VERSION = len(MIGRATIONS)
 
-
-@dataclass(frozen=True)
-class ClassInfo:
-    id: int
-    name: str
-    color: str
-    priority: int
-    motion: str = "moving"  # one of MOTIONS
-
-
-@dataclass(frozen=True)
-class RunInfo:
-    id: int
-    name: str
-    frame_count: int
-    labeling_count: int
-    source_format: str
-
-
-@dataclass(frozen=True)
-class Annotation:
-    id: int
-    run: str
-    frame_index: int
-    class_name: str
-    rle: dict
-    area: int
-    source: str
-    prompts: dict
-    created: float
-    updated: float
-
-    def mask(self) -> np.ndarray:
-        return masks.decode(self.rle)
-
-
-@dataclass(frozen=True)
-class SplitInfo:
-    name: str
-    params: dict
-    created: float
-
-
-class Project:
+class Project(SplitStore):
     """A barnlab project folder. Use :meth:`create` or :meth:`open`."""
 
-    def __init__(self, folder: Path, connection: sqlite3.Connection):
+    def __init__(self, folder: Path, database: Database):
         self.folder = folder
-        self._db = connection
+        self._db = database
 
     # ----- opening -------------------------------------------------------
 
@@ -179,57 +54,35 @@ class Project:
         """Create a new project in ``folder`` (which may exist but must not hold a project)."""
         folder = Path(folder).expanduser().resolve()
         if (folder / DB_NAME).exists():
-            raise InputError(folder, "already holds a barnlab project")
+            raise InputError(folder / DB_NAME, "already exists; a new project never replaces a project database")
         if folder.exists() and not folder.is_dir():
             raise InputError(folder, "is a file, not a folder")
-        folder.mkdir(parents=True, exist_ok=True)
-        project = cls._connect(folder)
-        with project._transaction() as db:
-            db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
-            db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?",
-                           [(name,) for name in STATIC_DEFAULT_CLASSES])
-        return project
+        create_database(folder, _add_default_classes)
+        return cls.open(folder)
 
     @classmethod
-    def open(cls, folder: str | Path) -> "Project":
-        """Open an existing project, migrating its schema if it is older than this version."""
+    def open(cls, folder: str | Path, write: bool = True) -> "Project":
+        """Open an existing project, migrating its schema if it is older than this version.
+
+        A project that cannot be written is refused (:class:`ReadOnlyProject`), or,
+        with ``write=False`` (commands that only read), opened read-only.
+        """
         folder = Path(folder).expanduser().resolve()
-        if not (folder / DB_NAME).is_file():
-            raise InputError(folder, f"is not a barnlab project (no {DB_NAME}); create one with `barnlab new`")
-        return cls._connect(folder)
-
-    @classmethod
-    def _connect(cls, folder: Path) -> "Project":
-        path = folder / DB_NAME
-        try:
-            db = sqlite3.connect(path, isolation_level=None, timeout=10.0, check_same_thread=False)
-            db.execute("PRAGMA journal_mode=WAL")
-            db.execute("PRAGMA synchronous=FULL")
-            db.execute("PRAGMA foreign_keys=ON")
-            version = db.execute("PRAGMA user_version").fetchone()[0]
-        except sqlite3.DatabaseError as exc:
-            raise InputError(path, f"is not a readable project database ({exc})") from None
-        if version > SCHEMA_VERSION:
-            db.close()
-            raise InputError(path, f"was written by a newer barnlab (schema {version}, "
-                                   f"this one knows {SCHEMA_VERSION})")
-        project = cls(folder, db)
-        project._migrate(version)
-        (folder / CACHE_NAME).mkdir(exist_ok=True)
+        project = cls(folder, open_database(folder, write))
+        if not project.readonly:
+            sweep_project(folder)
+            project.cache_dir.mkdir(exist_ok=True)
         return project
 
-    def _migrate(self, version: int) -> None:
-        for target in range(version, SCHEMA_VERSION):
-            try:
-                with self._transaction() as db:
-                    for statement in MIGRATIONS[target].split(";"):
-                        if statement.strip():
-                            db.execute(statement)
-                    db.execute(f"PRAGMA user_version = {target + 1}")
-            except sqlite3.Error as exc:
-                self.close()
-                raise InputError(self.folder / DB_NAME, f"cannot migrate schema {target} to {target + 1} ({exc}); "
-                                                        "the file is unchanged") from None
+    @property
+    def readonly(self) -> bool:
+        """Whether the project was opened read-only: every change raises :class:`ReadOnlyProject`."""
+        return self._db.readonly
+
+    def require_writable(self, why: str) -> None:
+        """Raise :class:`ReadOnlyProject`, saying ``why`` the work needs to write, on a read-only project."""
+        if self.readonly:
+            raise ReadOnlyProject(self._db.path, f"{why}, so nothing was done")
 
     def close(self) -> None:
         self._db.close()
@@ -245,7 +98,8 @@ class Project:
         return self.folder / CACHE_NAME
 
     def _transaction(self):
-        return _Transaction(self._db)
+        """A ``with`` block that is one transaction (see :meth:`Database.transaction`)."""
+        return self._db.transaction()
 
     def integrity_check(self) -> str:
         return self._db.execute("PRAGMA integrity_check").fetchone()[0]
@@ -374,9 +228,13 @@ class Project:
 
     def update_class(self, name: str, *, new_name: str | None = None, color: str | None = None,
                      priority: int | None = None, motion: str | None = None) -> ClassInfo:
-        info = self.class_info(name)
-        _check_motion(motion or info.motion)
-        with self._transaction() as db:
+        if motion is not None:
+            _check_motion(motion)
+        with self._transaction() as db:  # read, name check and update in one transaction: no other writer between
+            info = self.class_info(name)
+            if new_name and new_name != name and db.execute("SELECT 1 FROM classes WHERE name = ?",
+                                                            (new_name,)).fetchone():
+                raise BarnlabError(f"a class named {new_name!r} already exists")
             db.execute("UPDATE classes SET name = ?, color = ?, priority = ?, motion = ? WHERE id = ?",
                        (new_name or info.name, color or info.color,
                         info.priority if priority is None else priority, motion or info.motion, info.id))
@@ -423,7 +281,7 @@ class Project:
 
     def _annotation_rows(self, items: Iterable[tuple[str, int, str, np.ndarray | dict, str, dict]]) -> list[tuple]:
         """Checked INSERT rows for ``(run, frame_index, class, mask or RLE, source, prompts)`` items."""
-        frame_ids = {}
+        frame_ids, sizes = {}, {}
         class_ids = {c.name: c.id for c in self.classes()}
         now = time.time()
         rows = []
@@ -434,29 +292,40 @@ class Project:
                 frame_ids[(run, index)] = self._frame_id(run, index)
             if class_name not in class_ids:
                 self.class_info(class_name)
-            rle = mask if isinstance(mask, dict) else masks.encode(mask)
-            rows.append((frame_ids[(run, index)], class_ids[class_name], json.dumps(rle), masks.area(rle),
+            if run not in sizes:
+                sizes[run] = self._frame_size(run)
+            rle, area = frame_mask(mask, run, index, sizes[run])
+            rows.append((frame_ids[(run, index)], class_ids[class_name], json.dumps(rle), area,
                          source, json.dumps(prompts), now, now))
         return rows
+
+    def _frame_size(self, run: str) -> tuple[int, int]:
+        """``(height, width)`` of the frames of ``run``: every mask stored on them has this size."""
+        row = self._db.execute("SELECT height, width FROM runs WHERE name = ?", (run,)).fetchone()
+        if row is None:
+            raise self._no_run(run)
+        return row
 
     def update_annotation(self, annotation_id: int, mask: np.ndarray | dict, source: str | None = None,
                           prompts: dict | None = None) -> Annotation:
         old = self.annotation(annotation_id)
-        rle = mask if isinstance(mask, dict) else masks.encode(mask)
+        rle, area = frame_mask(mask, old.run, old.frame_index, self._frame_size(old.run))
         with self._transaction() as db:
             db.execute("UPDATE annotations SET rle = ?, area = ?, source = ?, prompts = ?, updated = ? WHERE id = ?",
-                       (json.dumps(rle), masks.area(rle), source or old.source,
+                       (json.dumps(rle), area, source or old.source,
                         json.dumps(old.prompts if prompts is None else prompts), time.time(), annotation_id))
         return self.annotation(annotation_id)
 
     def restore_annotation(self, annotation: Annotation) -> Annotation:
         """Put back a deleted annotation with its id and history (for undo)."""
+        rle, area = frame_mask(annotation.rle, annotation.run, annotation.frame_index,
+                               self._frame_size(annotation.run))
         with self._transaction() as db:
             db.execute(
                 "INSERT INTO annotations (id, frame_id, class_id, rle, area, source, prompts, created, updated)"
                 " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (annotation.id, self._frame_id(annotation.run, annotation.frame_index),
-                 self.class_info(annotation.class_name).id, json.dumps(annotation.rle), annotation.area,
+                 self.class_info(annotation.class_name).id, json.dumps(rle), area,
                  annotation.source, json.dumps(annotation.prompts), annotation.created, time.time()))
         return self.annotation(annotation.id)
 
@@ -468,7 +337,7 @@ class Project:
         row = self._db.execute(self._ANNOTATION_SELECT + " WHERE a.id = ?", (annotation_id,)).fetchone()
         if row is None:
             raise BarnlabError(f"no annotation with id {annotation_id}")
-        return _annotation(row)
+        return annotation_from_row(row)
 
     def annotations(self, run: str | None = None, frame_index: int | None = None,
                     class_name: str | None = None) -> list[Annotation]:
@@ -486,7 +355,7 @@ class Project:
             self._run_id(run)
         where = (" WHERE " + " AND ".join(clauses)) if clauses else ""
         for row in self._db.execute(self._ANNOTATION_SELECT + where + " ORDER BY r.id, f.idx, a.id", args):
-            yield _annotation(row)
+            yield annotation_from_row(row)
 
     def labeled_counts(self, run: str) -> dict[str, int]:
         """Number of frames of ``run`` with at least one annotation, per class."""
@@ -513,42 +382,10 @@ class Project:
             " WHERE f.run_id = ? ORDER BY f.idx", (self._run_id(run),))
         return [r[0] for r in rows]
 
-    # ----- splits --------------------------------------------------------
 
-    def save_split(self, name: str, params: dict, roles: Iterable[tuple[int, str, int, str]]) -> None:
-        """Store a split plan: ``roles`` holds ``(fold, run, frame_index, role)``; replaces a plan of that name."""
-        frame_ids: dict[tuple[str, int], int] = {}
-        rows = []
-        for fold, run, index, role in roles:
-            if (run, index) not in frame_ids:
-                frame_ids[(run, index)] = self._frame_id(run, index)
-            rows.append((fold, frame_ids[(run, index)], role))
-        with self._transaction() as db:
-            db.execute("DELETE FROM splits WHERE name = ?", (name,))
-            split_id = db.execute("INSERT INTO splits (name, params, created) VALUES (?, ?, ?)",
-                                  (name, json.dumps(params), time.time())).lastrowid
-            db.executemany(f"INSERT INTO split_roles (split_id, fold, frame_id, role) VALUES ({split_id}, ?, ?, ?)",
-                           rows)
-
-    def splits(self) -> list[SplitInfo]:
-        return [SplitInfo(n, json.loads(p), c)
-                for n, p, c in self._db.execute("SELECT name, params, created FROM splits ORDER BY id")]
-
-    def split_roles(self, name: str) -> list[tuple[int, str, int, str]]:
-        """``(fold, run, frame_index, role)`` rows of a stored plan."""
-        row = self._db.execute("SELECT id FROM splits WHERE name = ?", (name,)).fetchone()
-        if row is None:
-            known = ", ".join(s.name for s in self.splits()) or "none"
-            raise BarnlabError(f"{self.folder}: no split named {name!r} (splits: {known})")
-        return self._db.execute(
-            "SELECT s.fold, r.name, f.idx, s.role FROM split_roles s JOIN frames f ON f.id = s.frame_id"
-            " JOIN runs r ON r.id = f.run_id WHERE s.split_id = ? ORDER BY s.fold, r.id, f.idx",
-            (row[0],)).fetchall()
-
-    def delete_split(self, name: str) -> None:
-        self.split_roles(name)
-        with self._transaction() as db:
-            db.execute("DELETE FROM splits WHERE name = ?", (name,))
+def _add_default_classes(db: Database) -> None:
+    db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
+    db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?", [(name,) for name in STATIC_DEFAULT_CLASSES])
 
 
 def _check_motion(motion: str) -> None:
@@ -556,26 +393,7 @@ def _check_motion(motion: str) -> None:
         raise BarnlabError(f"unknown class motion {motion!r}; use one of {', '.join(MOTIONS)}")
 
 
-def _insert_annotations(db: sqlite3.Connection, rows: list[tuple]) -> list[int]:
+def _insert_annotations(db: Database, rows: list[tuple]) -> list[int]:
     """Insert rows from :meth:`Project._annotation_rows` inside an open transaction; returns the new ids."""
     return [db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
                        " VALUES (?, ?, ?, ?, ?, ?, ?, ?)", row).lastrowid for row in rows]
-
-
-def _annotation(row) -> Annotation:
-    aid, run, idx, cls, rle, area, source, prompts, created, updated = row
-    return Annotation(aid, run, idx, cls, json.loads(rle), area, source, json.loads(prompts), created, updated)
-
-
-class _Transaction:
-    """``with`` block running as one immediate SQLite transaction."""
-
-    def __init__(self, db: sqlite3.Connection):
-        self._db = db
-
-    def __enter__(self) -> sqlite3.Connection:
-        self._db.execute("BEGIN IMMEDIATE")
-        return self._db
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        self._db.execute("COMMIT" if exc_type is None else "ROLLBACK")

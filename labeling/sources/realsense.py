@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from labeling.atomic import write_image
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Intrinsics, Run
-from labeling.sources.common import (ImportOptions, RawFrame, check_camera, check_increasing, number_frames, pinhole,
-                                     write_image)
+from labeling.sources.common import ImportOptions, RawFrame, check_camera, check_increasing, number_frames, pinhole
 from labeling.sources.realsense_playback import Playback, Recording, format_name
 
 SUFFIXES = (".bag", ".db3")
