@@ -114,8 +114,12 @@ def atomic_file(path: str | Path, min_size: int = 1) -> Iterator[Path]:
 
 
 @contextmanager
-def atomic_folder(path: str | Path) -> Iterator[Path]:
-    """Yield an empty staging folder; on success it replaces the folder ``path``, on error it is removed."""
+def atomic_folder(path: str | Path, replace: bool = True) -> Iterator[Path]:
+    """Yield an empty staging folder; on success it replaces the folder ``path``, on error it is removed.
+
+    With ``replace=False`` a ``path`` that holds anything when the staging folder
+    is renamed (another process got there first) is left alone: FileExistsError.
+    """
     path = Path(path)
     staging = staging_name(path, "tmp")
     with writing(path, staging):
@@ -125,7 +129,9 @@ def atomic_folder(path: str | Path) -> Iterator[Path]:
         try:
             yield staging
             _sync_tree(staging)
-            if path.exists():
+            if not replace:
+                _rename_new(staging, path)
+            elif path.exists():
                 old = staging_name(path, "old")
                 path.rename(old)
                 staging.rename(path)
@@ -136,6 +142,16 @@ def atomic_folder(path: str | Path) -> Iterator[Path]:
         finally:
             if staging.exists():
                 shutil.rmtree(staging, ignore_errors=True)
+
+
+def _rename_new(staging: Path, path: Path) -> None:
+    """Rename ``staging`` to ``path`` unless ``path`` holds something (rename replaces only an empty folder)."""
+    try:
+        staging.rename(path)
+    except OSError as exc:
+        if exc.errno in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR):
+            raise FileExistsError(errno.EEXIST, "already exists", str(path)) from None
+        raise
 
 
 def write_bytes(path: Path, data: bytes) -> None:

@@ -91,16 +91,19 @@ def import_summary(run: Run) -> str:
 def _extract_and_add(project, module, source: Path, name: str, options: ImportOptions, progress: Progress):
     """Decode into a temporary folder, validate, rename it to ``runs/<name>`` and store the run."""
     final = project.folder / RUNS_FOLDER / name
+    exists = BarnlabError(f"{final} already exists; pass another --name")
     if final.exists():
-        raise BarnlabError(f"{final} already exists; pass another --name")
-    try:
-        with atomic_folder(final) as staging:
+        raise exists
+    try:  # never replaces: a concurrent import of the same name keeps its frames, this one fails
+        with atomic_folder(final, replace=False) as staging:
             run = dataclasses.replace(module.extract(source, options, staging, progress), name=name)
             validate_run(run, progress)
+    except FileExistsError:
+        raise exists from None
     except BaseException:
-        _remove(final)
+        _remove_if_empty(final.parent)
         raise
-    try:
+    try:  # the folder is this import's own from here on
         return project.add_run(_moved(run, staging, final))
     except BaseException:
         _remove(final)
@@ -110,8 +113,12 @@ def _extract_and_add(project, module, source: Path, name: str, options: ImportOp
 def _remove(folder: Path) -> None:
     """Delete a run folder, and ``runs/`` too when that leaves it empty."""
     shutil.rmtree(folder, ignore_errors=True)
+    _remove_if_empty(folder.parent)
+
+
+def _remove_if_empty(folder: Path) -> None:
     try:
-        folder.parent.rmdir()
+        folder.rmdir()
     except OSError:
         pass
 

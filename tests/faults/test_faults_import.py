@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from labeling.errors import InputError
+from labeling.errors import BarnlabError, InputError
 from labeling.project import Project
 from labeling.sources import import_run
 
@@ -118,3 +118,27 @@ def test_tum_folder_without_its_lists_names_them(tmp_path: Path, project: Projec
     with pytest.raises(InputError, match="no rgb.txt or depth.txt"):
         import_run(project, folder, format="tum")
     assert_unchanged(project)
+
+
+def test_import_never_replaces_a_run_folder_another_import_made_meanwhile(tmp_path: Path, project: Project,
+                                                                          monkeypatch) -> None:
+    """Two imports of one name at once: the one that renames its frames into ``runs/<name>`` second fails and
+    leaves the first one's frames alone (it used to replace them, then delete them when its run was refused)."""
+    from labeling.sources import video as video_source
+
+    extract = video_source.extract
+    winner = project.folder / "runs" / "clip"
+
+    def extract_while_another_import_finishes(*args, **kwargs):
+        run = extract(*args, **kwargs)
+        winner.mkdir(parents=True)
+        (winner / "000000.png").write_bytes(b"the other import's frame")
+        return run
+
+    monkeypatch.setattr(video_source, "extract", extract_while_another_import_finishes)
+    with pytest.raises(BarnlabError, match="already exists"):
+        import_run(project, video(tmp_path), name="clip")
+    assert sorted(p.name for p in winner.iterdir()) == ["000000.png"]
+    assert (winner / "000000.png").read_bytes() == b"the other import's frame"
+    assert not [p for p in winner.parent.iterdir() if p.name.startswith(".")]  # no staging left
+    assert project.runs() == []
