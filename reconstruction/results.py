@@ -19,7 +19,7 @@ from pathlib import Path
 
 from labeling.atomic import atomic_folder
 from labeling.errors import InputError
-from reconstruction.tracker import TrackingResult, extract_mesh, extract_points
+from reconstruction.tracking_result import TrackingResult, extract_mesh, extract_points
 from reconstruction.trajectory import Trajectory, read_tum, write_tum
 
 FILES = ("trajectory.tum", "status.json", "mesh.ply", "points.ply")

@@ -23,7 +23,7 @@ from reconstruction.volume import VolumeResult, silage_volume
 def frame_poses(result) -> dict[int, np.ndarray]:
     """Frame index -> world_from_camera of every frame the result did not lose.
 
-    ``result`` is a :class:`reconstruction.tracker.TrackingResult` or a stored
+    ``result`` is a :class:`reconstruction.tracking_result.TrackingResult` or a stored
     result (:class:`reconstruction.results.StoredResult`).
     """
     if _is_stored(result):
@@ -142,7 +142,7 @@ def model_points(result) -> np.ndarray:
     """N×3 float64 surface points of a stored result's ``points.ply`` or a live result's model."""
     if _is_stored(result):
         return np.asarray(result.points().points, dtype=np.float64)
-    from reconstruction.tracker import extract_points
+    from reconstruction.tracking_result import extract_points
 
     return extract_points(result).point.positions.numpy().astype(np.float64)
 

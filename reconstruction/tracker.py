@@ -5,9 +5,15 @@ at the pose predicted by a constant-velocity motion prior, track the masked inpu
 against that raycast, check the result, integrate the masked frame. When the
 check fails (low fitness on the valid pixels, high inlier RMSE, a jump away from
 the prior, or too little raycast coverage) the frame is tracked frame-to-frame
-against the last good frame instead ("recovered"), or left at the predicted pose
-("lost"); integration pauses until ``confirm_frames`` frames in a row track
-against the model again. The same code runs on CPU:0 and CUDA:0.
+against the last good frame instead ("recovered"; integrated too, so the model
+grows into parts of the scene it does not cover yet). When that fails too, the
+camera is searched for against the model (:mod:`reconstruction.relocalise`:
+constant velocity over the time since the last good frame, a wider
+frame-to-model search, global registration), and a pose that passes the same
+checks makes the frame "relocalised"; otherwise it is "lost" and kept at the
+constant-velocity guess. After a lost or relocalised frame, integration waits
+until ``confirm_frames`` frames in a row have accepted poses again, so lost
+frames never reach the model. The same code runs on CPU:0 and CUDA:0.
 
 Raycast offset: Open3D stores each voxel's TSDF at the voxel's corner
 (``(block * resolution + voxel) * voxel_size``), but its raycast looks a sample at
@@ -31,7 +37,7 @@ depth image's timestamp (the pose comes from the depth).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -41,117 +47,11 @@ from labeling.progress import Progress, silent
 from labeling.projection import back_project, project_points, transform_points
 from labeling.run import Frame, Run
 from reconstruction.mask_sources import MaskContext, MaskSource, union
-from reconstruction.odometry import OdometryConfig, OdometryEstimate, register
+from reconstruction.odometry import OdometryEstimate, register
+from reconstruction.relocalise import Anchor, Relocaliser, scale_motion
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
-
-MODES = ("frame-to-model", "frame-to-frame")
-STATUSES = ("tracked", "recovered", "lost")
-STAGES = ("load", "mask", "raycast", "track", "integrate")
-
-
-@dataclass(frozen=True)
-class TrackerConfig:
-    """Tracking settings. Lengths in metres, ``trunc`` in voxels, rotations in degrees.
-
-    ``iterations`` per pyramid level, coarse to fine, for frame-to-model tracking
-    (Open3D's dense SLAM default; the thesis's 10/10/10 costs three times the
-    tracking time for the same ATE on fr1_rpy), ``frame_iterations`` for
-    frame-to-frame odometry (mode and fallback; the thesis's 10/10/10, which a
-    model-less alignment needs); ``mask_dilation`` in pixels;
-    ``device`` "cpu", "cuda" or None for CUDA:0 when available else CPU:0.
-    ``block_count`` (voxel blocks to reserve) defaults to 40000 on CUDA, whose hash
-    map cannot grow, and 2000 on the CPU, whose hash map grows on demand.
-    The ``min_*``/``max_*`` fields and ``confirm_frames`` drive loss detection.
-    """
-
-    method: str = "p2p"
-    mode: str = "frame-to-model"
-    voxel_size: float = 0.01
-    block_resolution: int = 16
-    block_count: int | None = None
-    depth_min: float = 0.1
-    depth_max: float = 3.0
-    trunc: float = 8.0
-    depth_diff: float = 0.07
-    iterations: tuple[int, ...] = (6, 3, 1)
-    frame_iterations: tuple[int, ...] = (10, 10, 10)
-    mask_dilation: int = 4
-    undistort: bool = True
-    device: str | None = None
-    integrate: bool = True
-    motion_prior: bool = True
-    raycast_correction: bool = True
-    integration_correction: bool = True
-    raycast_min_weight: float = 0.5  # > 0: never-observed (weight 0) voxels are not surfaces
-    min_fitness: float = 0.3
-    max_rmse: float = 0.05
-    max_jump_translation: float = 0.1
-    max_jump_rotation: float = 10.0
-    min_coverage: float = 0.3
-    confirm_frames: int = 3
-
-    def __post_init__(self):
-        if self.mode not in MODES:
-            raise BarnlabError(f"unknown tracking mode {self.mode!r}; use one of {', '.join(MODES)}")
-        self.odometry()  # validates the method
-
-    def odometry(self, frame_to_frame: bool = False) -> OdometryConfig:
-        iterations = self.frame_iterations if frame_to_frame else self.iterations
-        return OdometryConfig(self.method, tuple(iterations), self.depth_max, self.depth_diff,
-                              self.mask_dilation, self.undistort, self.device)
-
-    def as_dict(self) -> dict:
-        data = asdict(self)
-        data["iterations"], data["frame_iterations"] = list(self.iterations), list(self.frame_iterations)
-        return data
-
-
-@dataclass
-class FrameReport:
-    """One frame's outcome: ``status`` in STATUSES, metrics of the accepted estimate, seconds per stage."""
-
-    index: int
-    timestamp: float
-    status: str
-    fitness: float = 0.0
-    inlier_rmse: float = 0.0
-    coverage: float = 1.0
-    jump_translation: float = 0.0
-    jump_rotation: float = 0.0
-    masked_pixels: int = 0
-    integrated: bool = False
-    note: str = ""
-    timings: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass
-class TrackingResult:
-    """Poses (N×4×4 world_from_camera) stamped with depth timestamps, per-frame reports, and the model."""
-
-    timestamps: np.ndarray
-    poses: np.ndarray
-    frames: list[FrameReport]
-    device: str
-    config: TrackerConfig
-    model: object | None = None  # open3d.t.pipelines.slam.Model
-
-    @property
-    def status(self) -> list[str]:
-        return [f.status for f in self.frames]
-
-    def trajectory(self):
-        from reconstruction.trajectory import Trajectory
-
-        return Trajectory(self.timestamps, self.poses)
-
-    def stage_ms(self) -> dict[str, float]:
-        """Mean milliseconds per frame for each stage and in total."""
-        means = {s: 1000.0 * float(np.mean([f.timings.get(s, 0.0) for f in self.frames])) for s in STAGES}
-        means["total"] = sum(means.values())
-        return means
-
-    def status_counts(self) -> dict[str, int]:
-        return {s: self.status.count(s) for s in STATUSES}
+from reconstruction.tracker_config import SettingError, TrackerConfig
+from reconstruction.tracking_result import FrameReport, TrackingResult
 
 
 def pose_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -168,6 +68,7 @@ class _Keyframe:
     rgbd: object
     pose: np.ndarray
     valid: int
+    timestamp: float
 
 
 class Tracker:
@@ -182,12 +83,11 @@ class Tracker:
     def run(self, run: Run, masks: MaskSource | Sequence[MaskSource] = (), frames: Sequence[int] | None = None,
             progress: Progress = silent) -> TrackingResult:
         """Track ``frames`` (indices into ``run.frames``, default all) of ``run`` with ``masks`` removed."""
-        if not run.has_depth:
-            raise BarnlabError(f"run {run.name!r} has no depth images; reconstruction needs RGB-D frames")
+        self.config.check(run)
         sources = [masks] if hasattr(masks, "mask") else list(masks)
         indices = list(range(len(run.frames))) if frames is None else list(frames)
         if not indices:
-            raise BarnlabError(f"run {run.name!r}: no frames to reconstruct")
+            raise SettingError(f"run {run.name!r}: no frames to reconstruct")
         import open3d as o3d
 
         with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
@@ -220,9 +120,12 @@ class _Loop:
         blocks = self.cfg.block_count or (40000 if self.device.get_type() == o3c.Device.DeviceType.CUDA else 2000)
         self.model = slam.Model(self.cfg.voxel_size, self.cfg.block_resolution, blocks,
                                 o3c.Tensor(np.eye(4)), self.device)
+        self.relocaliser = Relocaliser(self.cfg, run.intrinsics, run.depth_scale, self.model) \
+            if self.cfg.relocalise else None
         self.poses: list[np.ndarray] = []
         self.reports: list[FrameReport] = []
-        self.velocity = np.eye(4)
+        self.velocity = np.eye(4)  # motion over frame_dt seconds, the last frame interval tracked
+        self.frame_dt = 0.0
         self.keyframe: _Keyframe | None = None
         self.model_empty = True
         self.integrated_last = False
@@ -241,7 +144,8 @@ class _Loop:
         timings["load"] = time.perf_counter() - clock
         report = FrameReport(index, frame.depth_stamp, "tracked", timings=timings)
         last = self.poses[-1] if self.poses else np.eye(4)
-        predicted = last @ self.velocity if cfg.motion_prior else last
+        # After a lost frame the motion is unknown: predict no motion rather than extrapolate a guess.
+        predicted = last @ self.velocity if cfg.motion_prior and not self.lost_last else last
 
         clock = time.perf_counter()
         prepared = self._prepare(frame)
@@ -272,24 +176,55 @@ class _Loop:
                 pose = self._track(report, plain, prepared, predicted, raycast)
                 timings["track"] += time.perf_counter() - clock
         report.masked_pixels = int(prepared.mask.sum()) if prepared.mask is not None else 0
-        if report.status == "tracked":
-            self.streak += 1
+        if report.status == "lost" and self.relocaliser is not None and not self.model_empty:
+            clock = time.perf_counter()
+            pose = self._relocalise(report, frame, prepared, plain)
+            timings["relocalise"] = time.perf_counter() - clock
+        if report.status in ("lost", "relocalised"):  # the poses since then wait for confirmation
+            self.streak, self.was_lost = int(report.status == "relocalised"), True
         else:
-            self.streak, self.was_lost = 0, True
+            self.streak += 1
 
         clock = time.perf_counter()
         self._integrate(report, prepared, plain, pose)
         timings["integrate"] = time.perf_counter() - clock
 
-        self.lost_last = report.status == "lost"
-        if self.lost_last:  # the motion is unknown: predict no motion rather than extrapolate a guess
-            self.velocity = np.eye(4)
-        else:
-            self.keyframe = _Keyframe(plain, pose, prepared.valid_pixels)
-            if self.poses:
-                self.velocity = np.linalg.inv(self.poses[-1]) @ pose
+        self._moved(report, plain, prepared, pose)
         self.poses.append(pose)
         self.reports.append(report)
+
+    def _moved(self, report: FrameReport, plain, prepared: PreparedFrame, pose: np.ndarray) -> None:
+        """Update the motion prior and the keyframe after a frame's pose is settled."""
+        stamp, after_gap = report.timestamp, self.lost_last or report.status == "relocalised"
+        self.lost_last = report.status == "lost"
+        if self.lost_last:
+            return
+        if self.keyframe is not None and after_gap:  # the mean motion since the last good frame, per frame
+            steps = (stamp - self.keyframe.timestamp) / self.frame_dt if self.frame_dt > 0 else 1.0
+            self.velocity = scale_motion(np.linalg.inv(self.keyframe.pose) @ pose, 1.0 / max(steps, 1.0))
+        elif self.poses:
+            self.velocity = np.linalg.inv(self.poses[-1]) @ pose
+            self.frame_dt = stamp - self.reports[-1].timestamp
+        self.keyframe = _Keyframe(plain, pose, prepared.valid_pixels, stamp)
+
+    def _relocalise(self, report: FrameReport, frame: Frame, prepared: PreparedFrame, plain) -> np.ndarray:
+        """Search for a lost frame's camera (module doc); its pose, or the constant-velocity guess when lost."""
+        key = self.keyframe
+        anchor = Anchor(key.pose, key.timestamp, self.velocity if self.cfg.motion_prior else np.eye(4), self.frame_dt)
+        failed = report.note
+
+        def verify(candidate: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+            raycast = self._raycast(candidate, frame, prepared)
+            pose, ok = self._frame_to_model(report, plain, prepared, candidate, raycast, check_jump=True)
+            return (pose, report.fitness, report.coverage) if ok else None
+
+        found = self.relocaliser.search(anchor, report.timestamp, plain, prepared.depth, prepared.valid_pixels,
+                                        lambda pose: self._raycast(pose, frame, prepared), verify)
+        if found is None:
+            report.note = f"{failed}; relocalisation failed"
+            return anchor.predict(report.timestamp)
+        report.status, report.note = "relocalised", f"{failed}; relocalised by {found[1]}"
+        return found[0]
 
     def _prepare(self, frame: Frame) -> PreparedFrame:
         mask = union([s.mask(MaskContext(frame)) for s in self.image_sources])
@@ -367,15 +302,8 @@ class _Loop:
         """Pose of the frame; ``source`` is its RGBDImage with uint8 colour (as frame-to-frame odometry needs)."""
         cfg = self.cfg
         if raycast is not None:
-            model_valid = raycast["depth_m"] > 0
-            input_valid = prepared.depth > 0
-            report.coverage = float(np.count_nonzero(model_valid & input_valid) / max(1, np.count_nonzero(input_valid)))
-            # The raycast colour is float in [0, 1]: give the input the same range for Intensity and Hybrid.
-            model_source = prepared.rgbd(self.device, float_color=True) if self.odo.uses_color else source
-            estimate = register(model_source, raycast["target"], self.intrinsics, self.scale, prepared.valid_pixels,
-                                self.odo, np.eye(4))
-            pose = predicted @ estimate.transform
-            if self._accept(report, estimate, pose, predicted, coverage_ok=report.coverage >= cfg.min_coverage):
+            pose, ok = self._frame_to_model(report, source, prepared, predicted, raycast, not self.lost_last)
+            if ok:
                 return pose
             rejected = f"frame-to-model rejected ({report.note})"
         else:
@@ -385,7 +313,7 @@ class _Loop:
         estimate = register(source, key.rgbd, self.intrinsics, self.scale, prepared.valid_pixels, self.frame_odo,
                             np.linalg.inv(key.pose) @ predicted)
         pose = key.pose @ estimate.transform
-        if self._accept(report, estimate, pose, predicted, coverage_ok=True):
+        if self._accept(report, estimate, pose, predicted, coverage_ok=True, check_jump=not self.lost_last):
             if not (raycast is None and cfg.mode == "frame-to-frame"):
                 report.status, report.note = "recovered", rejected
             return pose
@@ -393,16 +321,31 @@ class _Loop:
         report.note = "; ".join(n for n in (rejected, f"frame-to-frame rejected ({report.note})") if n)
         return predicted
 
+    def _frame_to_model(self, report: FrameReport, source, prepared: PreparedFrame, predicted: np.ndarray,
+                        raycast: dict, check_jump: bool) -> tuple[np.ndarray, bool]:
+        """Track against the model rendered at ``predicted``: (pose, whether the checks accept it)."""
+        model_valid = raycast["depth_m"] > 0
+        input_valid = prepared.depth > 0
+        report.coverage = float(np.count_nonzero(model_valid & input_valid) / max(1, np.count_nonzero(input_valid)))
+        # The raycast colour is float in [0, 1]: give the input the same range for Intensity and Hybrid.
+        model_source = prepared.rgbd(self.device, float_color=True) if self.odo.uses_color else source
+        estimate = register(model_source, raycast["target"], self.intrinsics, self.scale, prepared.valid_pixels,
+                            self.odo, np.eye(4))
+        pose = predicted @ estimate.transform
+        return pose, self._accept(report, estimate, pose, predicted, report.coverage >= self.cfg.min_coverage,
+                                  check_jump)
+
     def _accept(self, report: FrameReport, estimate: OdometryEstimate, pose: np.ndarray, predicted: np.ndarray,
-                coverage_ok: bool) -> bool:
+                coverage_ok: bool, check_jump: bool) -> bool:
+        """Whether ``estimate`` passes the checks; ``check_jump``: also that ``pose`` stays near ``predicted``
+        (not after a lost frame, whose prediction is a guess)."""
         cfg = self.cfg
         jump_t, jump_r = pose_difference(predicted, pose)
         checks = {
             "singular system": estimate.ok,
             "low fitness": estimate.fitness_valid >= cfg.min_fitness,
             "high rmse": estimate.inlier_rmse <= cfg.max_rmse,
-            # After a lost frame the prediction is a guess, so a jump away from it proves nothing.
-            "pose jump": self.lost_last or (jump_t <= cfg.max_jump_translation and jump_r <= cfg.max_jump_rotation),
+            "pose jump": not check_jump or (jump_t <= cfg.max_jump_translation and jump_r <= cfg.max_jump_rotation),
             "low raycast coverage": coverage_ok,
         }
         failed = [name for name, ok in checks.items() if not ok]
@@ -413,12 +356,14 @@ class _Loop:
         return not failed
 
     def _integrate(self, report: FrameReport, prepared: PreparedFrame, rgbd, pose: np.ndarray) -> None:
-        """Fuse the frame (``rgbd``: ``prepared`` on the device, uint8 colour) unless tracking is unconfirmed."""
+        """Fuse a tracked or recovered frame (``rgbd``: ``prepared`` on the device, uint8 colour), unless it is
+        one of the first ``confirm_frames`` accepted frames after a lost or relocalised one."""
         import open3d.core as o3c
         from open3d.t.pipelines import slam
 
         cfg = self.cfg
-        confirmed = report.status == "tracked" and (not self.was_lost or self.streak >= cfg.confirm_frames)
+        confirmed = report.status in ("tracked", "recovered") and (not self.was_lost or
+                                                                 self.streak >= cfg.confirm_frames)
         if confirmed:
             self.was_lost = False
         self.integrated_last = False
@@ -439,14 +384,3 @@ class _Loop:
         report.integrated = self.integrated_last = True
         self.model_empty = False
 
-
-def extract_mesh(result: TrackingResult, weight_threshold: float = 3.0, legacy: bool = False):
-    """Triangle mesh of the model (tensor geometry on the CPU, or legacy with ``legacy``)."""
-    mesh = result.model.extract_trianglemesh(weight_threshold).cpu()
-    return mesh.to_legacy() if legacy else mesh
-
-
-def extract_points(result: TrackingResult, weight_threshold: float = 3.0, legacy: bool = False):
-    """Surface point cloud of the model (tensor geometry on the CPU, or legacy with ``legacy``)."""
-    points = result.model.extract_pointcloud(weight_threshold).cpu()
-    return points.to_legacy() if legacy else points

@@ -12,7 +12,8 @@ from labeling.run import FrameRef, Run
 from reconstruction.evaluation import evaluate
 from reconstruction.mask_sources import FixedMasks, MaskContext, ResidualMasks
 from reconstruction.odometry import OdometryConfig, frame_to_frame
-from reconstruction.tracker import Tracker, TrackerConfig, extract_points
+from reconstruction.tracker import Tracker, TrackerConfig
+from reconstruction.tracking_result import extract_points
 from reconstruction.trajectory import Trajectory
 
 VOXEL = 0.02
@@ -103,7 +104,8 @@ def test_frame_to_frame_fallback_marks_frames_recovered(room_run):
     config = TrackerConfig(voxel_size=VOXEL, depth_max=4.0, device="cpu", min_coverage=1.01)
     result = Tracker(config).run(run)
     assert result.status == ["tracked"] + ["recovered"] * (len(run.frames) - 1)
-    assert [f.integrated for f in result.frames] == [True] + [False] * (len(run.frames) - 1)
+    # Recovered frames are integrated, so the model grows where the raycast does not reach yet.
+    assert all(f.integrated for f in result.frames)
     assert all("coverage" in f.note for f in result.frames[1:])
     assert _ate(run, poses, result) < VOXEL
 
