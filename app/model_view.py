@@ -1,8 +1,8 @@
 """Two reconstructions side by side in one pyvistaqt QtInteractor, with linked cameras.
 
 Each side shows a :class:`reconstruction.preview.Preview`: the mesh (integrated
-colour or class colours with a legend), the camera path as a line with lost and
-recovered frames marked, and the ground-truth path beside it. Clicking a point
+colour or class colours with a legend), the camera path as a line with recovered,
+relocalised and lost frames marked, and the ground-truth path beside it. Clicking a point
 of a camera path emits :attr:`ModelView.frameClicked` with that frame's index.
 """
 
@@ -15,7 +15,7 @@ from PySide6.QtWidgets import QVBoxLayout, QWidget
 from reconstruction.preview import Preview, camera_view, nearest_frame, overview_direction
 
 PATH_COLOR, TRUTH_COLOR = "#ffd23f", "#3fa7ff"
-MARK_COLORS = {"recovered": "#ff9f1c", "lost": "#ff3b3b"}
+MARK_COLORS = {"recovered": "#ff9f1c", "relocalised": "#c77dff", "lost": "#ff3b3b"}
 BACKGROUND = "#1e2126"
 
 

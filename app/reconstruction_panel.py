@@ -216,10 +216,10 @@ class ReconstructionPanel(QWidget):
             self.status.setText(f"{settings.run}: not reconstructed with these settings yet; press Reconstruct.")
             return
         self.current, self.current_settings = shown, settings
-        counts = [{s: p.status.count(s) for s in ("tracked", "recovered", "lost")} for p in shown.previews]
-        self.status.setText("masked: " + ", ".join(f"{n} {s}" for s, n in counts[0].items())
-                            + "\nunmasked: " + ", ".join(f"{n} {s}" for s, n in counts[1].items())
-                            + "\nClick a point of a camera path to open that frame.")
+        lines = [f"{side}: {preview.share.text()}" for side, preview in zip(("masked", "unmasked"), shown.previews)]
+        lines += [f"{side}: {preview.share.warning()}" for side, preview in zip(("masked", "unmasked"), shown.previews)
+                  if preview.share.low]
+        self.status.setText("\n".join(lines + ["Click a point of a camera path to open that frame."]))
         self._show_volume()
         if self.view is not None or self.isVisible():
             self.ensure_view()

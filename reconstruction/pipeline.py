@@ -1,6 +1,8 @@
-"""Reconstruct one run of a project end to end: mask sources, tracking, result folder.
+"""Reconstruct one run of a project end to end: checks, mask sources, tracking, result folder.
 
-The CLI (`barnlab reconstruct`) and the app call :func:`reconstruct`.
+The CLI (`barnlab reconstruct`, `barnlab volume`) and the app's 3D tab call :func:`reconstruct`.
+Settings and the run are checked before any work (:meth:`TrackerConfig.check`); a
+model into which no frame was integrated is an error and writes nothing.
 """
 
 from __future__ import annotations
@@ -40,14 +42,18 @@ def select_frames(project, run: str, selection: str) -> list[int] | None:
 def reconstruct(project, run: str, config: TrackerConfig = TrackerConfig(), mask_source: str = "annotations",
                 classes: Sequence[str] = ("cow",), missing: str = "skip", model_file=None, frames: str = "all",
                 out: str | Path | None = None, progress: Progress = silent) -> Reconstruction:
-    """Track ``run`` with the given masks and write the result to ``out`` (default: the project cache)."""
+    """Track ``run`` with the given masks and write the result to ``out`` (default: the project cache).
+
+    Raises :class:`reconstruction.tracker_config.SettingError` before any work when the
+    settings or the run cannot work, :class:`reconstruction.tracking_result.EmptyModelError`
+    (naming the share of frames tracked) when nothing was integrated.
+    """
     stored = project.run(run)
-    if not stored.has_depth:
-        raise BarnlabError(f"run {run!r} has no depth images; reconstruction needs RGB-D frames "
-                           f"(import a source with depth)")
+    config.check(stored)
     sources = build_mask_sources(mask_source, project, run, classes, missing, model_file)
     names = [s.name for s in sources]
     indices = select_frames(project, run, frames)
     result = Tracker(config).run(stored, sources, indices, progress)
+    result.require_model(run)
     folder = Path(out) if out is not None else cache_folder(project, run, result_key(config.as_dict(), names, indices))
     return Reconstruction(write_result(result, folder, run, names), result, names)

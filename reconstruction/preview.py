@@ -13,6 +13,7 @@ from labeling.compositing import palette
 from labeling.projection import transform_points
 from reconstruction.evaluation import associate
 from reconstruction.silage import model_classes
+from reconstruction.tracking_result import TrackedShare
 from reconstruction.trajectory import read_tum
 
 UNLABELED_RGB = (150, 150, 150)
@@ -27,10 +28,11 @@ class Preview:
     colors: np.ndarray  # N×3 uint8 (the integrated colour)
     frame_indices: np.ndarray  # K frame indices of the trajectory's poses
     poses: np.ndarray  # K×4×4 world_from_camera
-    status: list[str]  # K statuses: tracked / recovered / lost
+    status: list[str]  # K statuses: tracked / recovered / relocalised / lost
     groundtruth: np.ndarray | None  # G×3 true camera positions moved into the model frame, or None
     mask_sources: list[str]
     folder: str
+    share: TrackedShare  # how many frames were tracked
 
     @property
     def positions(self) -> np.ndarray:
@@ -60,7 +62,7 @@ def load_preview(stored, groundtruth_path=None) -> Preview:
         truth = groundtruth_in_model_frame(read_tum(groundtruth_path), stored.trajectory.timestamps, poses)
     return Preview(vertices, np.asarray(mesh.triangles, dtype=np.int64), colors,
                    np.array([f["index"] for f in frames], dtype=np.int64), poses, [f["status"] for f in frames],
-                   truth, list(stored.status.get("mask_sources", [])), str(stored.folder))
+                   truth, list(stored.status.get("mask_sources", [])), str(stored.folder), stored.share())
 
 
 def groundtruth_in_model_frame(groundtruth, timestamps: np.ndarray, poses: np.ndarray) -> np.ndarray | None:

@@ -37,7 +37,8 @@ from reconstruction.tracker_config import TrackerConfig
 WIDE_ITERATIONS = (20, 10, 10, 5)  # four pyramid levels, coarse to fine
 WIDE_DEPTH_DIFF = 0.2  # metres
 FEATURE_VOXEL = 0.04  # metres: the point spacing for FPFH and RANSAC (at least 2.5 voxels)
-RANSAC_ITERATIONS, RANSAC_CONFIDENCE = 100000, 0.999
+FRAME_POINTS, MODEL_POINTS = 2500, 10000  # at most this many points get features (they cost the most time)
+RANSAC_ITERATIONS, RANSAC_CONFIDENCE = 10000, 0.999
 MIN_GLOBAL_FITNESS = 0.3  # share of the frame's points near the model after ICP
 MIN_AGREEMENT = 0.8  # inlier share / share of the frame's pixels the model covers
 
@@ -97,7 +98,7 @@ class Relocaliser:
             pose = self._confirm(anchor.pose @ estimate.transform, verify) if estimate.ok else None
             if pose is not None:
                 return pose, "wide frame-to-model"
-        candidate = self._global(anchor.pose, depth)
+        candidate = self.register_globally(anchor.pose, depth)
         pose = self._confirm(candidate, verify) if candidate is not None else None
         return (pose, "global registration") if pose is not None else None
 
@@ -112,12 +113,14 @@ class Relocaliser:
 
     # ----- global registration ----------------------------------------------
 
-    def _features(self, points):
-        """Downsampled legacy point cloud with normals, and its FPFH features."""
+    def _features(self, points, limit: int):
+        """Downsampled legacy point cloud (at most about ``limit`` points) with normals, and its FPFH features."""
         import open3d as o3d
 
         reg = o3d.pipelines.registration
         cloud = points.voxel_down_sample(self.feature_voxel)
+        if len(cloud.points) > limit:
+            cloud = cloud.uniform_down_sample(-(-len(cloud.points) // limit))
         cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * self.feature_voxel, max_nn=30))
         features = reg.compute_fpfh_feature(cloud, o3d.geometry.KDTreeSearchParamHybrid(
             radius=5 * self.feature_voxel, max_nn=100))
@@ -133,10 +136,10 @@ class Relocaliser:
         xyz = np.asarray(points.points)
         near = np.linalg.norm(xyz - anchor_pose[:3, 3], axis=1) <= self.config.depth_max + 0.5
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz[near]))
-        self._surface = (anchor_pose, *self._features(cloud))
+        self._surface = (anchor_pose, *self._features(cloud, MODEL_POINTS))
         return self._surface[1:]
 
-    def _global(self, anchor_pose: np.ndarray, depth: np.ndarray) -> np.ndarray | None:
+    def register_globally(self, anchor_pose: np.ndarray, depth: np.ndarray) -> np.ndarray | None:
         """World-from-camera from FPFH + RANSAC + ICP, or None when the frame or the model has too little surface."""
         import open3d as o3d
 
@@ -145,7 +148,8 @@ class Relocaliser:
         if len(u) < 100:
             return None
         camera = back_project(u, v, depth[v, u] / self.scale, self.intrinsics)
-        source, source_features = self._features(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(camera)))
+        source, source_features = self._features(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(camera)),
+                                                 FRAME_POINTS)
         target, target_features = self._model_surface(anchor_pose)
         if len(source.points) < 30 or len(target.points) < 30:
             return None

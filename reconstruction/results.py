@@ -19,7 +19,7 @@ from pathlib import Path
 
 from labeling.atomic import atomic_folder
 from labeling.errors import InputError
-from reconstruction.tracking_result import TrackingResult, extract_mesh, extract_points
+from reconstruction.tracking_result import EmptyModelError, TrackedShare, TrackingResult, extract_mesh, extract_points
 from reconstruction.trajectory import Trajectory, read_tum, write_tum
 
 FILES = ("trajectory.tum", "status.json", "mesh.ply", "points.ply")
@@ -40,7 +40,8 @@ def status_document(result: TrackingResult, run: str, mask_sources: list[str]) -
     return {
         "run": run, "device": result.device, "config": result.config.as_dict(), "mask_sources": mask_sources,
         "created": time.time(), "frame_count": len(result.frames), "status_counts": result.status_counts(),
-        "ms_per_frame": result.stage_ms(), "frames": [asdict(f) for f in result.frames],
+        "ms_per_frame": result.stage_ms(), "tracking": result.share().as_dict(),
+        "frames": [asdict(f) for f in result.frames],
     }
 
 
@@ -52,20 +53,18 @@ def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sour
     with atomic_folder(folder) as staging:
         write_tum(staging / "trajectory.tum", result.trajectory())
         (staging / "status.json").write_text(json.dumps(status_document(result, run, mask_sources), indent=1))
-        # Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all.
-        weight = float(min(3, max(1, sum(f.integrated for f in result.frames))))
+        # Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all
+        # (Open3D keeps the surface where the weight exceeds the threshold).
+        weight = min(3.0, max(1, sum(f.integrated for f in result.frames)) - 0.5)
         mesh, points = extract_mesh(result, weight, legacy=True), extract_points(result, weight, legacy=True)
-        if not (mesh.has_vertices() and o3d.io.write_triangle_mesh(str(staging / "mesh.ply"), mesh)):
-            _write_empty_ply(staging / "mesh.ply")
-        if not (points.has_points() and o3d.io.write_point_cloud(str(staging / "points.ply"), points)):
-            _write_empty_ply(staging / "points.ply")
+        if not (mesh.has_vertices() and points.has_points()):
+            raise EmptyModelError(f"run {run!r}: the model has no surface ({result.share().text()}, "
+                                  f"{weight:g}+ observations needed); nothing was written")
+        if not o3d.io.write_triangle_mesh(str(staging / "mesh.ply"), mesh):
+            raise InputError(staging / "mesh.ply", "could not be written")
+        if not o3d.io.write_point_cloud(str(staging / "points.ply"), points):
+            raise InputError(staging / "points.ply", "could not be written")
     return folder
-
-
-def _write_empty_ply(path: Path) -> None:
-    """A valid PLY without vertices (Open3D refuses to write empty geometry)."""
-    path.write_text("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
-                    "property float z\nend_header\n")
 
 
 @dataclass
@@ -85,6 +84,11 @@ class StoredResult:
         import open3d as o3d
 
         return o3d.io.read_point_cloud(str(self.folder / "points.ply"))
+
+    def share(self) -> TrackedShare:
+        """The share of frames tracked (also for results written before ``status.json`` held it)."""
+        frames = self.status.get("frames", [])
+        return TrackedShare.of([f["status"] for f in frames], [f.get("integrated", False) for f in frames])
 
 
 def load_result(folder: str | Path) -> StoredResult:

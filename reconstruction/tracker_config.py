@@ -111,7 +111,7 @@ def _problems(c: TrackerConfig) -> list[str]:
         (number(c.voxel_size) and c.voxel_size > 0, f"the voxel size must be > 0 m (got {c.voxel_size})"),
         (number(c.depth_min) and c.depth_min >= 0, f"the minimum depth must be >= 0 m (got {c.depth_min})"),
         (number(c.depth_max) and c.depth_max > 0, f"the maximum depth must be > 0 m (got {c.depth_max})"),
-        (not (number(c.depth_min) and number(c.depth_max)) or c.depth_max > c.depth_min,
+        (not (number(c.depth_min) and number(c.depth_max)) or c.depth_max <= 0 or c.depth_max > c.depth_min,
          f"the maximum depth ({c.depth_max} m) must be beyond the minimum depth ({c.depth_min} m)"),
         (number(c.trunc) and c.trunc > 0, f"the truncation must be > 0 voxels (got {c.trunc})"),
         (number(c.depth_diff) and c.depth_diff > 0,

@@ -88,3 +88,11 @@ def write_run(folder: Path, count: int = 12, k: Intrinsics | None = None, name: 
         refs.append(FrameRef(i, stamp, color_path, depth_path, stamp))
         poses.append(world_from_camera)
     return Run(name, k, DEPTH_SCALE, refs, source=str(folder), source_format="synthetic"), np.array(poses)
+
+
+def spoil_depth(run: Run, indices, seed: int = 0) -> None:
+    """Overwrite the depth images of frames ``indices`` with uniform noise (0.2-3 m): no camera pose fits them."""
+    shape = (run.intrinsics.height, run.intrinsics.width)
+    noise = np.random.default_rng(seed).integers(1000, 15000, shape).astype(np.uint16)
+    for index in indices:
+        cv2.imwrite(str(run.frames[index].depth_path), noise)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from reconstruction.preview import Preview, camera_view, groundtruth_in_model_frame, nearest_frame
+from reconstruction.tracking_result import TrackedShare
 from reconstruction.trajectory import Trajectory
 
 
@@ -19,7 +20,8 @@ def _pose(yaw: float, position) -> np.ndarray:
 def _preview(poses: np.ndarray, indices) -> Preview:
     empty = np.zeros((0, 3))
     return Preview(empty.astype(np.float32), np.zeros((0, 3), np.int64), np.zeros((0, 3), np.uint8),
-                   np.asarray(indices), poses, ["tracked"] * len(poses), None, [], "")
+                   np.asarray(indices), poses, ["tracked"] * len(poses), None, [], "",
+                   TrackedShare(len(poses), len(poses), len(poses)))
 
 
 def test_groundtruth_is_anchored_at_the_first_matched_pose():

@@ -25,6 +25,8 @@ def register(sub) -> None:
 
 
 def _reconstruct(args) -> int:
+    import sys
+
     from app.progress_bar import ProgressBar
     from labeling.project import Project
     from reconstruction.pipeline import reconstruct
@@ -42,5 +44,9 @@ def _reconstruct(args) -> int:
     print(f"{len(result.frames)} frames on {result.device}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
     per_stage = ", ".join(f"{s} {stages[s]:.0f}" for s in ("raycast", "track", "integrate"))
     print(f"{stages['total']:.0f} ms/frame ({per_stage}); masks: {', '.join(done.mask_sources) or 'none'}")
+    share = result.share()
+    print(share.text())
+    if share.low:
+        print(share.warning(), file=sys.stderr)
     print(f"wrote {done.folder}")
     return 0

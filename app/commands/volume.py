@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 
 def register(sub) -> None:
@@ -42,14 +43,17 @@ def _volume(args) -> int:
         volume = measure_silage(project, args.run_name, result, classes, args.voxel)
     if args.height_map:
         write_height_map(volume, args.height_map)
+    share = result.share()
+    if share.low:
+        print(share.warning(), file=sys.stderr)
     if args.json:
         print(json.dumps({"run": args.run_name, "reconstruction": str(result.folder), "classes": classes,
-                          **volume.summary()}, indent=2))
+                          "tracking": share.as_dict(), **volume.summary()}, indent=2))
         return 0
     print(f"{'+'.join(classes)} volume: {volume.volume_m3:.3f} m^3 over {volume.length_m:.2f} m of feed alley "
           f"= {volume.volume_per_m:.3f} m^3/m (highest {volume.summary()['max_height_m']:.2f} m, "
           f"{volume.cell_size * 100:g} cm grid)")
-    print(f"reconstruction: {result.folder}")
+    print(f"reconstruction: {result.folder} ({share.text()})")
     if args.height_map:
         print(f"height map: {args.height_map}")
     return 0

@@ -16,6 +16,9 @@ Parts (``--parts``, comma list, default all):
 - ``ablation``: the plain loop rendering only observed voxels (weight >= 1), and
   frame-to-model P2P on fr1_rpy with one of the tracker's corrections switched
   off each (undistortion, motion prior, raycast half-voxel correction).
+- ``gap``: fr1_rpy with every other block of ``--gap`` frames (default 10) removed,
+  frame-to-model P2P with and without relocalisation, against the intact run.
+  Targets: with relocalisation >= 90 % of the kept frames tracked and ATE <= 2 x intact.
 
 Run: ``.venv/bin/python tests/benchmarks/reconstruction.py [--parts fr1,objects] [--frames 120] [--quick]``.
 The composited frames are cached in ``--cache`` (default ``test-artifacts/benchmark-objects``).
@@ -42,11 +45,13 @@ from reconstruction.evaluation import EvaluationResult, evaluate  # noqa: E402
 from reconstruction.trajectory import Trajectory, read_tum  # noqa: E402
 
 FR1 = REPO.parent / "shared" / "data" / "tum_fr1_rpy_0_119"
-PARTS = ("demo", "fr1", "objects", "cost", "ablation")
-DEFAULT_PARTS = ("demo", "fr1", "objects", "cost")
+PARTS = ("demo", "fr1", "objects", "cost", "ablation", "gap")
+DEFAULT_PARTS = ("demo", "fr1", "objects", "cost", "gap")
 TARGET_ATE = 0.03
 TARGET_MASKED_RATIO = 1.25
 TARGET_COST_RATIO = 1.10
+TARGET_GAP_TRACKED = 0.9
+TARGET_GAP_RATIO = 2.0
 
 
 @dataclass
@@ -104,19 +109,21 @@ def _per_frame(start: float, cpu: float, frames: int) -> tuple[float, float]:
 OVERRIDES: dict = {}  # TrackerConfig fields set with --set, applied to every tracker run
 
 
-def track(run: Run, frames: int, masks=(), **config) -> tuple[object, tuple[float, float]]:
-    """The tracker on the first ``frames`` frames; returns the TrackingResult and (wall, CPU) ms per frame."""
+def track(run: Run, frames, masks=(), **config) -> tuple[object, tuple[float, float]]:
+    """The tracker on the first ``frames`` frames (or on the frame indices ``frames``); returns the
+    TrackingResult and (wall, CPU) ms per frame."""
     from reconstruction.tracker import Tracker, TrackerConfig
 
     tracker = Tracker(TrackerConfig(**{**config, **OVERRIDES}))
+    indices = range(min(frames, len(run.frames))) if isinstance(frames, int) else frames
     start, cpu = time.perf_counter(), time.process_time()
-    result = tracker.run(run, masks, frames=range(min(frames, len(run.frames))))
+    result = tracker.run(run, masks, frames=indices)
     return result, _per_frame(start, cpu, len(result.frames))
 
 
 def status_text(result) -> str:
     counts = result.status_counts()
-    return f"{counts['tracked']}/{counts['recovered']}/{counts['lost']}"
+    return f"{counts['tracked']}/{counts['recovered']}/{counts['relocalised']}/{counts['lost']}"
 
 
 def tracked_row(part: str, case: str, groundtruth: Trajectory, result, times: tuple[float, float],
@@ -237,6 +244,27 @@ def part_ablation(args, rows: list[Row], cache: dict) -> None:
                                                                      **config)))
 
 
+def part_gap(args, rows: list[Row], cache: dict) -> None:
+    run = fr1_run()
+    groundtruth = read_tum(run.groundtruth)
+    if "clean" not in cache:
+        cache["clean"] = track(run, args.frames, (), device=args.device)
+    intact = tracked_row("gap", "F2M P2P, intact frames", groundtruth, *cache["clean"], check="reference")
+    kept = [i for i in range(min(args.frames, len(run.frames))) if (i // args.gap) % 2 == 0]
+    plain = tracked_row("gap", f"F2M P2P, gaps of {args.gap}, no relocalisation", groundtruth,
+                        *track(run, kept, (), device=args.device, relocalise=False))
+    result, times = track(run, kept, (), device=args.device)
+    gapped = tracked_row("gap", f"F2M P2P, gaps of {args.gap}, relocalised", groundtruth, result, times)
+    share = result.share()
+    lost_in_model = sum(f.integrated for f in result.frames if f.status == "lost")
+    tracked_ok = "ok" if share.share >= TARGET_GAP_TRACKED else "MISS"
+    gapped.check = (f"tracked {tracked_ok} ({share.share:.3g} >= {TARGET_GAP_TRACKED:g}); ATE/intact "
+                    f"{verdict(gapped.result.ate.rmse / intact.result.ate.rmse, TARGET_GAP_RATIO)}; "
+                    f"{share.integrated} integrated, {lost_in_model} of them lost")
+    plain.check = f"{plain.status.split('/')[-1]} lost; ATE/intact {plain.result.ate.rmse / intact.result.ate.rmse:.1f}x"
+    rows += [intact, plain, gapped]
+
+
 def parse_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict:
     """``FIELD=VALUE`` strings -> TrackerConfig keyword arguments, VALUE converted to the field's default type."""
     from reconstruction.tracker import TrackerConfig
@@ -261,7 +289,7 @@ def parse_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict:
 
 def print_table(rows: list[Row], device: str) -> None:
     header = (f"{'part':8} {'case':38} {'n':>4} {'ATE m':>7} {'RPE/f m':>8} {'RPE/f °':>8} {'RPE/s m':>8} "
-              f"{'RPE/s °':>8} {'ms/fr':>6} {'cpu ms':>6} {'rayc':>5} {'track':>5} {'integ':>5} {'trk/rec/lost':>12}  check")
+              f"{'RPE/s °':>8} {'ms/fr':>6} {'cpu ms':>6} {'rayc':>5} {'track':>5} {'integ':>5} {'trk/rec/rel/lost':>16}  check")
     print(f"reconstruction benchmark on {device.upper()}: wall and CPU (all threads) ms per frame, the tracker's "
           f"stage ms; tracker overrides: {OVERRIDES or 'none'}")
     print(header)
@@ -272,7 +300,7 @@ def print_table(rows: list[Row], device: str) -> None:
                    f"{e.rpe_second_translation.rmse:8.4f} {e.rpe_second_rotation.rmse:8.3f}") if e else " " * 44
         stages = " ".join(f"{r.stages.get(s, 0.0):5.1f}" for s in ("raycast", "track", "integrate")) \
             if r.stages else " " * 17
-        print(f"{r.part:8} {r.case:38} {r.frames:4d} {metrics} {r.ms:6.1f} {r.cpu_ms:6.1f} {stages} {r.status:>12}  {r.check}")
+        print(f"{r.part:8} {r.case:38} {r.frames:4d} {metrics} {r.ms:6.1f} {r.cpu_ms:6.1f} {stages} {r.status:>16}  {r.check}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -284,6 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="40 fr1 frames and 50 demo frames")
     parser.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
     parser.add_argument("--seed", type=int, default=0, help="seed of the composited objects")
+    parser.add_argument("--gap", type=int, default=10, help="block length of the gap part (default 10)")
     parser.add_argument("--cache", default=str(REPO / "test-artifacts" / "benchmark-objects"),
                         help="folder for the composited frames (reused between runs)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -300,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
     cache: dict = {}
     functions = {"demo": lambda: part_demo(args, rows), "fr1": lambda: part_fr1(args, rows, cache),
                  "objects": lambda: part_objects(args, rows, cache), "cost": lambda: part_cost(args, rows, cache),
-                 "ablation": lambda: part_ablation(args, rows, cache)}
+                 "ablation": lambda: part_ablation(args, rows, cache), "gap": lambda: part_gap(args, rows, cache)}
     for part in PARTS:
         if part in parts:
             started = time.perf_counter()
