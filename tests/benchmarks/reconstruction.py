@@ -261,7 +261,8 @@ def part_gap(args, rows: list[Row], cache: dict) -> None:
     gapped.check = (f"tracked {tracked_ok} ({share.share:.3g} >= {TARGET_GAP_TRACKED:g}); ATE/intact "
                     f"{verdict(gapped.result.ate.rmse / intact.result.ate.rmse, TARGET_GAP_RATIO)}; "
                     f"{share.integrated} integrated, {lost_in_model} of them lost")
-    plain.check = f"{plain.status.split('/')[-1]} lost; ATE/intact {plain.result.ate.rmse / intact.result.ate.rmse:.1f}x"
+    plain.check = (f"{plain.status.split('/')[-1]} lost; "
+                   f"ATE/intact {plain.result.ate.rmse / intact.result.ate.rmse:.1f}x")
     rows += [intact, plain, gapped]
 
 
@@ -289,7 +290,8 @@ def parse_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict:
 
 def print_table(rows: list[Row], device: str) -> None:
     header = (f"{'part':8} {'case':38} {'n':>4} {'ATE m':>7} {'RPE/f m':>8} {'RPE/f °':>8} {'RPE/s m':>8} "
-              f"{'RPE/s °':>8} {'ms/fr':>6} {'cpu ms':>6} {'rayc':>5} {'track':>5} {'integ':>5} {'trk/rec/rel/lost':>16}  check")
+              f"{'RPE/s °':>8} {'ms/fr':>6} {'cpu ms':>6} {'rayc':>5} {'track':>5} {'integ':>5} "
+              f"{'trk/rec/rel/lost':>16}  check")
     print(f"reconstruction benchmark on {device.upper()}: wall and CPU (all threads) ms per frame, the tracker's "
           f"stage ms; tracker overrides: {OVERRIDES or 'none'}")
     print(header)
