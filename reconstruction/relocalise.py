@@ -74,7 +74,7 @@ Verify = Callable[[np.ndarray], "tuple[np.ndarray, float, float] | None"]
 
 
 class Relocaliser:
-    """``search(anchor, timestamp, rgbd, depth, raycast, verify)`` -> (pose, how) or None; see the module doc."""
+    """Searches for a lost camera in ``model`` (an ``open3d.t.pipelines.slam.Model``); see the module doc."""
 
     def __init__(self, config: TrackerConfig, intrinsics: Intrinsics, depth_scale: float, model):
         self.config, self.intrinsics, self.scale, self.model = config, intrinsics, depth_scale, model
@@ -87,7 +87,11 @@ class Relocaliser:
 
     def search(self, anchor: Anchor, timestamp: float, rgbd, depth: np.ndarray, valid: int,
                raycast: Callable[[np.ndarray], dict], verify: Verify) -> tuple[np.ndarray, str] | None:
-        """Try the candidates in order; ``rgbd`` is the frame on the device, ``depth`` its masked uint16 depth."""
+        """(pose, how it was found) or None, trying the candidates in order.
+
+        ``rgbd`` is the frame on the device, ``depth`` its masked uint16 depth with ``valid`` usable pixels,
+        ``raycast(pose)`` renders the model (the tracker's raycast), ``verify`` checks a candidate.
+        """
         predicted = anchor.predict(timestamp)
         pose = self._confirm(predicted, verify)
         if pose is not None:

@@ -76,7 +76,11 @@ def test_volume_cli_prints_json_and_writes_the_height_map(demo, tmp_path, capsys
     assert report["reconstruction"] == str(result.folder)
     assert report["volume_m3"] == pytest.approx(true_volume, rel=0.05)
     assert report["volume_per_m"] == pytest.approx(report["volume_m3"] / report["length_m"])
+    assert report["tracking"]["share"] == 1.0 and report["tracking"]["lost"] == 0
     assert image.stat().st_size > 1000
+    assert main(["volume", str(project.folder), "--run", "demo"]) == 0
+    frames = len(result.status["frames"])
+    assert f"(tracked {frames} of {frames} frames (100 %))" in capsys.readouterr().out
 
 
 def test_volume_of_an_unknown_class_names_the_classes(demo):
