@@ -11,7 +11,8 @@ starting from the last frame whose pose was accepted (the *anchor*):
    distance of 20 cm, starting from (1) and from the anchor's pose;
 3. global registration: FPFH features and RANSAC between the frame's points and
    the model's surface within reach of the anchor's camera, refined by
-   point-to-plane ICP (Open3D).
+   point-to-plane ICP (Open3D); up to three RANSAC runs, the best fit wins
+   (a scene of boxes and planes has symmetric false matches).
 
 A candidate is only a starting point. The tracker's ``verify`` tracks the frame
 frame-to-model from it with the normal settings, twice (the second time from the
@@ -40,7 +41,9 @@ FEATURE_VOXEL = 0.04  # metres: the point spacing for FPFH and RANSAC (at least 
 FRAME_POINTS, MODEL_POINTS = 2500, 10000  # at most this many points get features (they cost the most time)
 RANSAC_ITERATIONS, RANSAC_CONFIDENCE = 10000, 0.999
 MIN_GLOBAL_FITNESS = 0.3  # share of the frame's points near the model after ICP
+GOOD_GLOBAL_FITNESS, GLOBAL_TRIES = 0.6, 3  # RANSAC runs again (another seed) until ICP reaches this fitness
 MIN_AGREEMENT = 0.8  # inlier share / share of the frame's pixels the model covers
+MIN_POINTS = 30  # fewer downsampled points than this on either side: no global registration
 
 
 def scale_motion(motion: np.ndarray, factor: float) -> np.ndarray:
@@ -118,11 +121,14 @@ class Relocaliser:
     # ----- global registration ----------------------------------------------
 
     def _features(self, points, limit: int):
-        """Downsampled legacy point cloud (at most about ``limit`` points) with normals, and its FPFH features."""
+        """Downsampled legacy point cloud (at most about ``limit`` points) with normals, and its FPFH features
+        (None when it has fewer than MIN_POINTS points)."""
         import open3d as o3d
 
         reg = o3d.pipelines.registration
         cloud = points.voxel_down_sample(self.feature_voxel)
+        if len(cloud.points) < MIN_POINTS:
+            return cloud, None
         if len(cloud.points) > limit:
             cloud = cloud.uniform_down_sample(-(-len(cloud.points) // limit))
         cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * self.feature_voxel, max_nn=30))
@@ -136,7 +142,7 @@ class Relocaliser:
 
         if self._surface is not None and np.array_equal(self._surface[0], anchor_pose):
             return self._surface[1:]
-        points = self.model.voxel_grid.extract_point_cloud(1.0).cpu().to_legacy()
+        points = self.model.voxel_grid.extract_point_cloud(self.config.raycast_min_weight).cpu().to_legacy()
         xyz = np.asarray(points.points)
         near = np.linalg.norm(xyz - anchor_pose[:3, 3], axis=1) <= self.config.depth_max + 0.5
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz[near]))
@@ -155,17 +161,23 @@ class Relocaliser:
         source, source_features = self._features(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(camera)),
                                                  FRAME_POINTS)
         target, target_features = self._model_surface(anchor_pose)
-        if len(source.points) < 30 or len(target.points) < 30:
+        if source_features is None or target_features is None:
             return None
         distance = 1.5 * self.feature_voxel
-        o3d.utility.random.seed(0)
-        coarse = reg.registration_ransac_based_on_feature_matching(
-            source, target, source_features, target_features, True, distance,
-            reg.TransformationEstimationPointToPoint(False), 3,
-            [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(distance)],
-            reg.RANSACConvergenceCriteria(RANSAC_ITERATIONS, RANSAC_CONFIDENCE))
-        if coarse.fitness < MIN_GLOBAL_FITNESS:
-            return None
-        fine = reg.registration_icp(source, target, self.feature_voxel, coarse.transformation,
-                                    reg.TransformationEstimationPointToPlane())
-        return np.asarray(fine.transformation) if fine.fitness >= MIN_GLOBAL_FITNESS else None
+        best = None
+        for seed in range(GLOBAL_TRIES):
+            o3d.utility.random.seed(seed)
+            coarse = reg.registration_ransac_based_on_feature_matching(
+                source, target, source_features, target_features, True, distance,
+                reg.TransformationEstimationPointToPoint(False), 3,
+                [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(distance)],
+                reg.RANSACConvergenceCriteria(RANSAC_ITERATIONS, RANSAC_CONFIDENCE))
+            if coarse.fitness < MIN_GLOBAL_FITNESS:
+                continue
+            fine = reg.registration_icp(source, target, self.feature_voxel, coarse.transformation,
+                                        reg.TransformationEstimationPointToPlane())
+            if best is None or fine.fitness > best.fitness:
+                best = fine
+            if best.fitness >= GOOD_GLOBAL_FITNESS:
+                break
+        return np.asarray(best.transformation) if best is not None and best.fitness >= MIN_GLOBAL_FITNESS else None

@@ -72,3 +72,13 @@ def test_global_registration_finds_a_camera_far_from_the_anchor(fast_room):
     truth = np.linalg.inv(poses[0]) @ poses[12]
     translation, rotation = pose_difference(truth, found)
     assert translation < 0.05 and rotation < 3.0
+
+
+def test_global_registration_gives_up_where_the_model_has_no_surface_near_the_anchor(fast_room):
+    run, poses = fast_room
+    built = Tracker(CONFIG).run(run, frames=range(3))
+    relocaliser = Relocaliser(CONFIG, run.intrinsics, run.depth_scale, built.model)
+    far_away = np.eye(4)
+    far_away[:3, 3] = (50.0, 0.0, 0.0)  # no model surface within reach of this camera
+    assert relocaliser.register_globally(far_away, run.load(5).depth) is None
+    assert relocaliser.register_globally(built.poses[0], np.zeros_like(run.load(5).depth)) is None
