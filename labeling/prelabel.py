@@ -25,7 +25,7 @@ from labeling.depth_steps import far_side_of_steps, log_depth
 from labeling.errors import InputError
 from labeling.progress import Progress, silent
 from labeling.run import Frame
-from labeling.segmenters.onnx_sam import IMAGENET_MEAN, IMAGENET_STD, open_session
+from labeling.segmenters.sam_contract import IMAGENET_MEAN, IMAGENET_STD, open_session
 
 BACKGROUND = "background"
 MIN_INSTANCE_AREA = 50  # pixels; smaller components of a moving class are dropped as noise

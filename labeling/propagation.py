@@ -90,7 +90,7 @@ def previous_from_mask(segmenter: Segmenter, mask: np.ndarray) -> Proposal:
     contract = getattr(segmenter, "contract", None)
     if contract is None:
         return Proposal(mask, 1.0, np.where(mask, MASK_LOGIT, -MASK_LOGIT).astype(np.float32))
-    from labeling.segmenters.onnx_sam import LOW_RES
+    from labeling.segmenters.sam_contract import LOW_RES
 
     h, w = mask.shape
     scale = LOW_RES / max(h, w)

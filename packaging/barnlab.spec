@@ -40,7 +40,7 @@ datas = ([(str(root / "assets" / name), "assets") for name in ("barnlab.png", "b
 excludes = ["open3d.ml.tf", "open3d.ml.torch", "open3d._ml3d", "open3d.visualization.tensorboard_plugin",
             "open3d.visualization.draw_plotly", "plotly", "dash", "pandas", "scipy", "vtk", "vtkmodules.all",
             "torch", "tensorflow", "tkinter", "IPython", "ipywidgets", "jupyter_core", "notebook", "trame",
-            "trame_vtk", "pytest", "_pytest", "hypothesis", "evo", "onnx"]
+            "trame_vtk", "pytest", "_pytest", "hypothesis", "evo"]
 
 a = Analysis([str(root / "packaging" / "entry.py")], pathex=[str(root)], datas=datas, hiddenimports=hidden,
              excludes=excludes, runtime_hooks=[str(root / "packaging" / "rthook_open3d.py")], noarchive=False)

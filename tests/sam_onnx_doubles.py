@@ -2,8 +2,11 @@
 
 Encoders fill every output with the mean of their input tensor, so a test can
 check the host's preprocessing. Decoders draw a disk of radius ``RADIUS`` (in
-SAM's 1024-pixel frame) around the mean of the points labelled 1, 2 or 3 (a
-click, or a box's centre), so a test can check the coordinate transforms.
+SAM's 1024-pixel frame) into their low-res logits around the mean of the points
+labelled 1, 2 or 3 (a click, or a box's centre), so a test can check the
+coordinate transforms and the host's post-processing. Like the real exports, the
+SAM 1 decoder bakes segment-anything 1.0's example crop into its ``masks`` output
+and the SAM 2 decoder appends the padding point itself.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from onnx import TensorProto, helper, numpy_helper
 
 RADIUS = 40.0
 SAM2_IOU = [0.1, 0.8, 0.2]  # the double's second mask is the disk; the others are empty
+SAM1_IOU = [0.95, 0.1, 0.8, 0.2]  # mask 0 (single-mask answer) covers everything, mask 2 is the disk
 FLOAT = TensorProto.FLOAT
 
 
@@ -57,14 +61,14 @@ def sam2_encoder(path: Path) -> Path:
                  [helper.make_tensor_value_info(n, FLOAT, s) for n, s in outputs.items()], path)
 
 
-def _centre_nodes() -> list[onnx.NodeProto]:
-    """cx, cy: mean of point_coords over points whose label is >= 1."""
+def _centre_nodes(coords: str = "point_coords", labels: str = "point_labels") -> list[onnx.NodeProto]:
+    """cx, cy: mean of the points' coordinates over points whose label is >= 1."""
     return [
         _const("ax0", np.array([0], np.int64)), _const("ax1", np.array([1], np.int64)),
         _const("half", np.array(0.5, np.float32)), _const("i0", np.array(0, np.int64)),
         _const("i1", np.array(1, np.int64)),
-        helper.make_node("Squeeze", ["point_coords", "ax0"], ["coords"]),
-        helper.make_node("Squeeze", ["point_labels", "ax0"], ["labels"]),
+        helper.make_node("Squeeze", [coords, "ax0"], ["coords"]),
+        helper.make_node("Squeeze", [labels, "ax0"], ["labels"]),
         helper.make_node("Greater", ["labels", "half"], ["is_fg"]),
         helper.make_node("Cast", ["is_fg"], ["weight"], to=FLOAT),
         helper.make_node("Unsqueeze", ["weight", "ax1"], ["weight_col"]),
@@ -97,40 +101,63 @@ def _prompt_inputs() -> list[onnx.ValueInfoProto]:
             helper.make_tensor_value_info("has_mask_input", FLOAT, [1])]
 
 
-def sam1_decoder(path: Path) -> Path:
-    """SAM 1 decoder double: ``masks`` [1, 1, H, W] at orig_im_size, ``low_res_masks`` = mask_input + has_mask_input."""
-    nodes = _centre_nodes() + [
-        _const("zero", np.array(0.0, np.float32)), _const("one", np.array(1.0, np.float32)),
-        _const("side", np.array(1024.0, np.float32)),
-        helper.make_node("Gather", ["orig_im_size", "i0"], ["h"]),
-        helper.make_node("Gather", ["orig_im_size", "i1"], ["w"]),
-        helper.make_node("Max", ["h", "w"], ["longest"]),
-        helper.make_node("Div", ["side", "longest"], ["scale"]),
-        helper.make_node("Range", ["zero", "w", "one"], ["px"]),
-        helper.make_node("Range", ["zero", "h", "one"], ["py"]),
-        helper.make_node("Mul", ["px", "scale"], ["xs"]),
-        helper.make_node("Mul", ["py", "scale"], ["ys"]),
-    ] + _disk_nodes("xs", "ys", "disk") + [
+def _low_res_disk(out: str) -> list[onnx.NodeProto]:
+    """out [1, 1, 256, 256]: the disk in SAM's low-res frame (cell i covers 1024-pixels 4i .. 4i + 4)."""
+    grid = ((np.arange(256, dtype=np.float32) + 0.5) * 4.0)
+    return [_const("grid", grid)] + _disk_nodes("grid", "grid", "disk") + [
         _const("ax01", np.array([0, 1], np.int64)),
-        helper.make_node("Unsqueeze", ["disk", "ax01"], ["masks"]),
-        helper.make_node("Add", ["mask_input", "has_mask_input"], ["low_res_masks"]),
-        _const("iou_predictions", np.array([[0.9]], np.float32)),
+        helper.make_node("Unsqueeze", ["disk", "ax01"], [out]),
+        _const("empty", -np.ones((1, 1, 256, 256), np.float32)),
+        _const("everything", np.ones((1, 1, 256, 256), np.float32)),
+    ]
+
+
+def sam1_decoder(path: Path, single_mask: bool = False) -> Path:
+    """SAM 1 decoder double with segment-anything 1.0's baked crop.
+
+    ``low_res_masks`` [1, 4, 256, 256]: mask 0 (the single-mask answer, predicted best) covers
+    everything, mask 2 is the disk, 1 and 3 are empty (``SAM1_IOU``). ``masks`` is what the real
+    export computes from them: upsampled to 1024², cropped to the example's 683×1024 whatever the
+    frame, resized to ``orig_im_size``. ``single_mask`` (``--return-single-mask``): the disk alone.
+    """
+    names = ["disk4"] if single_mask else ["everything", "empty", "disk4", "empty"]
+    count = len(names)
+    nodes = _centre_nodes() + _low_res_disk("disk4") + [
+        helper.make_node("Concat", names, ["low_res_masks"], axis=1),
+        _const("up_sizes", np.array([1, count, 1024, 1024], np.int64)),
+        helper.make_node("Resize", ["low_res_masks", "", "", "up_sizes"], ["upscaled"], mode="linear",
+                         coordinate_transformation_mode="half_pixel"),
+        _const("crop_start", np.array([0, 0], np.int64)), _const("crop_end", np.array([683, 1024], np.int64)),
+        _const("crop_axes", np.array([2, 3], np.int64)),
+        helper.make_node("Slice", ["upscaled", "crop_start", "crop_end", "crop_axes"], ["cropped"]),
+        _const("batch_masks", np.array([1, count], np.int64)),
+        helper.make_node("Cast", ["orig_im_size"], ["orig_int"], to=TensorProto.INT64),
+        helper.make_node("Concat", ["batch_masks", "orig_int"], ["out_sizes"], axis=0),
+        helper.make_node("Resize", ["cropped", "", "", "out_sizes"], ["masks"], mode="linear",
+                         coordinate_transformation_mode="half_pixel"),
+        _const("iou_predictions", np.array([[0.9] if single_mask else SAM1_IOU], np.float32)),
     ]
     inputs = [helper.make_tensor_value_info("image_embeddings", FLOAT, [1, 256, 64, 64]), *_prompt_inputs(),
               helper.make_tensor_value_info("orig_im_size", FLOAT, [2])]
-    outputs = [helper.make_tensor_value_info("masks", FLOAT, [1, 1, "height", "width"]),
-               helper.make_tensor_value_info("iou_predictions", FLOAT, [1, 1]),
-               helper.make_tensor_value_info("low_res_masks", FLOAT, [1, 1, 256, 256])]
+    outputs = [helper.make_tensor_value_info("masks", FLOAT, [1, count, "height", "width"]),
+               helper.make_tensor_value_info("iou_predictions", FLOAT, [1, count]),
+               helper.make_tensor_value_info("low_res_masks", FLOAT, [1, count, 256, 256])]
     return _save(nodes, inputs, outputs, path)
 
 
-def sam2_decoder(path: Path) -> Path:
-    """SAM 2 decoder double: ``masks`` [1, 3, 256, 256] low-res logits, the disk in the IoU-best one."""
-    grid = ((np.arange(256, dtype=np.float32) + 0.5) * 4.0)
-    nodes = _centre_nodes() + [_const("grid", grid)] + _disk_nodes("grid", "grid", "disk") + [
-        _const("ax01", np.array([0, 1], np.int64)),
-        helper.make_node("Unsqueeze", ["disk", "ax01"], ["disk4"]),
-        _const("empty", -np.ones((1, 1, 256, 256), np.float32)),
+def sam2_decoder(path: Path, pads_inside: bool = True) -> Path:
+    """SAM 2 decoder double: ``masks`` [1, 3, 256, 256] low-res logits, the disk in the IoU-best one.
+
+    ``pads_inside`` appends the (0, 0, -1) padding point to the prompts inside the graph, as
+    samexporter's SAM 2 decoder does.
+    """
+    nodes = []
+    if pads_inside:
+        nodes = [_const("pad_coords", np.zeros((1, 1, 2), np.float32)),
+                 _const("pad_labels", -np.ones((1, 1), np.float32)),
+                 helper.make_node("Concat", ["point_coords", "pad_coords"], ["all_coords"], axis=1),
+                 helper.make_node("Concat", ["point_labels", "pad_labels"], ["all_labels"], axis=1)]
+    nodes += _centre_nodes(*(("all_coords", "all_labels") if pads_inside else ())) + _low_res_disk("disk4") + [
         helper.make_node("Concat", ["empty", "disk4", "empty"], ["masks"], axis=1),
         _const("iou_predictions", np.array([SAM2_IOU], np.float32)),
     ]
@@ -142,14 +169,17 @@ def sam2_decoder(path: Path) -> Path:
     return _save(nodes, inputs, outputs, path)
 
 
-def write_pair(folder: Path, name: str, contract: str) -> tuple[Path, Path]:
-    """``folder/NAME.encoder.onnx`` and ``NAME.decoder.onnx`` doubles following ``contract``."""
+def write_pair(folder: Path, name: str, contract: str, **decoder_options) -> tuple[Path, Path]:
+    """``folder/NAME.encoder.onnx`` and ``NAME.decoder.onnx`` doubles following ``contract``.
+
+    ``decoder_options`` go to the decoder double (``single_mask`` for SAM 1, ``pads_inside`` for SAM 2).
+    """
     folder.mkdir(parents=True, exist_ok=True)
     encoder, decoder = folder / f"{name}.encoder.onnx", folder / f"{name}.decoder.onnx"
     if contract == "sam2":
         sam2_encoder(encoder)
-        sam2_decoder(decoder)
+        sam2_decoder(decoder, **decoder_options)
     else:
         sam1_encoder(encoder, preprocess=contract == "sam1-preprocess")
-        sam1_decoder(decoder)
+        sam1_decoder(decoder, **decoder_options)
     return encoder, decoder

@@ -15,6 +15,7 @@ from labeling.segmenters.base import Prompts
 from labeling.segmenters.builtin import BuiltinSegmenter
 from labeling.segmenters.cache import EmbeddingCache
 from labeling.segmenters.evaluation import box_of, iou
+from labeling.segmenters.model_hash import file_sha256
 
 
 @pytest.fixture
@@ -124,8 +125,10 @@ def test_embed_and_label_with_a_sam_onnx_double(fr3_project, tmp_path, capsys):
     doubles.write_pair(models, "tiny-sam1", "sam1")
     assert main(["embed", str(fr3_project), "--model", "tiny-sam1", "--models", str(models)]) == 0
     assert "1 embedded, 0 already cached" in capsys.readouterr().out
-    size = (models / "tiny-sam1.encoder.onnx").stat().st_size  # the cache folder names the model and its size
-    assert (fr3_project / "cache" / "embeddings" / f"tiny-sam1-{size}" / "fr3" / "000000.npz").is_file()
+    (folder,) = (fr3_project / "cache" / "embeddings").iterdir()  # named by the model, contract and content hash
+    digest = file_sha256(models / "tiny-sam1.encoder.onnx")
+    assert folder.name.startswith("tiny-sam1-sam1-") and folder.name.endswith(digest[:16])
+    assert (folder / "fr3" / "000000.npz").is_file()
     out = tmp_path / "disk.png"
     assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "cow", "--point", "400,300,1",
                  "--model", "tiny-sam1", "--models", str(models), "--write-mask", str(out)]) == 0

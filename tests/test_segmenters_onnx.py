@@ -1,5 +1,7 @@
 """SAM ONNX pre/post-processing, checked through real onnxruntime sessions on ONNX test doubles."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,10 @@ from labeling.errors import BarnlabError, InputError
 from labeling.run import Frame
 from labeling.segmenters import catalog
 from labeling.segmenters.base import Prompts
-from labeling.segmenters.onnx_sam import IMAGENET_MEAN, IMAGENET_STD, SAM1_MEAN, SAM1_STD, OnnxSamSegmenter
+from labeling.segmenters.cache import EmbeddingCache
+from labeling.segmenters.model_hash import file_sha256, sidecar
+from labeling.segmenters.sam_contract import IMAGENET_MEAN, IMAGENET_STD, SAM1_MEAN, SAM1_STD, pads_points_inside
+from labeling.segmenters.sam_transforms import encoder_input, resized_size
 
 CONTRACTS = ("sam1-preprocess", "sam1", "sam2")
 SIZES = ((480, 640), (300, 200), (97, 333))
@@ -102,12 +107,25 @@ def test_choices_walk_the_decoders_masks_by_predicted_iou(models):
     assert [p.score for p in by_choice] == pytest.approx(sorted(doubles.SAM2_IOU, reverse=True) + [0.8])
     assert by_choice[0].mask[120, 100] and not by_choice[1].mask.any() and not by_choice[2].mask.any()
     assert np.array_equal(by_choice[3].mask, by_choice[0].mask)  # past the last choice it starts over
-    sam1 = _segmenter(models, "sam1")  # its double returns one mask
-    assert sam1.propose(sam1.embed(_frame(240, 320)), click).choices == 1
+
+
+def test_sam1_offers_the_multimask_outputs_and_a_single_mask_export_its_one_mask(models, tmp_path):
+    click = Prompts(positive=((100.0, 120.0),))
+    sam1 = _segmenter(models, "sam1")
+    embedding = sam1.embed(_frame(240, 320))
+    by_choice = [sam1.propose(embedding, Prompts(click.positive, choice=k)) for k in range(3)]
+    # mask 0, the single-mask answer, is never offered although the decoder predicts it best
+    assert [p.choices for p in by_choice] == [3, 3, 3]
+    assert [p.score for p in by_choice] == pytest.approx(sorted(doubles.SAM1_IOU[1:], reverse=True))
+    assert by_choice[0].mask[120, 100] and not by_choice[0].mask.all()
+    doubles.write_pair(tmp_path, "single", "sam1", single_mask=True)
+    single = catalog.load_segmenter("single", tmp_path)
+    proposal = single.propose(single.embed(_frame(240, 320)), click)
+    assert proposal.choices == 1 and proposal.score == pytest.approx(0.9) and proposal.mask[120, 100]
 
 
 @pytest.mark.parametrize("contract", CONTRACTS)
-def test_box_corners_labels_padding_and_mask_input_are_fed_as_specified(models, contract):
+def test_box_corners_labels_and_mask_input_are_fed_as_specified(models, contract):
     h, w = 300, 200
     segmenter = _segmenter(models, contract)
     spy = segmenter._decoder = FeedSpy(segmenter._decoder)
@@ -115,7 +133,10 @@ def test_box_corners_labels_padding_and_mask_input_are_fed_as_specified(models, 
     box = (20.0, 100.0, 120.0, 180.0)
     proposal = segmenter.propose(embedding, Prompts(negative=((10.0, 10.0),), box=box))
     feed = spy.feeds[-1]
-    sx, sy = (1024 / w, 1024 / h) if contract == "sam2" else (1024 / max(h, w),) * 2
+    if contract == "sam2":
+        sx, sy = 1024 / w, 1024 / h
+    else:  # ResizeLongestSide scales by the rounded resized size
+        sy, sx = np.array(resized_size(h, w)) / (h, w)
     assert feed["point_labels"].tolist() == [[0.0, 2.0, 3.0]]
     assert np.allclose(feed["point_coords"][0], [[10 * sx, 10 * sy], [20 * sx, 100 * sy], [120 * sx, 180 * sy]])
     assert feed["has_mask_input"].tolist() == [0.0] and not feed["mask_input"].any()
@@ -124,13 +145,70 @@ def test_box_corners_labels_padding_and_mask_input_are_fed_as_specified(models, 
     if contract != "sam2":
         assert feed["orig_im_size"].tolist() == [h, w]
 
-    refined = segmenter.propose(embedding, Prompts(positive=((50.0, 60.0),)), previous=proposal)
+    segmenter.propose(embedding, Prompts(positive=((50.0, 60.0),)), previous=proposal)
     feed = spy.feeds[-1]
-    assert feed["point_labels"].tolist() == [[1.0, -1.0]] and feed["point_coords"][0, 1].tolist() == [0.0, 0.0]
     assert feed["has_mask_input"].tolist() == [1.0]
     assert np.array_equal(feed["mask_input"][0, 0], proposal.low_res_logits)
-    if contract != "sam2":  # the SAM 1 double returns mask_input + has_mask_input as its low-res output
-        assert np.allclose(refined.low_res_logits, proposal.low_res_logits + 1.0)
+
+
+def test_the_padding_point_is_added_only_where_the_graph_does_not_add_it(models, tmp_path):
+    doubles.write_pair(tmp_path, "sam2-unpadded", "sam2", pads_inside=False)
+    inside = _segmenter(models, "sam2")
+    outside = catalog.load_segmenter("sam2-unpadded", tmp_path)
+    sam1 = _segmenter(models, "sam1")
+    assert (inside.pads_inside, outside.pads_inside, sam1.pads_inside) == (True, False, False)
+    assert pads_points_inside(inside.decoder_path) and not pads_points_inside(sam1.decoder_path)
+    click, box = Prompts(positive=((50.0, 60.0),)), Prompts(box=(20.0, 100.0, 120.0, 180.0))
+    fed = {}
+    for name, segmenter in (("inside", inside), ("outside", outside), ("sam1", sam1)):
+        spy = segmenter._decoder = FeedSpy(segmenter._decoder)
+        embedding = segmenter.embed(_frame(300, 200))
+        for prompts in (click, box):
+            segmenter.propose(embedding, prompts)
+        fed[name] = [feed["point_labels"].tolist() for feed in spy.feeds]
+        assert spy.feeds[0]["point_coords"].shape[1] == len(fed[name][0][0])
+    assert fed["inside"] == [[[1.0]], [[2.0, 3.0]]]  # samexporter's SAM 2 graph pads itself
+    assert fed["outside"] == [[[1.0, -1.0]], [[2.0, 3.0, -1.0]]]  # SAM 2's prompt encoder always pads
+    assert fed["sam1"] == [[[1.0, -1.0]], [[2.0, 3.0]]]  # SAM 1 pads only where there is no box
+
+
+@pytest.mark.parametrize("size", ((480, 640), (720, 1280), (640, 360), (300, 200)))
+def test_full_size_masks_come_from_the_low_res_logits_not_the_baked_crop(models, size):
+    """On any frame but 3:2 the graph's own ``masks`` are cut to the export example's 683×1024 and misplaced."""
+    h, w = size
+    segmenter = _segmenter(models, "sam1")
+    spy = segmenter._decoder = FeedSpy(segmenter._decoder)
+    embedding = segmenter.embed(_frame(h, w))
+    x, y = 0.7 * w, 0.8 * h  # low in the frame, where the baked crop loses or shifts content
+    proposal = segmenter.propose(embedding, Prompts(positive=((x, y),)))
+    ys, xs = np.nonzero(proposal.mask)
+    radius = doubles.RADIUS * max(h, w) / 1024
+    assert abs(xs.mean() - x) < 1.0 and abs(ys.mean() - y) < 1.0
+    assert abs(proposal.mask.sum() - np.pi * radius ** 2) < 0.1 * np.pi * radius ** 2
+    graph_masks = segmenter._decoder.session.run(["masks"], spy.feeds[-1])[0][0, 2] > 0
+    assert graph_masks.shape == (h, w)
+    if h / w != 683 / 1024:
+        overlap = (graph_masks & proposal.mask).sum() / max((graph_masks | proposal.mask).sum(), 1)
+        assert overlap < 0.8
+
+
+def test_the_cache_key_follows_the_encoders_content_not_its_name_or_size(models, tmp_path):
+    folder = tmp_path / "models"
+    doubles.write_pair(folder, "m", "sam1")
+    first = catalog.load_segmenter("m", folder)
+    # another export of the same size: a same-length graph name makes different bytes
+    doubles.sam1_encoder(tmp_path / "n.encoder.onnx", preprocess=False)
+    other = tmp_path / "n.encoder.onnx"
+    assert other.stat().st_size == first.encoder_path.stat().st_size
+    assert other.read_bytes() != first.encoder_path.read_bytes()
+    os.replace(other, first.encoder_path)
+    second = catalog.load_segmenter("m", folder)
+    assert second.cache_key != first.cache_key and first.contract in second.cache_key
+    assert EmbeddingCache(tmp_path, second).folder != EmbeddingCache(tmp_path, first).folder
+    # the digest is remembered beside the file, keyed by its size, time and inode
+    fields = sidecar(first.encoder_path).read_text().split()
+    assert fields[-1] == file_sha256(first.encoder_path) and fields[0] == str(first.encoder_path.stat().st_size)
+    assert catalog.load_segmenter("m", folder).cache_key == second.cache_key
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -153,8 +231,6 @@ def test_encoder_preprocessing_through_the_doubles(models, size):
 
 
 def test_plain_encoder_input_pads_with_zeros_after_normalising():
-    from labeling.segmenters.onnx_sam import encoder_input
-
     tensor = encoder_input(np.full((300, 200, 3), 255, np.uint8), "sam1")
     assert tensor.shape == (1, 3, 1024, 1024)
     assert np.allclose(tensor[0, :, :, :683], ((255 - SAM1_MEAN) / SAM1_STD)[:, None, None])

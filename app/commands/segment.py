@@ -65,7 +65,7 @@ def _point(text: str) -> tuple[float, float, bool]:
 def _models(args) -> int:
     from app.paths import models_dir_for
     from labeling.segmenters.catalog import execution_provider, find_models, load_segmenter
-    from labeling.segmenters.onnx_sam import CONTRACTS, providers
+    from labeling.segmenters.sam_contract import CONTRACTS, providers
 
     folder = models_dir_for(args.models)
     print(f"models folder: {folder}")

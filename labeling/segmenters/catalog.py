@@ -36,7 +36,7 @@ def models_dir(explicit: str | Path | None = None, default: str | Path | None = 
 def find_models(folder: str | Path | None) -> list[ModelSpec]:
     """SAM pairs in ``folder`` with their contract; lone halves and unknown models carry a ``problem``."""
     from labeling.errors import InputError
-    from labeling.segmenters.onnx_sam import detect_contract, open_session
+    from labeling.segmenters.sam_contract import detect_contract, open_session
 
     if folder is None or not Path(folder).is_dir():
         return []
