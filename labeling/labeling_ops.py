@@ -13,6 +13,7 @@ from labeling.progress import Progress, silent
 from labeling.project import Annotation, Project
 from labeling.segmenters.base import Prompts, Segmenter
 from labeling.segmenters.cache import EmbeddingCache
+from labeling.segmenters.throughput import Throughput
 
 
 def label_frame(project: Project, run: str, frame_index: int, class_name: str, prompts: Prompts,
@@ -50,20 +51,25 @@ def embed_run(project: Project, run: str, segmenter: Segmenter, progress: Progre
               frames: list[int] | None = None) -> tuple[int, int]:
     """Embed every labeling frame of ``run`` (or ``frames``) into the project cache; returns (computed, skipped).
 
-    Frames already cached are skipped, so a cancelled run resumes where it stopped.
+    Frames already cached are skipped, so a cancelled run resumes where it stopped. The progress
+    text gives the frames per minute and the time left.
     """
     loaded = project.run(run)
     indices = frames if frames is not None else [f.index for f in loaded.labeling_frames()]
     cache = EmbeddingCache(project.cache_dir, segmenter, memory_items=1)
+    missing = sum(not cache.has(run, index) for index in indices)
+    rate = Throughput()
     computed = skipped = 0
     for done, index in enumerate(indices):
-        progress(done, len(indices), f"frame {index}")
+        progress(done, len(indices), f"frame {index} {rate.describe(missing - computed)}")
         if cache.has(run, index):
             skipped += 1
             continue
+        rate.start()
         cache.get(run, loaded.load(index))
+        rate.done()
         computed += 1
-    progress(len(indices), len(indices), f"{computed} embedded, {skipped} cached")
+    progress(len(indices), len(indices), f"{computed} embedded, {skipped} cached {rate.describe(0)}")
     return computed, skipped
 
 

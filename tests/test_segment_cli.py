@@ -1,5 +1,7 @@
 """`barnlab models`, `barnlab embed` and `barnlab label` on real projects (TUM fr3 import, demo frames)."""
 
+import re
+
 import cv2
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from labeling.segmenters.builtin import BuiltinSegmenter
 from labeling.segmenters.cache import EmbeddingCache
 from labeling.segmenters.evaluation import box_of, iou
 from labeling.segmenters.model_hash import file_sha256
+from labeling.segmenters.throughput import Throughput
 
 
 @pytest.fixture
@@ -79,6 +82,20 @@ def test_label_reports_user_errors(fr3_project, capsys):
     assert "no segmenter named 'nope'" in capsys.readouterr().err
 
 
+def test_throughput_counts_computed_frames_and_tells_the_time_left():
+    now = [0.0]
+    rate = Throughput(clock=lambda: now[0])
+    assert rate.describe(10) == "" and rate.per_minute is None
+    for seconds in (2.0, 4.0):  # two frames, 3 s each on average
+        rate.start()
+        now[0] += seconds
+        rate.done()
+    assert rate.per_minute == pytest.approx(20.0)
+    assert rate.describe(40) == "20.0 frames/min, about 2 min left"
+    assert rate.describe(5) == "20.0 frames/min, about 15 s left"
+    assert rate.describe(0) == "20.0 frames/min"
+
+
 def test_embed_is_resumable_and_label_uses_the_cache(tmp_path, capsys):
     project, _ = demo_subset_project(tmp_path / "demo", [0, 8, 16], labeled=())
     segmenter = BuiltinSegmenter()
@@ -94,7 +111,9 @@ def test_embed_is_resumable_and_label_uses_the_cache(tmp_path, capsys):
     assert not list(cache.folder.rglob("*.tmp"))
     project.close()
     assert main(["embed", str(tmp_path / "demo"), "--run", "demo"]) == 0
-    assert "2 embedded, 1 already cached" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "2 embedded, 1 already cached" in printed.out
+    assert re.search(r"2 embedded, 1 cached \d+\.\d frames/min", printed.err)  # the progress bar's last line
     assert all(cache.has("demo", i) for i in range(3))
 
     with Project.open(tmp_path / "demo") as project:
