@@ -15,6 +15,7 @@ import numpy as np
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtGui import QUndoStack
 
+from app.embedding_prefetch import EmbeddingPrefetcher
 from app.undo_commands import (AddAnnotationCommand, DeleteAnnotationCommand, FrameStatusCommand,
                                PromptCommand, PropagationCommand, UpdateAnnotationCommand)
 from app.workers import Task, TaskRunner
@@ -27,7 +28,6 @@ from labeling.run import Frame, Run
 from labeling.segmenters.base import Prompts, Proposal, Segmenter
 from labeling.segmenters.cache import EmbeddingCache
 
-PREFETCH_AHEAD = 3  # frames after the current one whose embeddings are computed in the background
 DECODE_AROUND = (-1, 1, 2, 3)  # frames, relative to the current one, decoded in the background for A / D
 FRAME_CACHE = 8  # decoded frames kept (least recently used dropped)
 UNDO_LIMIT = 200
@@ -44,7 +44,7 @@ class LabelEditor(QObject):
     statesChanged = Signal()
     classChanged = Signal()
     segmenterChanged = Signal()
-    embeddingProgress = Signal(int, int)  # frames of the run with a cached embedding, labeling frames
+    embeddingProgress = Signal(int, int, str)  # frames of the run with a cached embedding, labeling frames, time left
     busy = Signal(str, int, int)  # background job text, done, total (0: finished, -1: no progress known yet)
     error = Signal(object)
     message = Signal(str)
@@ -53,7 +53,9 @@ class LabelEditor(QObject):
         super().__init__(parent)
         self.undo_stack = QUndoStack(self)
         self.undo_stack.setUndoLimit(UNDO_LIMIT)
-        self.embedder = TaskRunner(1, self)
+        self.embedder = EmbeddingPrefetcher(self)  # embeds the whole run in the background
+        self.embedder.progress.connect(self.embeddingProgress)
+        self.embedder.failed.connect(self._background_failed)
         self.proposer = TaskRunner(1, self)
         self.jobs = TaskRunner(1, self)
         self.decoder = TaskRunner(1, self)
@@ -76,10 +78,6 @@ class LabelEditor(QObject):
         self.segmenter_name = "builtin"
         self.models_dir: Path | None = None
         self.cache: EmbeddingCache | None = None
-        self._embedded: set[int] = set()
-        self._embedding_jobs: dict[tuple[str, int], Task] = {}  # (run, frame) -> prefetch task
-        self._embed_locks: dict[tuple[str, int], threading.Lock] = {}
-        self._embed_locks_guard = threading.Lock()
         self._frames: OrderedDict[tuple[str, int], Frame] = OrderedDict()  # (run, frame) -> decoded frame
         self._frames_lock = threading.Lock()
         self._generation = 0  # bumped by every prompt change: proposals computed for older prompts are dropped
@@ -108,15 +106,15 @@ class LabelEditor(QObject):
         else:
             self.runChanged.emit()
             self.frameChanged.emit()
-            self.embeddingProgress.emit(0, 0)
+            self.embedder.open(None, None, [])
 
     def set_segmenter(self, segmenter: Segmenter, name: str, models_dir: Path | None) -> None:
-        self.embedder.shutdown()
+        self.embedder.stop()
         self.segmenter, self.segmenter_name, self.models_dir = segmenter, name, models_dir
         self._make_cache()
         self.segmenterChanged.emit()
         if self.run is not None:
-            self._count_embeddings()
+            self.embedder.open(self.cache, self.run, self.order)
             self._prefetch()
         if not self.prompts.is_empty():
             self._request_proposal(self.proposal)
@@ -141,18 +139,12 @@ class LabelEditor(QObject):
         self.order = [f.index for f in self.run.labeling_frames()]
         self.states = frame_states(self.project, name)
         self.index = None
-        self._embedded = set()
-        self._count_embeddings()
+        self.embedder.open(self.cache, self.run, self.order)
         self.runChanged.emit()
         self.statesChanged.emit()
         if self.order:
             start = next((i for i in self.order if self.states[i] == "todo"), self.order[0])
             self.go_to(start)
-
-    def _count_embeddings(self) -> None:
-        if self.cache is not None and self.run is not None:
-            self._embedded = {i for i in self.order if self.cache.has(self.run.name, i)}
-        self.embeddingProgress.emit(len(self._embedded), len(self.order))
 
     # ----- frames --------------------------------------------------------
 
@@ -374,13 +366,13 @@ class LabelEditor(QObject):
             return
         generation, frame, prompts, cache, segmenter = (self._generation, self.frame, self.prompts, self.cache,
                                                         self.segmenter)
-        run_name, embed = self.run.name, self._embed
+        run_name, embed = self.run.name, self.embedder.embed
 
         def job(_progress):
             return segmenter.propose(embed(cache, run_name, frame), prompts, previous)
 
         task = Task(job, "proposal")
-        task.signals.finished.connect(lambda result: self._embedding_done(run_name, frame.index))
+        task.signals.finished.connect(lambda result: self.embedder.embedded(run_name, frame.index))
         task.signals.finished.connect(lambda result: self._proposal_done(generation, result))
         task.signals.failed.connect(self._background_failed)
         self.proposer.clear_queued()
@@ -426,39 +418,9 @@ class LabelEditor(QObject):
                 self.decoder.start(Task(lambda _progress, i=index: self._decoded(run, i), f"decoding frame {index}"))
 
     def _prefetch(self) -> None:
-        if self.cache is None or self.index not in self.order:
-            return
-        self.embedder.clear_queued()
-        position = self.order.index(self.index)
-        run, cache = self.run, self.cache
-        for priority, index in enumerate(self.order[position:position + 1 + PREFETCH_AHEAD]):
-            if index in self._embedded or (run.name, index) in self._embedding_jobs:
-                continue
-            task = Task(lambda _progress, i=index: self._embed(cache, run.name, self._decoded(run, i)),
-                        f"embedding frame {index}")
-            task.signals.finished.connect(lambda _e, r=run.name, i=index: self._embedding_done(r, i))
-            task.signals.failed.connect(lambda exc, r=run.name, i=index: self._embedding_failed(r, i, exc))
-            self._embedding_jobs[(run.name, index)] = task
-            self.embedder.start(task, PREFETCH_AHEAD - priority)
-
-    def _embed(self, cache: EmbeddingCache, run_name: str, frame: Frame):
-        """The frame's embedding; one lock per frame so the prefetcher and a proposal never both compute it."""
-        with self._embed_locks_guard:
-            lock = self._embed_locks.setdefault((run_name, frame.index), threading.Lock())
-        with lock:
-            return cache.get(run_name, frame)
-
-    def _embedding_done(self, run_name: str, index: int) -> None:
-        job = self._embedding_jobs.get((run_name, index))
-        if job is not None and job.done.is_set():
-            del self._embedding_jobs[(run_name, index)]
-        if self.run is not None and self.run.name == run_name and index not in self._embedded:
-            self._embedded.add(index)
-            self.embeddingProgress.emit(len(self._embedded), len(self.order))
-
-    def _embedding_failed(self, run_name: str, index: int, exc: BaseException) -> None:
-        self._embedding_jobs.pop((run_name, index), None)
-        self._background_failed(exc)
+        """Embed the run in the background from the current frame on."""
+        if self.cache is not None and self.index in self.order:
+            self.embedder.follow(self.index, self._decoded)
 
     def _background_failed(self, exc: BaseException) -> None:
         """Report each distinct background error once (prefetching would repeat it for every frame)."""
@@ -510,9 +472,9 @@ class LabelEditor(QObject):
 
     def cancel_background(self) -> None:
         """Cancel all background work and wait for it (used before switching project)."""
-        for runner in (self.jobs, self.proposer, self.embedder, self.decoder):
+        for runner in (self.jobs, self.proposer, self.decoder):
             runner.shutdown()
-        self._embedding_jobs = {}
+        self.embedder.stop()
 
     def shut_down(self) -> None:
         """Stop for good (the window closes): cancel and wait for background work, ignore late results, close."""

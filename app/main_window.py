@@ -255,7 +255,7 @@ class MainWindow(QMainWindow):
         self.choice_label = QLabel()  # which of the segmenter's masks for these prompts is shown
         self.choice_label.hide()
         self.embedding_bar = QProgressBar()
-        self.embedding_bar.setFixedWidth(170)
+        self.embedding_bar.setFixedWidth(330)
         self.embedding_bar.setFormat("Embeddings %v/%m")
         self.embedding_bar.setRange(0, 1)
         self.embedding_bar.hide()
@@ -664,10 +664,11 @@ class MainWindow(QMainWindow):
         counts = e.project.labeled_counts(e.run.name) if e.project and e.run else {}
         self.classes_panel.set_classes(e.classes(), e.class_name, counts)
 
-    def _show_embeddings(self, done: int, total: int) -> None:
+    def _show_embeddings(self, done: int, total: int, rate: str) -> None:
         self.embedding_bar.setVisible(total > 0)
         self.embedding_bar.setMaximum(max(total, 1))
         self.embedding_bar.setValue(done)
+        self.embedding_bar.setFormat(f"Embeddings %v/%m · {rate}" if rate and done < total else "Embeddings %v/%m")
         self.embedding_bar.setToolTip(f"{done} of {total} labeling frames of the run have a cached embedding")
 
     def _show_busy(self, text: str, done: int, total: int) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from pathlib import Path
@@ -194,6 +195,28 @@ def test_frame_stepping_never_stalls_the_event_loop(qtbot, demo):
     qtbot.waitUntil(lambda: window.embedding_bar.value() == len(cached), timeout=5000)  # the bar follows its signal
     assert window.embedding_bar.maximum() == len(DEMO_FRAMES)
     assert len(segmenter.embedded) == len(set(segmenter.embedded))  # no frame embedded twice
+    window.close()
+
+
+def test_the_whole_run_is_embedded_in_the_background_from_the_frame_shown(qtbot, demo):
+    """Every labeling frame gets embedded, those from the current frame on first; the bar tells the time left."""
+    segmenter = DiscSegmenterDouble(embed_seconds=0.15)
+    window = make_window(qtbot, double_loader(segmenter))
+    formats = []
+    window.editor.embeddingProgress.connect(lambda *_: formats.append(window.embedding_bar.format()))
+    window.open_project(demo)
+    editor = window.editor
+    qtbot.waitUntil(lambda: len(segmenter.embedded) >= 1, timeout=5000)
+    before = len(segmenter.embedded)
+    editor.go_to(editor.order[3])
+    qtbot.waitUntil(lambda: not editor.embedder.busy(), timeout=10000)
+    embedded = segmenter.embedded
+    assert sorted(embedded) == editor.order  # all of them, none twice
+    after = embedded[before:]  # perhaps one frame that was being embedded, then from the frame shown on
+    start = after.index(editor.order[3])
+    assert start <= 1 and after[start:start + 3] == editor.order[3:]
+    assert any(re.search(r"Embeddings %v/%m · \d+\.\d frames/min, about \d+ s left", f) for f in formats)
+    assert window.embedding_bar.value() == 6 and window.embedding_bar.format() == "Embeddings %v/%m"
     window.close()
 
 
