@@ -92,16 +92,19 @@ def frames(folder: Path) -> list[dict]:
 
 
 def reference(python: Path, models_dir: Path, cases: dict, cache: Path) -> dict:
-    """The reference predictions, reused from the cache while the cases are the same."""
-    text = json.dumps(cases, sort_keys=True)
-    out = cache / f"reference-{hashlib.sha256(text.encode()).hexdigest()[:12]}.npz"
-    if not out.is_file():
-        cases_path = cache / "cases.json"
-        cases_path.write_text(text)
-        subprocess.run([str(python), str(Path(__file__).with_name("sam_reference.py")), "predict",
-                        str(models_dir), str(cases_path), str(out)], check=True)
-    with np.load(out) as data:
-        return {k: data[k] for k in data.files}
+    """The reference predictions, per model, reused from the cache while its cases are the same."""
+    results = {}
+    for name in cases["models"]:
+        text = json.dumps({**cases, "models": [name]}, sort_keys=True)
+        out = cache / f"reference-{name}-{hashlib.sha256(text.encode()).hexdigest()[:12]}.npz"
+        if not out.is_file():
+            cases_path = cache / "cases.json"
+            cases_path.write_text(text)
+            subprocess.run([str(python), str(Path(__file__).with_name("sam_reference.py")), "predict",
+                            str(models_dir), str(cases_path), str(out)], check=True)
+        with np.load(out) as data:
+            results.update({k: data[k] for k in data.files})
+    return results
 
 
 def reference_masks(ref: dict, key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -167,8 +170,8 @@ def main() -> int:
     cache.mkdir(parents=True, exist_ok=True)
     python = bench_venv(cache)
     models_dir = cache / "models"
-    subprocess.run([str(python), str(Path(__file__).with_name("sam_reference.py")), "build", str(models_dir)],
-                   check=True)
+    subprocess.run([str(python), str(Path(__file__).with_name("sam_reference.py")), "build", str(models_dir),
+                    *args.models_only], check=True)
     cases = {"models": args.models_only, "frames": frames(cache / "frames"), "prompts": [], "refine": {}}
     per_frame = {f["name"]: prompts_for(*f["size"]) for f in cases["frames"]}
     # prompts scale with the frame, so each frame's go under its own name

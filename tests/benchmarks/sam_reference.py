@@ -1,7 +1,7 @@
 """The torch side of ``sam_exports.py``: runs only in the benchmark's own venv (torch, samexporter 0.5.0,
 segment-anything 1.0, sam2 1.1.0), never in barnlab's.
 
-``build DIR``: random-weight checkpoints (seeded) and their samexporter exports, ``DIR/NAME.encoder.onnx``
+``build DIR [NAME ...]``: random-weight checkpoints (seeded) and their samexporter exports, ``DIR/NAME.encoder.onnx``
 + ``DIR/NAME.decoder.onnx`` + ``DIR/NAME.pt``; models already there are kept.
 ``predict DIR CASES.json OUT.npz``: Meta's predictors (``SamPredictor``, ``SAM2ImagePredictor``) on the
 same weights, for every model, frame and prompt in CASES.json, with one refinement step each.
@@ -69,9 +69,10 @@ def _checkpoint(name: str, folder: Path) -> Path:
     return path
 
 
-def build(folder: Path) -> None:
+def build(folder: Path, names: list[str]) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    for name, (family, model_type, flags) in MODELS.items():
+    for name in names:
+        family, model_type, flags = MODELS[name]
         encoder, decoder = folder / f"{name}.encoder.onnx", folder / f"{name}.decoder.onnx"
         if encoder.is_file() and decoder.is_file():
             continue
@@ -136,6 +137,6 @@ def predict(folder: Path, cases_path: Path, out: Path) -> None:
 
 if __name__ == "__main__":
     if sys.argv[1] == "build":
-        build(Path(sys.argv[2]))
+        build(Path(sys.argv[2]), sys.argv[3:] or list(MODELS))
     else:
         predict(Path(sys.argv[2]), Path(sys.argv[3]), Path(sys.argv[4]))
