@@ -49,6 +49,17 @@ class OnnxSamSegmenter:
     # ----- propose -------------------------------------------------------
 
     def propose(self, embedding: Embedding, prompts: Prompts, previous: Proposal | None = None) -> Proposal:
+        low_res, scores = self.predictions(embedding, prompts, previous)
+        ranked = sorted(range(len(scores)), key=lambda k: -scores[k])  # best predicted IoU first (stable)
+        choice = prompts.choice % len(ranked)
+        best = ranked[choice]
+        logits = full_size_logits(low_res[best], embedding.image_size, self.contract)
+        return Proposal(logits > 0.0, float(np.clip(scores[best], 0.0, 1.0)), low_res[best], len(ranked), choice)
+
+    def predictions(self, embedding: Embedding, prompts: Prompts,
+                    previous: Proposal | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The masks offered for ``prompts``, in the decoder's order: low-res logits [K, 256, 256] and the
+        decoder's predicted IoUs [K] as they are (``propose`` ranks them and clips the score to [0, 1])."""
         h, w = embedding.image_size
         pad = not self.pads_inside and (self.contract == "sam2" or prompts.box is None)
         coords, labels = prompt_arrays(prompts, (h, w), self.contract, pad)
@@ -63,12 +74,7 @@ class OnnxSamSegmenter:
                 for i in self._decoder.get_inputs()}
         names = [o.name for o in self._decoder.get_outputs()]
         out = dict(zip(names, self._decoder.run(None, feed)))
-        low_res = np.asarray(out["low_res_masks" if "low_res_masks" in out else "masks"])[0]
-        scores = np.asarray(out["iou_predictions"]).reshape(-1)
+        low_res = np.asarray(out["low_res_masks" if "low_res_masks" in out else "masks"], np.float32)[0]
+        scores = np.asarray(out["iou_predictions"], np.float32).reshape(-1)
         offered = offered_masks(self.contract, len(scores))
-        ranked = sorted(offered, key=lambda k: -scores[k])  # best predicted IoU first (stable on ties)
-        choice = prompts.choice % len(ranked)
-        best = ranked[choice]
-        low = low_res[best].astype(np.float32)
-        logits = full_size_logits(low, (h, w), self.contract)
-        return Proposal(logits > 0.0, float(np.clip(scores[best], 0.0, 1.0)), low, len(ranked), choice)
+        return low_res[offered], scores[offered]

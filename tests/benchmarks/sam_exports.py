@@ -114,22 +114,27 @@ def reference_masks(ref: dict, key: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def compare(segmenter, embedding, prompts: Prompts, ref_masks, ref_scores, previous=None):
-    """Worst mask IoU and score difference over the offered masks, matched by rank; barnlab's best proposal."""
+    """Worst mask IoU and predicted-IoU difference over the offered masks, matched by rank; barnlab's best
+    proposal. Scores are compared as the decoder predicts them (random weights put many below 0, which
+    ``Proposal.score`` would clip)."""
     order = np.argsort(-ref_scores, kind="stable")
     ours = [segmenter.propose(embedding, Prompts(prompts.positive, prompts.negative, prompts.box, k), previous)
             for k in range(len(order))]
     assert ours[0].choices == len(order), f"{segmenter.name} offers {ours[0].choices} masks, Meta {len(order)}"
+    scores = np.sort(segmenter.predictions(embedding, prompts, previous)[1])[::-1]
     ious = [iou(p.mask, ref_masks[k]) if (p.mask.any() or ref_masks[k].any()) else 1.0 for p, k in zip(ours, order)]
-    diffs = [abs(p.score - float(np.clip(ref_scores[k], 0, 1))) for p, k in zip(ours, order)]
-    return min(ious), max(diffs), ours[0]
+    return min(ious), float(np.abs(scores - ref_scores[order]).max()), ours[0]
 
 
-def float16_shift(segmenter, embedding, prompts: Prompts) -> float:
-    """Largest change in the best mask's low-res logits when the embedding is stored as float16."""
-    half = type(embedding)(embedding.model, embedding.image_size,
-                           {k: v.astype(np.float16).astype(np.float32) for k, v in embedding.arrays.items()})
-    a, b = segmenter.propose(embedding, prompts), segmenter.propose(half, prompts)
-    return float(np.abs(a.low_res_logits - b.low_res_logits).max())
+def float16_shifts(segmenter, embedding, prompts: Prompts) -> dict[str, float]:
+    """Per embedding array: the largest change in the best mask's low-res logits when it is stored as float16."""
+    base = segmenter.propose(embedding, prompts).low_res_logits
+    shifts = {}
+    for name, array in embedding.arrays.items():
+        half = type(embedding)(embedding.model, embedding.image_size,
+                               {**embedding.arrays, name: array.astype(np.float16).astype(np.float32)})
+        shifts[name] = float(np.abs(segmenter.propose(half, prompts).low_res_logits - base).max())
+    return shifts
 
 
 def opencv_input(color: np.ndarray, contract: str) -> np.ndarray:
@@ -200,21 +205,23 @@ def main() -> int:
                 ok = min(worst_iou, r_iou) >= IOU_TARGET and max(worst_score, r_score) <= SCORE_TARGET
                 failures += not ok
                 rows.append((name, f["name"], prompt["name"], worst_iou, worst_score, r_iou, r_score, ok))
-                shifts.setdefault(name, []).append(float16_shift(segmenter, embedding, to_prompts(prompt)))
+                for array, shift in float16_shifts(segmenter, embedding, to_prompts(prompt)).items():
+                    shifts.setdefault(name, {}).setdefault(array, []).append(shift)
     print(f"\n{'model':22} {'frame':18} {'prompt':10} {'IoU':>7} {'|dscore|':>9} {'refined IoU':>12} "
           f"{'|dscore|':>9}  ok")
     for name, frame, prompt, a, b, c, d, ok in rows:
         print(f"{name:22} {frame:18} {prompt:10} {a:7.4f} {b:9.2e} {c:12.4f} {d:9.2e}  {'yes' if ok else 'NO'}")
-    print(f"\n{'model':22} {'encoder s/frame':>16} {'float16 |dlogit|':>17} "
-          f"{'OpenCV resize: embedding / |dlogit|, 640x480':>46} {'1280x720':>20}")
+    print(f"\n{'model':22} {'encoder s/frame':>16} {'OpenCV resize: embedding / |dlogit|, 640x480':>46} "
+          f"{'1280x720':>20}   float16 max |dlogit| per array")
     for name in args.models_only:
         segmenter = load_segmenter(name, models_dir)
         resize = []
         for f in cases["frames"][1:3]:  # 640x480, 1280x720
             color = cv2.cvtColor(cv2.imread(f["path"]), cv2.COLOR_BGR2RGB)
             resize.append(opencv_resize_shift(segmenter, color, to_prompts(per_frame[f["name"]][0][0])))
-        print(f"{name:22} {np.median(costs[name]):16.2f} {max(shifts[name]):17.2e} "
-              f"{resize[0][0]:37.2e} / {resize[0][1]:.2e} {resize[1][0]:11.2e} / {resize[1][1]:.2e}")
+        half = ", ".join(f"{array} {max(values):.1e}" for array, values in shifts[name].items())
+        print(f"{name:22} {np.median(costs[name]):16.2f} {resize[0][0]:37.2e} / {resize[0][1]:.2e} "
+              f"{resize[1][0]:11.2e} / {resize[1][1]:.2e}   {half}")
     print(f"\n{len(rows) - failures}/{len(rows)} cases within IoU >= {IOU_TARGET} and |dscore| <= {SCORE_TARGET}")
     return 1 if failures else 0
 

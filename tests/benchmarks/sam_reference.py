@@ -122,7 +122,7 @@ def predict(folder: Path, cases_path: Path, out: Path) -> None:
             predictor = _predictor(name, folder)
             for frame in cases["frames"]:
                 predictor.set_image(cv2.cvtColor(cv2.imread(frame["path"]), cv2.COLOR_BGR2RGB))
-                for prompt in cases["prompts"]:
+                for prompt in (p for p in cases["prompts"] if p["name"].startswith(frame["name"] + ":")):
                     key = f"{name}|{frame['name']}|{prompt['name']}"
                     masks, scores, low = _predict(predictor, prompt)
                     best = int(np.argmax(scores))
