@@ -32,11 +32,12 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
 from labeling.run import Frame  # noqa: E402
-from labeling.segmenters.base import Prompts  # noqa: E402
+from labeling.segmenters.base import Embedding, Prompts  # noqa: E402
 from labeling.segmenters.catalog import load_segmenter  # noqa: E402
 from labeling.segmenters.evaluation import iou  # noqa: E402
-from labeling.segmenters.sam_contract import IMAGENET_MEAN, IMAGENET_STD, SAM1_MEAN, SAM1_STD  # noqa: E402
-from labeling.segmenters.sam_transforms import resized_size  # noqa: E402
+from labeling.segmenters.sam_contract import (IMAGENET_MEAN, IMAGENET_STD, SAM1_MEAN, SAM1_STD,  # noqa: E402
+                                               SAM2_FEATURES)
+from labeling.segmenters.sam_transforms import encoder_input, resized_size  # noqa: E402
 
 PINS = ["samexporter[runtime-cpu]==0.5.0", "segment-anything==1.0", "sam2==1.1.0", "torch==2.10.0",
         "torchvision==0.25.0"]
@@ -126,13 +127,23 @@ def compare(segmenter, embedding, prompts: Prompts, ref_masks, ref_scores, previ
     return min(ious), float(np.abs(scores - ref_scores[order]).max()), ours[0]
 
 
-def float16_shifts(segmenter, embedding, prompts: Prompts) -> dict[str, float]:
-    """Per embedding array: the largest change in the best mask's low-res logits when it is stored as float16."""
+def encode(segmenter, tensor: np.ndarray, image_size: tuple[int, int]) -> Embedding:
+    """The float32 embedding the segmenter's encoder computes from ``tensor``."""
+    encoder = segmenter._encoder
+    names = [o.name for o in encoder.get_outputs()]
+    outputs = dict(zip(names, encoder.run(None, {encoder.get_inputs()[0].name: tensor})))
+    keep = ("image_embeddings",) if segmenter.contract.startswith("sam1") else SAM2_FEATURES
+    return Embedding(segmenter.name, image_size, {k: np.asarray(outputs[k], np.float32) for k in keep})
+
+
+def float16_shifts(segmenter, embedding: Embedding, prompts: Prompts) -> dict[str, float]:
+    """Per array of a float32 embedding: the largest change in the best mask's low-res logits when it is
+    stored as float16."""
     base = segmenter.propose(embedding, prompts).low_res_logits
     shifts = {}
     for name, array in embedding.arrays.items():
-        half = type(embedding)(embedding.model, embedding.image_size,
-                               {**embedding.arrays, name: array.astype(np.float16).astype(np.float32)})
+        half = Embedding(embedding.model, embedding.image_size,
+                         {**embedding.arrays, name: array.astype(np.float16).astype(np.float32)})
         shifts[name] = float(np.abs(segmenter.propose(half, prompts).low_res_logits - base).max())
     return shifts
 
@@ -152,14 +163,10 @@ def opencv_input(color: np.ndarray, contract: str) -> np.ndarray:
     return np.ascontiguousarray(padded.transpose(2, 0, 1)[None])
 
 
-def opencv_resize_shift(segmenter, color: np.ndarray, prompts: Prompts) -> tuple[float, float]:
-    """How far OpenCV's resize moves the embedding (largest change relative to its largest value) and
-    the best mask's low-res logits (largest absolute change)."""
-    ours = segmenter.embed(Frame(0, 0.0, color, None))
-    encoder = segmenter._encoder
-    names = [o.name for o in encoder.get_outputs()]
-    outputs = dict(zip(names, encoder.run(None, {encoder.get_inputs()[0].name: opencv_input(color, segmenter.contract)})))
-    theirs = type(ours)(ours.model, ours.image_size, {k: outputs[k] for k in ours.arrays})
+def opencv_resize_shift(segmenter, ours: Embedding, color: np.ndarray, prompts: Prompts) -> tuple[float, float]:
+    """How far OpenCV's resize moves the embedding ``ours`` (largest change relative to its largest value)
+    and the best mask's low-res logits (largest absolute change)."""
+    theirs = encode(segmenter, opencv_input(color, segmenter.contract), color.shape[:2])
     relative = max(float(np.abs(ours.arrays[k] - theirs.arrays[k]).max() / np.abs(ours.arrays[k]).max())
                    for k in ours.arrays)
     a, b = segmenter.propose(ours, prompts), segmenter.propose(theirs, prompts)
@@ -186,7 +193,7 @@ def main() -> int:
         cases["refine"].update({f"{f['name']}:{k}": v for k, v in refine.items()})
     ref = reference(python, models_dir, cases, cache)
 
-    rows, failures, costs, shifts = [], 0, {}, {}
+    rows, failures, costs = [], 0, {}
     for name in args.models_only:
         segmenter = load_segmenter(name, models_dir)
         for f in cases["frames"]:
@@ -205,8 +212,6 @@ def main() -> int:
                 ok = min(worst_iou, r_iou) >= IOU_TARGET and max(worst_score, r_score) <= SCORE_TARGET
                 failures += not ok
                 rows.append((name, f["name"], prompt["name"], worst_iou, worst_score, r_iou, r_score, ok))
-                for array, shift in float16_shifts(segmenter, embedding, to_prompts(prompt)).items():
-                    shifts.setdefault(name, {}).setdefault(array, []).append(shift)
     print(f"\n{'model':22} {'frame':18} {'prompt':10} {'IoU':>7} {'|dscore|':>9} {'refined IoU':>12} "
           f"{'|dscore|':>9}  ok")
     for name, frame, prompt, a, b, c, d, ok in rows:
@@ -215,11 +220,16 @@ def main() -> int:
           f"{'1280x720':>20}   float16 max |dlogit| per array")
     for name in args.models_only:
         segmenter = load_segmenter(name, models_dir)
-        resize = []
+        resize, shifts = [], {}
         for f in cases["frames"][1:3]:  # 640x480, 1280x720
             color = cv2.cvtColor(cv2.imread(f["path"]), cv2.COLOR_BGR2RGB)
-            resize.append(opencv_resize_shift(segmenter, color, to_prompts(per_frame[f["name"]][0][0])))
-        half = ", ".join(f"{array} {max(values):.1e}" for array, values in shifts[name].items())
+            ours = encode(segmenter, encoder_input(color, segmenter.contract), color.shape[:2])
+            box, _, box_click = (to_prompts(p) for p in per_frame[f["name"]][0])
+            resize.append(opencv_resize_shift(segmenter, ours, color, box))
+            for prompts in (box, box_click):
+                for array, shift in float16_shifts(segmenter, ours, prompts).items():
+                    shifts[array] = max(shifts.get(array, 0.0), shift)
+        half = ", ".join(f"{array} {shift:.1e}" for array, shift in shifts.items())
         print(f"{name:22} {np.median(costs[name]):16.2f} {resize[0][0]:37.2e} / {resize[0][1]:.2e} "
               f"{resize[1][0]:11.2e} / {resize[1][1]:.2e}   {half}")
     print(f"\n{len(rows) - failures}/{len(rows)} cases within IoU >= {IOU_TARGET} and |dscore| <= {SCORE_TARGET}")

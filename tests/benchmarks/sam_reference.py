@@ -26,6 +26,15 @@ MODELS = {
 }
 
 
+# samexporter 0.5.0 runs MobileSAM's encoder once in training mode before the export, which moves
+# TinyViT's BatchNorm statistics towards its random dummy input: the file then differs from the
+# checkpoint (embedding off by more than its own largest value on random weights). Its export with
+# the model in eval mode, so that Meta's predictor on the checkpoint is the reference for barnlab:
+EVAL_MOBILE_ENCODER = (
+    "from samexporter import export_encoder as e; setup = e.setup_model; e.setup_model = lambda: setup().eval(); "
+    "a = e.parser.parse_args(); e.run_export(a.model_type, a.checkpoint, a.output, a.use_preprocess, a.opset)")
+
+
 def _sam1_model(model_type: str, checkpoint: Path | None):
     import torch
     from samexporter.mobile_encoder.setup_mobile_sam import setup_model
@@ -79,13 +88,14 @@ def build(folder: Path, names: list[str]) -> None:
         checkpoint = str(_checkpoint(name, folder))
         print(f"exporting {name} ...", flush=True)
         if family == "sam1":
-            commands = [["samexporter.export_encoder", "--model-type", model_type, *flags, "--output", str(encoder)],
-                        ["samexporter.export_decoder", "--model-type", model_type, "--output", str(decoder)]]
+            encoder_run = ["-c", EVAL_MOBILE_ENCODER] if model_type == "mobile" else ["-m", "samexporter.export_encoder"]
+            commands = [[*encoder_run, "--model-type", model_type, *flags, "--output", str(encoder)],
+                        ["-m", "samexporter.export_decoder", "--model-type", model_type, "--output", str(decoder)]]
         else:
-            commands = [["samexporter.export_sam2", "--model_type", model_type, "--output_encoder", str(encoder),
+            commands = [["-m", "samexporter.export_sam2", "--model_type", model_type, "--output_encoder", str(encoder),
                          "--output_decoder", str(decoder)]]
-        for module, *args in commands:
-            subprocess.run([sys.executable, "-m", module, "--checkpoint", checkpoint, *args], check=True,
+        for command in commands:
+            subprocess.run([sys.executable, *command, "--checkpoint", checkpoint], check=True,
                            stdout=subprocess.DEVNULL)
 
 
