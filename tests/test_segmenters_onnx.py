@@ -217,17 +217,29 @@ def test_encoder_preprocessing_through_the_doubles(models, size):
     rgb = np.array([200.0, 100.0, 50.0], np.float32)
     by_contract = {c: _segmenter(models, c).embed(_frame(h, w)).arrays for c in CONTRACTS}
     # inside-encoder preprocessing: raw 0-255 RGB, resized (the mean of a flat image is unchanged)
-    assert np.allclose(by_contract["sam1-preprocess"]["image_embeddings"], rgb.mean(), rtol=1e-4)
+    assert np.allclose(by_contract["sam1-preprocess"]["image_embeddings"], rgb.mean(), rtol=1e-3)  # kept as float16
     # plain SAM 1: normalised, then zero-padded bottom/right: the pad adds zeros to the mean
     scale = 1024 / max(h, w)
     valid = int(h * scale + 0.5) * int(w * scale + 0.5) / 1024 ** 2
     expected = ((rgb - SAM1_MEAN) / SAM1_STD).mean() * valid
-    assert np.allclose(by_contract["sam1"]["image_embeddings"], expected, rtol=1e-4)
+    assert np.allclose(by_contract["sam1"]["image_embeddings"], expected, rtol=1e-3)
     # SAM 2: stretched to 1024x1024, /255, ImageNet mean/std, no padding
     expected = ((rgb / 255 - IMAGENET_MEAN) / IMAGENET_STD).mean()
     for name in ("high_res_feats_0", "high_res_feats_1", "image_embed"):
         assert np.allclose(by_contract["sam2"][name], expected, rtol=1e-4)
     assert by_contract["sam2"]["high_res_feats_0"].shape == (1, 32, 256, 256)
+
+
+def test_embeddings_are_cached_compactly_and_fed_to_the_decoder_as_float32(models, tmp_path):
+    segmenter = _segmenter(models, "sam1")
+    spy = segmenter._decoder = FeedSpy(segmenter._decoder)
+    cache = EmbeddingCache(tmp_path, segmenter)
+    cache.get("run", _frame(480, 640))
+    stored = EmbeddingCache(tmp_path, segmenter).get("run", _frame(480, 640))  # read back from disk
+    assert {k: v.dtype for k, v in stored.arrays.items()} == {"image_embeddings": np.float16}
+    assert cache.path("run", 0).stat().st_size < 256 * 64 * 64 * 2 + 4096  # 2 MiB a frame, not 4
+    proposal = segmenter.propose(stored, Prompts(positive=((320.0, 240.0),)))
+    assert spy.feeds[-1]["image_embeddings"].dtype == np.float32 and proposal.mask[240, 320]
 
 
 def test_plain_encoder_input_pads_with_zeros_after_normalising():
