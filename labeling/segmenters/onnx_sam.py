@@ -47,8 +47,8 @@ class OnnxSamSegmenter:
         names = [o.name for o in self._encoder.get_outputs()]
         outputs = dict(zip(names, self._encoder.run(None, feed)))
         keep = ("image_embeddings",) if self.contract.startswith("sam1") else SAM2_FEATURES
-        return Embedding(self.name, (h, w), {k: np.asarray(outputs[k], np.float16 if k in FLOAT16_ARRAYS else np.float32)
-                                             for k in keep})
+        dtypes = {k: np.float16 if k in FLOAT16_ARRAYS else np.float32 for k in keep}
+        return Embedding(self.name, (h, w), {k: np.asarray(outputs[k], dtypes[k]) for k in keep})
 
     # ----- propose -------------------------------------------------------
 

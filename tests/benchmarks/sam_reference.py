@@ -88,7 +88,8 @@ def build(folder: Path, names: list[str]) -> None:
         checkpoint = str(_checkpoint(name, folder))
         print(f"exporting {name} ...", flush=True)
         if family == "sam1":
-            encoder_run = ["-c", EVAL_MOBILE_ENCODER] if model_type == "mobile" else ["-m", "samexporter.export_encoder"]
+            encoder_run = (["-c", EVAL_MOBILE_ENCODER] if model_type == "mobile"
+                           else ["-m", "samexporter.export_encoder"])
             commands = [[*encoder_run, "--model-type", model_type, *flags, "--output", str(encoder)],
                         ["-m", "samexporter.export_decoder", "--model-type", model_type, "--output", str(decoder)]]
         else:
