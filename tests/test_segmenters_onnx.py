@@ -226,20 +226,21 @@ def test_encoder_preprocessing_through_the_doubles(models, size):
     # SAM 2: stretched to 1024x1024, /255, ImageNet mean/std, no padding
     expected = ((rgb / 255 - IMAGENET_MEAN) / IMAGENET_STD).mean()
     for name in ("high_res_feats_0", "high_res_feats_1", "image_embed"):
-        assert np.allclose(by_contract["sam2"][name], expected, rtol=1e-4)
+        assert np.allclose(by_contract["sam2"][name], expected, rtol=1e-3)
     assert by_contract["sam2"]["high_res_feats_0"].shape == (1, 32, 256, 256)
 
 
-def test_embeddings_are_cached_compactly_and_fed_to_the_decoder_as_float32(models, tmp_path):
-    segmenter = _segmenter(models, "sam1")
+@pytest.mark.parametrize("contract, mib", (("sam1", 2), ("sam2", 8)))  # float32: 4 and 16 MiB
+def test_embeddings_are_cached_compactly_and_fed_to_the_decoder_as_float32(models, tmp_path, contract, mib):
+    segmenter = _segmenter(models, contract)
     spy = segmenter._decoder = FeedSpy(segmenter._decoder)
     cache = EmbeddingCache(tmp_path, segmenter)
     cache.get("run", _frame(480, 640))
     stored = EmbeddingCache(tmp_path, segmenter).get("run", _frame(480, 640))  # read back from disk
-    assert {k: v.dtype for k, v in stored.arrays.items()} == {"image_embeddings": np.float16}
-    assert cache.path("run", 0).stat().st_size < 256 * 64 * 64 * 2 + 4096  # 2 MiB a frame, not 4
+    assert {v.dtype for v in stored.arrays.values()} == {np.dtype(np.float16)}
+    assert mib * 2 ** 20 < cache.path("run", 0).stat().st_size < mib * 2 ** 20 + 4096
     proposal = segmenter.propose(stored, Prompts(positive=((320.0, 240.0),)))
-    assert spy.feeds[-1]["image_embeddings"].dtype == np.float32 and proposal.mask[240, 320]
+    assert {spy.feeds[-1][k].dtype for k in stored.arrays} == {np.dtype(np.float32)} and proposal.mask[240, 320]
 
 
 def test_plain_encoder_input_pads_with_zeros_after_normalising():

@@ -14,9 +14,9 @@ from labeling.segmenters.sam_contract import (LOW_RES, ONNX_TYPES, SAM2_FEATURES
 from labeling.segmenters.sam_transforms import encoder_input, full_size_logits, prompt_arrays
 
 PREPROCESSING = "meta-resize-1"  # bump when ``sam_transforms.encoder_input`` changes what the encoder sees
-# Embedding arrays kept (in memory and in the cache) as float16, half the disk: for each,
-# tests/benchmarks/sam_exports.py measured the masks' low-res logits to move by less than 1e-3.
-FLOAT16_ARRAYS = {"image_embeddings"}
+# Embeddings are kept (in memory and in the cache) as float16, half the disk: for each array of each
+# contract, tests/benchmarks/sam_exports.py measured the masks' low-res logits to move by less than 1e-3.
+STORED_DTYPE = np.float16
 
 
 class OnnxSamSegmenter:
@@ -47,8 +47,7 @@ class OnnxSamSegmenter:
         names = [o.name for o in self._encoder.get_outputs()]
         outputs = dict(zip(names, self._encoder.run(None, feed)))
         keep = ("image_embeddings",) if self.contract.startswith("sam1") else SAM2_FEATURES
-        dtypes = {k: np.float16 if k in FLOAT16_ARRAYS else np.float32 for k in keep}
-        return Embedding(self.name, (h, w), {k: np.asarray(outputs[k], dtypes[k]) for k in keep})
+        return Embedding(self.name, (h, w), {k: np.asarray(outputs[k], STORED_DTYPE) for k in keep})
 
     # ----- propose -------------------------------------------------------
 
