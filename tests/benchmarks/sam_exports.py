@@ -1,6 +1,6 @@
 """barnlab's SAM ONNX segmenter against Meta's torch predictors, on models the real exporter writes.
 
-    .venv/bin/python tests/benchmarks/sam_exports.py                 # every model (about 40 minutes on 2 cores)
+    .venv/bin/python tests/benchmarks/sam_exports.py                 # every model (first run: 1-1.5 h on 2 cores)
     .venv/bin/python tests/benchmarks/sam_exports.py --models-only mobile_sam sam2_hiera_tiny
 
 Builds (once, into ``--cache``, default ``~/.cache/barnlab/sam-bench``) a venv of its own with torch,
