@@ -30,3 +30,42 @@ class ProgressBar:
         if finished:
             self.stream.write("\n")
         self.stream.flush()
+
+
+class RunsProgress:
+    """One status line for many runs at once: runs finished of the total, then each running run's frames."""
+
+    def __init__(self, label: str, stream=None):
+        self.label = label
+        self.stream = stream or sys.stderr
+        self.finished, self.total = 0, 0
+        self.running: dict[str, tuple[int, int]] = {}
+        self._last = 0.0
+
+    def overall(self, done: int, total: int, text: str = "") -> None:
+        """``labeling.progress.Progress`` over runs; a finished run leaves the line."""
+        self.finished, self.total = done, total
+        self.running.pop(text.split(" ")[0], None)
+        self._draw(force=True)
+
+    def run(self, run: str, done: int, total: int, text: str = "") -> None:
+        """Progress of one run (``reconstruction.batch.RunProgress``)."""
+        if done >= total:
+            self.running.pop(run, None)
+        else:
+            self.running[run] = (done, total)
+        self._draw()
+
+    def end(self) -> None:
+        """Finish the status line."""
+        self.stream.write("\n")
+        self.stream.flush()
+
+    def _draw(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last < 0.1:
+            return
+        self._last = now
+        runs = " ".join(f"{name} {d}/{t}" for name, (d, t) in sorted(self.running.items()))
+        self.stream.write(f"\r{self.label} {self.finished}/{self.total} runs | {runs}"[:120].ljust(80))
+        self.stream.flush()

@@ -36,11 +36,11 @@ datas = ([(str(root / "assets" / name), "assets") for name in ("barnlab.png", "b
          + collect_data_files("open3d", subdir="resources") + copy_metadata("barnlab"))
 # Never used by barnlab: Open3D-ML (TensorFlow/PyTorch ops), Open3D's Plotly viewer (rthook_open3d.py
 # stands in for it) with Plotly, Dash, pandas and SciPy behind it, all of VTK (pyvista's type-checking
-# import of `vtk`), notebooks, test tools.
+# import of `vtk`), notebooks, test tools, and Ray (the cluster extra of a development install).
 excludes = ["open3d.ml.tf", "open3d.ml.torch", "open3d._ml3d", "open3d.visualization.tensorboard_plugin",
             "open3d.visualization.draw_plotly", "plotly", "dash", "pandas", "scipy", "vtk", "vtkmodules.all",
             "torch", "tensorflow", "tkinter", "IPython", "ipywidgets", "jupyter_core", "notebook", "trame",
-            "trame_vtk", "pytest", "_pytest", "hypothesis", "evo", "onnx"]
+            "trame_vtk", "pytest", "_pytest", "hypothesis", "evo", "onnx", "ray"]
 
 a = Analysis([str(root / "packaging" / "entry.py")], pathex=[str(root)], datas=datas, hiddenimports=hidden,
              excludes=excludes, runtime_hooks=[str(root / "packaging" / "rthook_open3d.py")], noarchive=False)

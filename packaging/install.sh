@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs barnlab from this checkout on a Debian/Ubuntu machine:
 # the system libraries Qt, VTK and Open3D need (when run as root or with sudo),
-# a virtual environment in .venv, and the package with its test extras.
+# a virtual environment in .venv, and the package with its test, build and cluster (Ray) extras.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,5 +23,5 @@ fi
 PYTHON=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[test,build]"
+.venv/bin/python -m pip install -q -e ".[test,build,cluster]"
 echo "barnlab installed in $(pwd)/.venv ($(.venv/bin/barnlab --version))"

@@ -51,7 +51,8 @@ def _tracker_options(options: dict) -> tuple:
     """(TrackerConfig, mask_source, classes, missing, model_file, frames) of a reconstruct/volume task."""
     from reconstruction.tracker import TrackerConfig
 
-    config = TrackerConfig(**options.get("config", {}))
+    fields = {k: tuple(v) if isinstance(v, list) else v for k, v in options.get("config", {}).items()}
+    config = TrackerConfig(**fields)
     return (config, options.get("mask_source", "annotations"), tuple(options.get("classes", ("cow",))),
             options.get("missing", "skip"), options.get("model_file"), options.get("frames", "all"))
 
@@ -155,7 +156,10 @@ def _prelabel(project, run: str, options: dict, progress: Progress) -> str:
 
     if not options.get("model_file"):
         raise BarnlabError("batch prelabel needs --model-file (a semantic ONNX model)")
-    done = prelabel(project, run, options["model_file"], options.get("frames"), progress,
+    frames = options.get("frames")  # None: the labeling frames; "all": every frame
+    if frames == "all":
+        frames = list(range(len(project.run(run).frames)))
+    done = prelabel(project, run, options["model_file"], frames, progress,
                     bool(options.get("overwrite")))
     with atomic_file(prelabel_marker(project, run, options)) as temporary:
         temporary.write_text(json.dumps({"stored": done.stored, "replaced": done.replaced}))

@@ -19,6 +19,9 @@ from app.cli import COMMAND_MODULES
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGING = ROOT / "packaging"
+# Optional extras the desktop build leaves out on purpose: Ray (`barnlab batch --engine ray`, the cluster
+# extra of a development install; the desktop program runs batches on its local process pool).
+OPTIONAL_IMPORTS = {"ray"}
 
 
 def _spec_analysis() -> dict:
@@ -72,7 +75,7 @@ def test_build_leaves_out_nothing_barnlab_imports(analysis):
                     imported |= {alias.name for alias in node.names}
                 elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
                     imported.add(node.module)
-    excluded = set(analysis["excludes"])
+    excluded = set(analysis["excludes"]) - OPTIONAL_IMPORTS
     clashes = {name for name in imported if any(name == x or name.startswith(x + ".") for x in excluded)}
     assert not clashes
     assert all(Path(hook).is_file() for hook in analysis["runtime_hooks"])

@@ -7,6 +7,13 @@ def register(sub) -> None:
     p = sub.add_parser("reconstruct", help="track a run with dynamic objects masked out and build its TSDF model")
     p.add_argument("dir", help="project folder")
     p.add_argument("--run", dest="run_name", required=True, metavar="R", help="run to reconstruct")
+    add_tracking_arguments(p)
+    p.add_argument("--out", help="result folder (default: the project's cache, where the app finds it)")
+    p.set_defaults(run=_reconstruct)
+
+
+def add_tracking_arguments(p) -> None:
+    """The masking and tracker options, shared with `barnlab batch reconstruct|volume`."""
     p.add_argument("--mask-source", default="annotations", metavar="SOURCES",
                    help="annotations, model, residual or none; a comma list combines them (default annotations)")
     p.add_argument("--classes", default="cow", help="comma list of classes to mask out (default cow)")
@@ -20,22 +27,27 @@ def register(sub) -> None:
     p.add_argument("--depth-max", type=float, default=3.0, help="ignore depth beyond this many metres (default 3)")
     p.add_argument("--device", choices=("cpu", "cuda"), help="default: cuda when available, else cpu")
     p.add_argument("--frames", choices=("all", "labeled"), default="all")
-    p.add_argument("--out", help="result folder (default: the project's cache, where the app finds it)")
-    p.set_defaults(run=_reconstruct)
+
+
+def tracking_options(args) -> dict:
+    """The options of :func:`add_tracking_arguments` as keyword arguments of the reconstruction core."""
+    from reconstruction.tracker import TrackerConfig
+
+    config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
+                           device=args.device)
+    return {"config": config, "mask_source": args.mask_source,
+            "classes": [c.strip() for c in args.classes.split(",") if c.strip()],
+            "missing": args.missing_masks, "model_file": args.model_file, "frames": args.frames}
 
 
 def _reconstruct(args) -> int:
     from app.progress_bar import ProgressBar
     from labeling.project import Project
     from reconstruction.pipeline import reconstruct
-    from reconstruction.tracker import TrackerConfig
 
-    config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
-                           device=args.device)
-    classes = [c.strip() for c in args.classes.split(",") if c.strip()]
     with Project.open(args.dir) as project:
-        done = reconstruct(project, args.run_name, config, args.mask_source, classes, args.missing_masks,
-                           args.model_file, args.frames, args.out, ProgressBar(f"reconstruct {args.run_name}"))
+        done = reconstruct(project, args.run_name, **tracking_options(args), out=args.out,
+                           progress=ProgressBar(f"reconstruct {args.run_name}"))
     result = done.result
     counts = result.status_counts()
     stages = result.stage_ms()
