@@ -7,7 +7,8 @@
 
 from labeling.demo.demo_run import RUN_NAME, create_demo_project, exact_masks, read_labels, write_demo_run
 from labeling.demo.render import SIZES, RenderedFrame, intrinsics, render_frame
-from labeling.demo.scene import FPS, FRAME_COUNT, LABEL_STRIDE, SPEED, DemoScene
+from labeling.demo.scene import FPS, FRAME_COUNT, LABEL_STRIDE, SPEED, DemoScene, frames_for_length
 
 __all__ = ["RUN_NAME", "SIZES", "FPS", "FRAME_COUNT", "LABEL_STRIDE", "SPEED", "DemoScene", "RenderedFrame",
-           "create_demo_project", "exact_masks", "intrinsics", "read_labels", "render_frame", "write_demo_run"]
+           "create_demo_project", "exact_masks", "frames_for_length", "intrinsics", "read_labels", "render_frame",
+           "write_demo_run"]

@@ -33,8 +33,11 @@ SOURCE_FORMAT = "demo"
 TIME0 = 1700000000.0  # timestamp of the first frame (seconds)
 
 
-def write_demo_run(folder: str | Path, size: str = "small", seed: int = 0, progress: Progress = silent) -> Run:
-    """Render the demo run into ``folder`` (which must not exist) and return it as a :class:`Run`.
+def write_demo_run(folder: str | Path, size: str = "small", seed: int = 0, progress: Progress = silent,
+                   frames: int = FRAME_COUNT) -> Run:
+    """Render the demo run of ``frames`` frames into ``folder`` (which must not exist) and return it as a :class:`Run`.
+
+    More frames than the bundled run's drive the robot along a longer alley (:meth:`DemoScene.build`).
 
     The frames are written to a temporary sibling folder that is renamed when
     complete, so a cancelled or failed render leaves nothing behind.
@@ -42,14 +45,16 @@ def write_demo_run(folder: str | Path, size: str = "small", seed: int = 0, progr
     folder = Path(folder).expanduser().resolve()
     if folder.exists():
         raise InputError(folder, "already exists; choose an empty place for the demo run")
+    if frames < 2:
+        raise BarnlabError(f"the demo run needs at least 2 frames, not {frames}")
     k = intrinsics(size)
-    scene = DemoScene.build(seed)
+    scene = DemoScene.build(seed, frames)
     with atomic_folder(folder) as temp:
         for sub in ("color", "depth", "labels"):
             (temp / sub).mkdir()
         poses = []
-        for index in range(FRAME_COUNT):
-            progress(index, FRAME_COUNT, f"rendering frame {index + 1}/{FRAME_COUNT}")
+        for index in range(frames):
+            progress(index, frames, f"rendering frame {index + 1}/{frames}")
             frame = render_frame(scene, index, size)
             _write_png(temp / "color" / _name(index), frame.color[..., ::-1])
             _write_png(temp / "depth" / _name(index), frame.depth)
@@ -59,15 +64,15 @@ def write_demo_run(folder: str | Path, size: str = "small", seed: int = 0, progr
         write_tum(temp / "groundtruth.txt", Trajectory(timestamps, np.stack(poses)))
         meta = _meta(scene, size, seed)
         (temp / "meta.json").write_text(json.dumps(meta, indent=2))
-    progress(FRAME_COUNT, FRAME_COUNT, "rendered")
+    progress(frames, frames, "rendered")
     frames = [FrameRef(i, float(ts), folder / "color" / _name(i), folder / "depth" / _name(i), float(ts),
                        labeling=i % LABEL_STRIDE == 0) for i, ts in enumerate(timestamps)]
     return Run(RUN_NAME, k, DEPTH_SCALE, frames, folder / "groundtruth.txt", str(folder), SOURCE_FORMAT, meta)
 
 
 def create_demo_project(folder: str | Path, size: str = "small", with_labels: bool = False, seed: int = 0,
-                        progress: Progress = silent) -> Project:
-    """Create a project in ``folder`` holding the demo run (rendered into ``folder/runs/demo``).
+                        progress: Progress = silent, frames: int = FRAME_COUNT) -> Project:
+    """Create a project in ``folder`` holding the demo run of ``frames`` frames (rendered into ``folder/runs/demo``).
 
     With ``with_labels`` every labeling frame also gets the exact masks as
     annotations (source ``groundtruth``): one per visible cow, one for the silage.
@@ -78,7 +83,7 @@ def create_demo_project(folder: str | Path, size: str = "small", with_labels: bo
         raise InputError(folder, "already holds a barnlab project")
     made = [path for path in (folder, folder / "runs") if not path.exists()]
     try:
-        run = write_demo_run(folder / "runs" / RUN_NAME, size, seed, progress)
+        run = write_demo_run(folder / "runs" / RUN_NAME, size, seed, progress, frames)
     except BaseException:
         if made:
             shutil.rmtree(made[0], ignore_errors=True)
@@ -126,7 +131,7 @@ def _groundtruth_annotations(run: Run):
 def _meta(scene: DemoScene, size: str, seed: int) -> dict:
     w = scene.windrow
     return {
-        "seed": seed, "size": size, "fps": FPS, "frame_count": FRAME_COUNT, "label_stride": LABEL_STRIDE,
+        "seed": seed, "size": size, "fps": FPS, "frame_count": scene.frame_count, "label_stride": LABEL_STRIDE,
         "speed_mps": SPEED,
         "windrow_volume_m3": w.volume(), "alley_length_m": w.length,
         "windrow": {"x0": w.x0, "x1": w.x1, "y_front": w.y_front, "y_back": 0.0, "max_height_m": w.max_height()},

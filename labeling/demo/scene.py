@@ -15,6 +15,7 @@ from labeling.demo.cows import PLATFORM_Z, Cow
 from labeling.demo.raycast import Box, Cylinder, HeightField, Primitive
 from labeling.demo.textures import NoiseTile
 from labeling.demo.windrow import Windrow
+from labeling.errors import BarnlabError
 
 FPS = 15.0
 FRAME_COUNT = 120
@@ -27,6 +28,15 @@ BACK_WALL_Y = 7.0
 SILAGE, FIRST_COW = 1, 2  # label values; 0 is background
 CAMERA_Y, CAMERA_Z, CAMERA_PITCH_DEG = -2.6, 1.1, 12.0
 LIGHT = np.array([0.25, -0.55, 1.0]) / np.linalg.norm([0.25, -0.55, 1.0])
+SEGMENT = SPEED * (FRAME_COUNT - 1) / FPS  # the bundled run's travel: a longer alley repeats its herd per segment
+VIEW_REACH = 10.0  # m along the alley: cows farther from the camera are left out of a frame
+
+
+def frames_for_length(metres: float) -> int:
+    """Frames of a run that drives ``metres`` of alley at the robot's speed."""
+    if not metres > 0:
+        raise BarnlabError(f"the demo alley must be longer than 0 m, not {metres}")
+    return int(round(metres / SPEED * FPS)) + 1
 
 
 @dataclass(frozen=True)
@@ -36,12 +46,19 @@ class DemoScene:
     cows: tuple[Cow, ...]
     static: tuple[Primitive, ...]
     wobble: np.ndarray  # (6, 2) amplitude/phase rows for roll, pitch, yaw, y, z, speed
+    frame_count: int = FRAME_COUNT
 
     @classmethod
-    def build(cls, seed: int) -> "DemoScene":
+    def build(cls, seed: int, frame_count: int = FRAME_COUNT) -> "DemoScene":
+        """The scene of ``seed`` for a run of ``frame_count`` frames (the alley is as long as the robot drives).
+
+        The bundled length gives the bundled scene; a longer alley has a windrow with as many lumps per metre
+        and, beside the bundled herd, two eating cows and one walking cow per further stretch of that length.
+        """
         rng = np.random.default_rng(seed)
-        travel = SPEED * (FRAME_COUNT - 1) / FPS
-        windrow = Windrow.random(rng, x0=-1.1 + rng.uniform(-0.1, 0.1), length=travel + 2.1)
+        travel = SPEED * (frame_count - 1) / FPS
+        segments = max(1, round(travel / SEGMENT))
+        windrow = Windrow.random(rng, x0=-1.1 + rng.uniform(-0.1, 0.1), length=travel + 2.1, stretches=segments)
         concrete = NoiseTile(rng, cells_per_m=60.0, falloff=1.1)
         stains = NoiseTile(rng, cells_per_m=6.0, falloff=1.6)
         fibres = NoiseTile(rng, cells_per_m=140.0, falloff=0.7)
@@ -68,11 +85,13 @@ class DemoScene:
                                    extent=(CURB_HEIGHT, RAIL_Z + 0.08)))
         cows = _herd(rng, patches, travel)
         wobble = np.column_stack([rng.uniform(0.5, 1.0, 6), rng.uniform(0, 2 * np.pi, 6)])
-        return cls(seed, windrow, tuple(cows), tuple(static), wobble)
+        for segment in range(1, segments):
+            cows += _stretch_herd(np.random.default_rng([seed, segment]), patches, segment, FIRST_COW + len(cows))
+        return cls(seed, windrow, tuple(cows), tuple(static), wobble, frame_count)
 
     def times(self) -> np.ndarray:
         """Seconds since the start of the run, one per frame."""
-        return np.arange(FRAME_COUNT) / FPS
+        return np.arange(self.frame_count) / FPS
 
     def world_from_camera(self, t: float) -> np.ndarray:
         """4×4 pose of the camera (x right, y down, z forward) at time ``t``: driving along +x with wobble."""
@@ -91,14 +110,18 @@ class DemoScene:
         return pose
 
     def primitives(self, t: float) -> list[Primitive]:
-        """Everything in the scene at time ``t``."""
-        return [*self.static, *(part for cow in self.cows for part in cow.parts(t))]
+        """Everything the camera can see at time ``t`` (cows within VIEW_REACH of it along the alley)."""
+        return [*self.static, *(part for cow in self.cows_near(t) for part in cow.parts(t))]
+
+    def cows_near(self, t: float) -> list[Cow]:
+        x = self.world_from_camera(t)[0, 3]
+        return [cow for cow in self.cows if abs(cow.origin(t)[0] - x) < VIEW_REACH]
 
     def shadowing(self, points: np.ndarray, t: float) -> np.ndarray:
         """Light factor (0.55..1) per world point (..., 3): the soft shadow each cow casts on the platform."""
         factor = np.ones(points.shape[:-1])
         on_platform = np.abs(points[..., 2] - PLATFORM_Z) < 0.02
-        for cow in self.cows:
+        for cow in self.cows_near(t):
             origin, (c, s) = cow.origin(t), (np.cos(cow.heading), np.sin(cow.heading))
             dx, dy = points[..., 0] - origin[0], points[..., 1] - origin[1]
             along, across = (c * dx + s * dy) / 0.95, (c * dy - s * dx) / 0.45
@@ -125,6 +148,20 @@ def _herd(rng: np.random.Generator, patches: NoiseTile, travel: float) -> list[C
     ]
     return [Cow(FIRST_COW + i, patches=patches, patch_offset=offset(), phase=rng.uniform(0, 2 * np.pi), **spec)
             for i, spec in enumerate(specs)]
+
+
+def _stretch_herd(rng: np.random.Generator, patches: NoiseTile, segment: int, first_label: int) -> list[Cow]:
+    """The herd of stretch ``segment`` of a long alley: two cows eating, one walking against the robot's
+    direction that passes the camera within the stretch (it starts three times as far out, walking at twice the
+    robot's speed)."""
+    x = segment * SEGMENT
+    specs = [
+        dict(x=x - 1.05 + rng.uniform(-0.3, 0.3), y=1.05, heading=-np.pi / 2, coat="holstein", reach_period=5.0),
+        dict(x=x - 0.35 + rng.uniform(-0.3, 0.3), y=1.1, heading=-np.pi / 2, coat="fleckvieh", reach_period=6.5),
+        dict(x=3 * (x + 1.13) + rng.uniform(-0.2, 0.2), y=1.9, heading=np.pi, coat="holstein", velocity=0.9),
+    ]
+    return [Cow(first_label + i, patches=patches, patch_offset=tuple(rng.uniform(0, 20, 2)),
+                phase=rng.uniform(0, 2 * np.pi), **spec) for i, spec in enumerate(specs)]
 
 
 def _concrete(grain: NoiseTile, stains: NoiseTile, base, contrast: float):

@@ -27,11 +27,16 @@ class Windrow:
     coefficients: tuple[float, ...]  # c_1, c_2, ... of the sine series
 
     @classmethod
-    def random(cls, rng: np.random.Generator, x0: float, length: float) -> "Windrow":
-        """A windrow with a flat-ish, slightly uneven top (square-wave harmonics plus seeded bumps)."""
-        while True:
-            coefficients = [1.0, 0.0, 1 / 3, 0.0, 1 / 5] + [0.0] * (BUMP_TERMS - 5)
-            coefficients = [c + rng.uniform(-0.06, 0.06) * (5 / max(k, 5)) ** 0.5
+    def random(cls, rng: np.random.Generator, x0: float, length: float, stretches: int = 1) -> "Windrow":
+        """A windrow with a flat-ish, slightly uneven top (square-wave harmonics plus seeded bumps).
+
+        A windrow ``stretches`` times the bundled one's length has that many times the terms, so its ends
+        rise and its lumps vary as they do on the bundled one.
+        """
+        while True:  # term k of a longer windrow has the wavelength and roughness of term k / stretches
+            coefficients = [1 / k if k % 2 and k <= 5 * stretches else 0.0
+                            for k in range(1, BUMP_TERMS * stretches + 1)]
+            coefficients = [c + rng.uniform(-0.06, 0.06) * (5 / max(k / stretches, 5)) ** 0.5 / stretches ** 0.5
                             for k, c in enumerate(coefficients, start=1)]
             windrow = cls(x0, length, center=-0.28 + rng.uniform(-0.03, 0.03),
                           half_width=0.46 + rng.uniform(-0.03, 0.03), h0=0.27 + rng.uniform(-0.02, 0.02),
@@ -42,7 +47,11 @@ class Windrow:
 
     def __post_init__(self):
         # the ridge sampled every ~0.2 mm for fast rendering; a sample is within 0.1 mm of the exact height
-        object.__setattr__(self, "_ridge", self.along(np.linspace(0.0, 1.0, 32769)))
+        # (the sine series at N + 1 even samples is the imaginary part of an inverse FFT of length 2N)
+        n = 32768 * -(-len(self.coefficients) // BUMP_TERMS)
+        spectrum = np.zeros(2 * n, complex)
+        spectrum[1:len(self.coefficients) + 1] = self.coefficients
+        object.__setattr__(self, "_ridge", self.h0 * 2 * n * np.fft.ifft(spectrum).imag[:n + 1])
         object.__setattr__(self, "_max_height", float(self._ridge.max()))
 
     @property
