@@ -5,12 +5,13 @@ The CLI (`barnlab reconstruct`) and the app call :func:`reconstruct`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
 from labeling.errors import BarnlabError
 from labeling.progress import Progress, silent
+from reconstruction.block_budget import check_capacity, sized_for_run
 from reconstruction.mask_sources import build_mask_sources
 from reconstruction.results import cache_folder, result_key, write_result
 from reconstruction.tracker import Tracker, TrackerConfig, TrackingResult
@@ -23,6 +24,7 @@ class Reconstruction:
     folder: Path
     result: TrackingResult
     mask_sources: list[str]
+    warnings: list[str] = field(default_factory=list)
 
 
 def select_frames(project, run: str, selection: str) -> list[int] | None:
@@ -48,6 +50,7 @@ def reconstruct(project, run: str, config: TrackerConfig = TrackerConfig(), mask
     sources = build_mask_sources(mask_source, project, run, classes, missing, model_file)
     names = [s.name for s in sources]
     indices = select_frames(project, run, frames)
-    result = Tracker(config).run(stored, sources, indices, progress)
+    result = Tracker(sized_for_run(config, stored, indices)).run(stored, sources, indices, progress)
+    warning = check_capacity(result.model, run)  # raises when the model ran out of blocks
     folder = Path(out) if out is not None else cache_folder(project, run, result_key(config.as_dict(), names, indices))
-    return Reconstruction(write_result(result, folder, run, names), result, names)
+    return Reconstruction(write_result(result, folder, run, names), result, names, [warning] if warning else [])

@@ -54,5 +54,7 @@ def _reconstruct(args) -> int:
     print(f"{len(result.frames)} frames on {result.device}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
     per_stage = ", ".join(f"{s} {stages[s]:.0f}" for s in ("raycast", "track", "integrate"))
     print(f"{stages['total']:.0f} ms/frame ({per_stage}); masks: {', '.join(done.mask_sources) or 'none'}")
+    for warning in done.warnings:
+        print(f"warning: {warning}")
     print(f"wrote {done.folder}")
     return 0
