@@ -4,6 +4,7 @@ the broken run's error while the others finish, and leave nothing half-written w
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -113,17 +114,26 @@ def test_process_pool_cancel_leaves_no_half_written_cache_entry(project):
         engine.close()
 
 
-def test_batch_embed_fills_the_embedding_cache_and_then_skips(project):
-    tasks = batch_tasks(project, "embed", GOOD_RUNS, {"model": "builtin"})
+def test_batch_embed_and_volume_fill_their_caches_and_then_skip(project):
     engine = make_engine("local", workers=1)
     try:
-        report = run_batch(tasks, engine)
+        embed = batch_tasks(project, "embed", GOOD_RUNS, {"model": "builtin"})
+        report = run_batch(embed, engine)
         assert [o.summary for o in report.outcomes] == ["8 embedded, 0 already cached"] * 2
-        assert run_batch(tasks, engine).skipped == GOOD_RUNS
+        assert run_batch(embed, engine).skipped == GOOD_RUNS
+        volume = batch_tasks(project, "volume", GOOD_RUNS[:1], CPU)
+        [outcome] = run_batch(volume, engine).outcomes
+        assert outcome.ok and "m^3 over" in outcome.summary, outcome.error
+        assert run_batch(volume, engine).skipped == GOOD_RUNS[:1]
     finally:
         engine.close()
     cache = EmbeddingCache(project / "cache", BuiltinSegmenter())
     assert all(cache.path(run, i).is_file() for run in GOOD_RUNS for i in range(8))
+    [stored] = (project / "cache" / "volumes" / GOOD_RUNS[0]).iterdir()
+    summary = json.loads(stored.read_text())
+    assert summary["volume_m3"] > 0 and summary["classes"] == ["silage"]
+    with Project.open(project) as opened:  # the reconstruction it measured is the one `barnlab volume` builds
+        assert cached_result(opened, GOOD_RUNS[0], TrackerConfig(device="cpu"), missing="nearest") is not None
 
 
 def test_unknown_runs_and_tasks_are_refused_by_name(project):

@@ -1,0 +1,240 @@
+"""Long-run benchmark: the long demo alley (`barnlab demo --frames N`) at 500, 1,500 and 3,000 frames, each
+reconstructed masked and unmasked on the CPU; prints one table and checks the scale targets.
+
+Per run: ms per frame for each tracker stage (median total too), peak memory of the process that tracked it
+(each run tracks in a fresh process), voxel blocks used and the hash-map estimate made before tracking (issue:
+at least the used blocks, at most twice), mesh triangles, ATE, silage volume error against the windrow's exact
+volume, and the ghost fraction: the share of model surface points within 5 cm of where any cow was at any
+time (the demo's exact ellipsoids, each grown by 5 cm, at every frame's time; model points mapped into the
+demo's world by the ATE alignment) that are not static scene (more than 2 cm from the demo's exact floor, curb,
+platform, wall, windrow, rail and posts: the feed under a muzzle or the platform under a hoof is no ghost).
+
+Masks: ``exact`` (every frame's exact cow masks), ``builtin`` (the built-in segmenter prompted with one box per
+object on the labeling frames, every 6th; the frames between take the nearest labeled frame's mask grown by the
+gap, as the app does), ``none`` (unmasked). Silage labels for the volume: exact, or the built-in segmenter's.
+
+Targets: the longest run's median ms/frame within 1.2x of the shortest's; memory in MB per metre of alley
+(reported; linear growth means a flat MB/m); ATE per metre at most 1.5x the shortest run's; ghosts <= 1 %
+masked.
+
+Run: ``.venv/bin/python tests/benchmarks/long_run.py [--frames 500,1500,3000] [--masks exact,builtin,none]
+[--quick] [--work DIR]``. ``--quick`` is 500 frames with exact masks and unmasked. Rendered projects are
+kept in ``--work`` and reused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import resource
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
+sys.path.append(str(Path(__file__).resolve().parent))  # volume.py; after the repo, whose packages it must not shadow
+
+from labeling.demo import RUN_NAME, DemoScene, create_demo_project, exact_masks  # noqa: E402
+from labeling.project import Project  # noqa: E402
+
+GHOST_DISTANCE, STATIC_DISTANCE = 0.05, 0.02
+TIME_GROWTH, ATE_GROWTH, GHOST_TARGET = 1.2, 1.5, 0.01
+
+
+class ExactCowMasks:
+    """Mask source: the exact cow masks of every demo frame, read when the tracker asks for them."""
+
+    needs_raycast = False
+    name = "exact"
+
+    def __init__(self, run):
+        self.run = run
+
+    def mask(self, context):
+        cows = exact_masks(self.run, context.frame.index)["cow"]
+        return np.logical_or.reduce(cows) if cows else None
+
+
+def projects(work: Path, frames: int, kinds: set[str]) -> dict[str, Path]:
+    """The rendered alley of ``frames`` frames, labeled with exact and/or built-in masks (made once, reused)."""
+    from volume import label  # tests/benchmarks/volume.py: one box per object on the labeling frames
+
+    rendered = work / f"alley_{frames}" / "exact"
+    if not (rendered / "barnlab.sqlite").exists():
+        print(f"rendering {frames} frames into {rendered}", file=sys.stderr)
+        with create_demo_project(rendered, frames=frames) as project:
+            label(project, "exact")
+    found = {"exact": rendered}
+    if "builtin" in kinds:
+        folder = work / f"alley_{frames}" / "builtin"
+        if not (folder / "barnlab.sqlite").exists():
+            print(f"labeling {frames} frames with the built-in segmenter", file=sys.stderr)
+            shutil.copytree(rendered, folder, ignore=shutil.ignore_patterns("barnlab.sqlite*", "cache"))
+            with create_labeled_copy(rendered, folder) as project:
+                label(project, "builtin")
+        found["builtin"] = folder
+    return found
+
+
+def create_labeled_copy(source: Path, folder: Path) -> Project:
+    """An unlabeled project in ``folder`` holding ``source``'s run (frames referenced in ``folder/runs``)."""
+    import dataclasses
+
+    with Project.open(source) as original:
+        run = original.run(RUN_NAME)
+    frames = [dataclasses.replace(f, color_path=folder / f.color_path.relative_to(source),
+                                  depth_path=folder / f.depth_path.relative_to(source)) for f in run.frames]
+    project = Project.create(folder)
+    project.add_run(dataclasses.replace(run, frames=frames, source=str(folder / "runs" / RUN_NAME),
+                                        groundtruth=folder / run.groundtruth.relative_to(source)))
+    return project
+
+
+def measure(folder: str, masks: str) -> dict:
+    """Track the project's demo run with ``masks`` and measure everything (runs in its own process)."""
+    from reconstruction.block_budget import estimate_blocks
+    from reconstruction.evaluation import evaluate
+    from reconstruction.mask_sources import AnnotationMasks
+    from reconstruction.silage import measure_silage
+    from reconstruction.tracker import STAGES, Tracker, TrackerConfig, extract_mesh, extract_points
+    from reconstruction.trajectory import read_tum
+
+    config = TrackerConfig(device="cpu")
+    with Project.open(folder) as project:
+        run = project.run(RUN_NAME)
+        estimate = estimate_blocks(run, config.voxel_size, config.block_resolution, config.depth_max, config.trunc)
+        sources = {"exact": [ExactCowMasks(run)], "builtin": [AnnotationMasks(project, RUN_NAME, ("cow",), "nearest")],
+                   "none": []}[masks]
+        result = Tracker(config).run(run, sources)
+        accuracy = evaluate(read_tum(run.groundtruth), result.trajectory())
+        volume = measure_silage(project, RUN_NAME, result)
+        points = extract_points(result).point.positions.numpy().astype(np.float64)
+        world = points @ accuracy.alignment[:3, :3].T + accuracy.alignment[:3, 3]
+        totals = [sum(f.timings.values()) * 1000 for f in result.frames]
+        return {
+            "frames": len(result.frames), "stage_ms": {s: 1000 * float(np.mean([f.timings.get(s, 0) for f in result.frames]))
+                                                       for s in STAGES},
+            "median_ms": float(np.median(totals)), "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "blocks": int(result.model.voxel_grid.hashmap().size()), "estimate": estimate.blocks,
+            "triangles": len(extract_mesh(result).triangle.indices), "ate_m": accuracy.ate.rmse,
+            "volume_error": volume.volume_m3 / run.meta["windrow_volume_m3"] - 1.0,
+            "alley_m": run.meta["alley_length_m"], "ghosts": ghost_fraction(world, run.meta["seed"], len(run.frames)),
+            "lost": result.status_counts()["lost"],
+        }
+
+
+def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
+    """Share of ``points`` (demo world) within GHOST_DISTANCE of a cow ellipsoid at any frame's time and more
+    than STATIC_DISTANCE from the static scene."""
+    if not len(points):
+        return 0.0
+    scene = DemoScene.build(seed, frames)
+    order = np.argsort(points[:, 0])
+    xs, near_cow = points[order, 0], np.zeros(len(points), bool)
+    for t in scene.times():
+        for cow in scene.cows:
+            x = cow.origin(t)[0]
+            lo, hi = np.searchsorted(xs, [x - 1.8, x + 1.8])
+            if lo == hi:
+                continue
+            candidates = points[order[lo:hi]]
+            for part in cow.parts(t):
+                local = (candidates - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
+                near_cow[order[lo:hi]] |= np.einsum("ij,ij->i", local, local) <= 1.0
+    ghosts = np.flatnonzero(near_cow)
+    static = static_distance(points[ghosts], scene) <= STATIC_DISTANCE
+    return float(len(ghosts) - static.sum()) / len(points)
+
+
+def static_distance(points: np.ndarray, scene: DemoScene) -> np.ndarray:
+    """Distance of each point to the nearest static surface of the demo scene (boxes, windrow, rail, posts)."""
+    from labeling.demo.raycast import Box, Cylinder, HeightField
+
+    best = np.full(len(points), np.inf)
+    for primitive in scene.static:
+        if isinstance(primitive, Box):
+            lo, hi = primitive.bounds()
+            outside = np.linalg.norm(np.maximum(np.maximum(lo - points, points - hi), 0.0), axis=1)
+            inside = np.min(np.minimum(points - lo, hi - points), axis=1)
+            distance = np.where(outside > 0, outside, np.abs(inside))
+        elif isinstance(primitive, HeightField):
+            lo, hi = primitive.bounds()
+            within = np.all((points[:, :2] >= lo[:2]) & (points[:, :2] <= hi[:2]), axis=1)
+            distance = np.where(within, np.abs(points[:, 2] - primitive.height(points[:, 0], points[:, 1])), np.inf)
+        elif isinstance(primitive, Cylinder):
+            others = [i for i in range(3) if i != primitive.axis]
+            radial = np.linalg.norm(points[:, others] - primitive.center[others], axis=1)
+            along = points[:, primitive.axis]
+            within = (along >= primitive.extent[0]) & (along <= primitive.extent[1])
+            distance = np.where(within, np.abs(radial - primitive.radius), np.inf)
+        else:
+            continue
+        best = np.minimum(best, distance)
+    return best
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", default="500,1500,3000", help="comma list of run lengths (default 500,1500,3000)")
+    parser.add_argument("--masks", default="exact,builtin,none", help="comma list of exact, builtin, none")
+    parser.add_argument("--quick", action="store_true", help="500 frames, exact masks and unmasked")
+    parser.add_argument("--work", type=Path, help="folder for the rendered projects (default: a temporary one)")
+    args = parser.parse_args()
+    lengths = [500] if args.quick else [int(n) for n in args.frames.split(",")]
+    kinds = ["exact", "none"] if args.quick else [k.strip() for k in args.masks.split(",")]
+    work = args.work or Path(tempfile.mkdtemp(prefix="barnlab-long-"))
+    context = multiprocessing.get_context("spawn")
+    rows = []
+    for frames in lengths:
+        folders = projects(work, frames, set(kinds))
+        for masks in kinds:
+            with context.Pool(1) as pool:  # a fresh process per run: its peak memory is this run's
+                rows.append((frames, masks, pool.apply(measure, (str(folders["builtin" if masks == "builtin"
+                                                                          else "exact"]), masks))))
+            print_table(rows)
+    return 0 if check_targets(rows) else 1
+
+
+def print_table(rows) -> None:
+    print(f"\n{'frames':>6} {'masks':8} {'alley m':>7} {'load':>5} {'mask':>5} {'ray':>5} {'track':>5} "
+          f"{'integ':>5} {'median':>6} {'peak MB':>7} {'MB/m':>5} {'blocks':>7} {'estim':>7} {'tris':>8} "
+          f"{'ATE mm':>6} {'mm/m':>5} {'vol err':>7} {'ghosts':>6} {'lost':>4}")
+    for frames, masks, r in rows:
+        s = r["stage_ms"]
+        print(f"{frames:6d} {masks:8} {r['alley_m']:7.1f} {s['load']:5.0f} {s['mask']:5.0f} {s['raycast']:5.0f} "
+              f"{s['track']:5.0f} {s['integrate']:5.0f} {r['median_ms']:6.0f} {r['peak_mb']:7.0f} "
+              f"{r['peak_mb'] / r['alley_m']:5.0f} {r['blocks']:7d} {r['estimate']:7d} {r['triangles']:8d} "
+              f"{1000 * r['ate_m']:6.1f} {1000 * r['ate_m'] / r['alley_m']:5.2f} {100 * r['volume_error']:+6.1f}% "
+              f"{100 * r['ghosts']:5.2f}% {r['lost']:4d}")
+    print("ms per frame per stage (means), median ms per frame in total; peak memory of the tracking process")
+
+
+def check_targets(rows) -> bool:
+    ok = True
+    for masks in dict.fromkeys(m for _, m, _ in rows):
+        mine = sorted((f, r) for f, m, r in rows if m == masks)
+        (short, first), (long, last) = mine[0], mine[-1]
+        checks = [(f"estimate covers the blocks used, at most 2x ({masks})",
+                   all(r["blocks"] <= r["estimate"] <= 2 * r["blocks"] for _, r in mine))]
+        if long > short:
+            checks += [
+                (f"median ms/frame {long} <= {TIME_GROWTH} x {short} ({masks})",
+                 last["median_ms"] <= TIME_GROWTH * first["median_ms"]),
+                (f"ATE per metre {long} <= {ATE_GROWTH} x {short} ({masks})",
+                 last["ate_m"] / last["alley_m"] <= ATE_GROWTH * first["ate_m"] / first["alley_m"]),
+            ]
+        if masks != "none":
+            checks.append((f"ghosts <= {100 * GHOST_TARGET:.0f} % ({masks})",
+                           all(r["ghosts"] <= GHOST_TARGET for _, r in mine)))
+        for text, passed in checks:
+            print(f"{'met' if passed else 'MISSED':6} {text}")
+            ok &= passed
+    return ok
+
+
+if __name__ == "__main__":
+    sys.exit(main())
