@@ -21,6 +21,7 @@ from reconstruction.cache import cached_result
 from reconstruction.results import load_result
 from reconstruction.tracker import TrackerConfig
 from tests.batch_project import BROKEN_FRAME, BROKEN_RUN, RUNS, batch_project
+from tests.test_prelabel import semantic_test_double
 
 GOOD_RUNS = [r for r in RUNS if r != BROKEN_RUN]
 CPU = {"config": {"device": "cpu"}}
@@ -134,6 +135,22 @@ def test_batch_embed_and_volume_fill_their_caches_and_then_skip(project):
     assert summary["volume_m3"] > 0 and summary["classes"] == ["silage"]
     with Project.open(project) as opened:  # the reconstruction it measured is the one `barnlab volume` builds
         assert cached_result(opened, GOOD_RUNS[0], TrackerConfig(device="cpu"), missing="nearest") is not None
+
+
+def test_batch_prelabel_stores_model_masks_once_per_model(project, tmp_path):
+    model = semantic_test_double(tmp_path / "colours.onnx")
+    tasks = batch_tasks(project, "prelabel", GOOD_RUNS[:1], {"model_file": str(model)})
+    engine = make_engine("local", workers=1)
+    try:
+        [outcome] = run_batch(tasks, engine).outcomes
+        assert outcome.ok and outcome.summary.startswith("stored "), outcome.error
+        assert run_batch(tasks, engine).skipped == GOOD_RUNS[:1]
+        semantic_test_double(model, pool=True)  # another model in the same file: not current any more
+        assert [o.task.run for o in run_batch(tasks, engine).outcomes] == GOOD_RUNS[:1]
+    finally:
+        engine.close()
+    with Project.open(project) as opened:
+        assert any(a.source == "model" for i in range(8) for a in opened.annotations(GOOD_RUNS[0], i))
 
 
 def test_unknown_runs_and_tasks_are_refused_by_name(project):

@@ -6,7 +6,7 @@ Per run: ms per frame for each tracker stage (median total too), peak memory of 
 at least the used blocks, at most twice), mesh triangles, ATE, silage volume error against the windrow's exact
 volume, and the ghost fraction: the share of model surface points within 5 cm of where any cow was at any
 time (the demo's exact ellipsoids, each grown by 5 cm, at every frame's time; model points mapped into the
-demo's world by the ATE alignment) that are not static scene (more than 2 cm from the demo's exact floor, curb,
+demo's world by the first ground-truth pose) that are not static scene (more than 2 cm from the demo's exact floor, curb,
 platform, wall, windrow, rail and posts: the feed under a muzzle or the platform under a hoof is no ghost).
 
 Masks: ``exact`` (every frame's exact cow masks), ``builtin`` (the built-in segmenter prompted with one box per
@@ -113,7 +113,10 @@ def measure(folder: str, masks: str) -> dict:
         accuracy = evaluate(read_tum(run.groundtruth), result.trajectory())
         volume = measure_silage(project, RUN_NAME, result)
         points = extract_points(result).point.positions.numpy().astype(np.float64)
-        world = points @ accuracy.alignment[:3, :3].T + accuracy.alignment[:3, 3]
+        # the model's world is the first camera's; the ATE alignment of a nearly straight path is no use here
+        # (it leaves the roll about the path free), the first ground-truth pose is
+        first = read_tum(run.groundtruth).poses[0] @ np.linalg.inv(result.poses[0])
+        world = points @ first[:3, :3].T + first[:3, 3]
         totals = [sum(f.timings.values()) * 1000 for f in result.frames]
         return {
             "frames": len(result.frames), "stage_ms": {s: 1000 * float(np.mean([f.timings.get(s, 0) for f in result.frames]))
