@@ -144,10 +144,14 @@ def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
             lo, hi = np.searchsorted(xs, [x - 1.8, x + 1.8])
             if lo == hi:
                 continue
-            candidates = points[order[lo:hi]]
-            for part in cow.parts(t):
-                local = (candidates - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
-                near_cow[order[lo:hi]] |= np.einsum("ij,ij->i", local, local) <= 1.0
+            parts = cow.parts(t)
+            low = np.min([p.bounds()[0] for p in parts], axis=0) - GHOST_DISTANCE
+            high = np.max([p.bounds()[1] for p in parts], axis=0) + GHOST_DISTANCE
+            slab = order[lo:hi]
+            slab = slab[np.all((points[slab] >= low) & (points[slab] <= high), axis=1)]  # the cow's box only
+            for part in parts:
+                local = (points[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
+                near_cow[slab] |= np.einsum("ij,ij->i", local, local) <= 1.0
     ghosts = np.flatnonzero(near_cow)
     static = static_distance(points[ghosts], scene) <= STATIC_DISTANCE
     return float(len(ghosts) - static.sum()) / len(points)
