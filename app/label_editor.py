@@ -122,7 +122,8 @@ class LabelEditor(QObject):
     def _make_cache(self) -> None:
         self.cache = None
         if self.project is not None and self.segmenter is not None:
-            self.cache = EmbeddingCache(self.project.cache_dir, self.segmenter)
+            # a frame that cannot be cached (full disk, read-only project) is still labeled; the status bar says so
+            self.cache = EmbeddingCache(self.project.cache_dir, self.segmenter, on_write_error=self.message.emit)
 
     def classes(self) -> list[ClassInfo]:
         return self.project.classes() if self.project else []
@@ -459,7 +460,8 @@ class LabelEditor(QObject):
         self.undo_stack.push(PropagationCommand(self, made.created, made.replaced, text))
         replaced = f", replacing {len(made.replaced)} earlier" if made.replaced else ""
         skipped = f"; kept your {', '.join(made.skipped)}" if made.skipped else ""
-        self.message.emit(f"{text}: {len(made.created)} masks{replaced}{skipped}")
+        self.message.emit(f"{text}: {len(made.created)} masks{replaced}{skipped}" + "".join(
+            f"; {warning}" for warning in made.warnings))
 
     def run_job(self, function: Callable, text: str, on_done: Callable) -> Task:
         """Run long work (import, demo, propagation) in the background with progress in the status bar."""

@@ -3,19 +3,22 @@
 ``runs/<run>/images/<frame>.png`` (colour; ``<frame>`` is the frame index,
 six digits), ``runs/<run>/masks/<frame>.png`` (uint8 class indices composited
 by class priority, 0 = background, as a palette PNG), ``folds/<i>/train.txt``
-and ``folds/<i>/eval.txt`` listing image paths relative to the export folder,
-``test.txt`` (without a split: ``all.txt``) and ``classes.json``.
+and ``folds/<i>/eval.txt`` listing image paths (absolute, under the export's
+final folder, or relative to it: :mod:`labeling.export_lists`), ``test.txt``
+(without a split: ``all.txt``) and ``classes.json``.
 """
 
 from __future__ import annotations
 
-import json
+import io
 from pathlib import Path
 
 import numpy as np
 
+from labeling.atomic import write_bytes, write_image, write_json, write_text
 from labeling.compositing import class_table, label_map, palette
 from labeling.export_folder import place_file
+from labeling.export_lists import list_line
 from labeling.export_set import ExportFrame, ExportPart, ExportSet
 from labeling.progress import Progress, silent
 from labeling.run import read_color
@@ -35,8 +38,8 @@ def mask_name(frame: ExportFrame) -> str:
     return f"runs/{frame.run}/masks/{frame.index:06d}.png"
 
 
-def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
-    """Write the semantic export into ``folder``; returns counts for the manifest."""
+def write(export: ExportSet, folder: Path, progress: Progress = silent, root: Path | None = None) -> dict:
+    """Write the semantic export into ``folder``, listing images under ``root`` (None: relative); returns counts."""
     colours = palette(export.classes)[: len(export.classes) + 1].tobytes()
     for done, frame in enumerate(export.frames):
         progress(done, len(export.frames), "images and masks")
@@ -46,13 +49,13 @@ def write(export: ExportSet, folder: Path, progress: Progress = silent) -> dict:
     progress(len(export.frames), len(export.frames), "images and masks")
     counts = {}
     for part in export.parts:
-        lines = [image_name(f) + "\n" for f in part.frames]
+        lines = [list_line(image_name(f), root) + "\n" for f in part.frames]
         path = folder / list_file(part)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text("".join(lines), encoding="utf-8")
+        write_text(path, "".join(lines))
         counts[list_file(part)] = len(lines)
     table = [{"index": 0, "name": "background", "color": "#000000"}, *class_table(export.classes)]
-    (folder / "classes.json").write_text(json.dumps(table, indent=2), encoding="utf-8")
+    write_json(folder / "classes.json", table, indent=2)
     return counts
 
 
@@ -64,7 +67,7 @@ def _write_image(source: Path, target: Path) -> None:
     import cv2
 
     target.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(target), cv2.cvtColor(read_color(source), cv2.COLOR_RGB2BGR))
+    write_image(target, cv2.cvtColor(read_color(source), cv2.COLOR_RGB2BGR))
 
 
 def write_palette_png(path: Path, labels: np.ndarray, colours: bytes) -> None:
@@ -74,4 +77,6 @@ def write_palette_png(path: Path, labels: np.ndarray, colours: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     image = Image.fromarray(labels)
     image.putpalette(colours)
-    image.save(path, compress_level=1)  # masks are small at any level; level 1 is twice as fast as the default
+    encoded = io.BytesIO()
+    image.save(encoded, format="PNG", compress_level=1)  # masks are small at any level; level 1 is twice as fast
+    write_bytes(path, encoded.getvalue())

@@ -23,7 +23,7 @@ from reconstruction.volume import VolumeResult, silage_volume
 def frame_poses(result) -> dict[int, np.ndarray]:
     """Frame index -> world_from_camera of every frame the result did not lose.
 
-    ``result`` is a :class:`reconstruction.tracker.TrackingResult` or a stored
+    ``result`` is a :class:`reconstruction.tracking_result.TrackingResult` or a stored
     result (:class:`reconstruction.results.StoredResult`).
     """
     if _is_stored(result):
@@ -142,18 +142,14 @@ def model_points(result) -> np.ndarray:
     """N×3 float64 surface points of a stored result's ``points.ply`` or a live result's model."""
     if _is_stored(result):
         return np.asarray(result.points().points, dtype=np.float64)
-    from reconstruction.tracker import extract_points
+    from reconstruction.tracking_result import extract_points
 
     return extract_points(result).point.positions.numpy().astype(np.float64)
 
 
 def write_height_map(volume: VolumeResult, path) -> None:
     """Save the height map image as PNG (rows along the alley), atomically."""
-    import cv2
-
-    from labeling.atomic import atomic_file
-    from labeling.errors import InputError
+    from labeling.atomic import atomic_file, write_image
 
     with atomic_file(path) as temporary:
-        if not cv2.imwrite(str(temporary), volume.height_image()[..., ::-1]):
-            raise InputError(path, "cannot write the height map image here")
+        write_image(temporary, volume.height_image()[..., ::-1])

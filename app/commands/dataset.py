@@ -1,8 +1,10 @@
-"""`barnlab split`, `splits`, `export` and `import-coco`: leak-free splits and training-set files."""
+"""`barnlab split`, `splits`, `export`, `export-paths` and `import-coco`: leak-free splits and training-set files."""
 
 from __future__ import annotations
 
 import json
+
+from labeling.export_lists import PATH_MODES
 
 
 def register(sub) -> None:
@@ -37,13 +39,25 @@ def register(sub) -> None:
     p.add_argument("out", help="export folder (created; must be empty unless --force)")
     p.add_argument("--format", choices=("coco", "semantic"), required=True)
     p.add_argument("--split", metavar="NAME", help="stored split to write per fold and role")
-    p.add_argument("--force", action="store_true", help="replace an existing non-empty OUT")
+    p.add_argument("--paths", choices=PATH_MODES,
+                   help="semantic: list images by absolute path (default; loads from any working directory) "
+                        "or relative to OUT (movable)")
+    p.add_argument("--force", action="store_true", help="replace OUT if it is an unchanged earlier export")
     p.set_defaults(run=_export)
+
+    p = sub.add_parser("export-paths", help="rewrite a semantic export's image lists after moving it")
+    p.add_argument("out", help="export folder, where it lies now")
+    p.add_argument("--root", metavar="DIR", help="write absolute paths under DIR instead of OUT (where another "
+                                                  "machine mounts the export)")
+    p.add_argument("--paths", choices=PATH_MODES, help="switch the path mode (default: keep it)")
+    p.set_defaults(run=_export_paths)
 
     p = sub.add_parser("import-coco", help="import masks from a COCO instances JSON (CVAT, other tools)")
     p.add_argument("dir", help="project folder")
     p.add_argument("file", help="COCO instances JSON")
     p.add_argument("--run", dest="run_name", metavar="RUN", help="match images only against this run")
+    p.add_argument("--skip-invalid", action="store_true",
+                   help="skip segmentations that do not fit their frame and list them (default: import nothing)")
     p.add_argument("--json", action="store_true", help="print the import report as JSON")
     p.set_defaults(run=_import)
 
@@ -71,7 +85,7 @@ def _splits(args) -> int:
     from labeling.split_balance import balance_report
     from labeling.splits import load_split
 
-    with Project.open(args.dir) as project:
+    with Project.open(args.dir, write=bool(args.delete)) as project:
         if args.delete:
             project.delete_split(args.delete)
             print(f"deleted split {args.delete!r}")
@@ -124,15 +138,26 @@ def _export(args) -> int:
     from labeling.export import export
     from labeling.project import Project
 
-    with Project.open(args.dir) as project:
-        manifest = export(project, args.out, args.format, args.split, args.force, ProgressBar("export"))
+    with Project.open(args.dir, write=False) as project:
+        manifest = export(project, args.out, args.format, args.split, args.force, ProgressBar("export"), args.paths)
     counts = manifest["counts"]
     per_class = ", ".join(f"{n} {c}" for n, c in counts["annotations"].items())
     print(f"exported {counts['frames']} frames ({per_class}) as {args.format} to {args.out}")
+    if manifest.get("paths"):
+        print(f"image lists hold {manifest['paths']} paths")
     print(f"content hash {manifest['content_hash']}")
     if counts["annotated_frames_not_in_split"]:
         print(f"warning: {counts['annotated_frames_not_in_split']} annotated frames are not in split "
               f"{args.split!r} (annotated after it was planned); plan it again to include them")
+    return 0
+
+
+def _export_paths(args) -> int:
+    from labeling.export_paths import rebase_export
+
+    manifest = rebase_export(args.out, args.root, args.paths)
+    where = f"absolute under {manifest['root']}" if manifest["root"] else f"relative to {args.out}"
+    print(f"image lists of {args.out} now list paths {where}")
     return 0
 
 
@@ -142,7 +167,7 @@ def _import(args) -> int:
     from labeling.project import Project
 
     with Project.open(args.dir) as project:
-        report = import_coco(project, args.file, args.run_name, ProgressBar("import"))
+        report = import_coco(project, args.file, args.run_name, ProgressBar("import"), args.skip_invalid)
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
         return 0
@@ -156,4 +181,8 @@ def _import(args) -> int:
         print(f"warning: unknown category {name!r}: {count} annotations skipped (add the class to import them)")
     for reason, count in report.skipped.items():
         print(f"skipped {count} annotations: {reason}")
+    for problem in report.invalid[:10]:
+        print(f"  {problem}")
+    if len(report.invalid) > 10:
+        print(f"  ... ({len(report.invalid) - 10} more; --json lists them all)")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from labeling.errors import BarnlabError
 
@@ -64,10 +65,10 @@ def _point(text: str) -> tuple[float, float, bool]:
 
 def _models(args) -> int:
     from app.paths import models_dir_for
-    from labeling.segmenters.catalog import execution_provider, find_models, load_segmenter
+    from labeling.segmenters.catalog import execution_provider, existing_models_dir, find_models, load_segmenter
     from labeling.segmenters.sam_contract import CONTRACTS, providers
 
-    folder = models_dir_for(args.models)
+    folder = existing_models_dir(models_dir_for(args.models))
     print(f"models folder: {folder}")
     print(f"{'name':28} {'contract':18} runs on")
     print(f"{'builtin':28} {'colour+depth':18} {execution_provider(load_segmenter('builtin'))}")
@@ -122,7 +123,8 @@ def _label(args) -> int:
         annotation = label_frame(project, args.run_name, args.frame, args.class_name, prompts,
                                  segmenter_name=args.model,
                                  models_dir=models_dir_for(args.models) if args.model != "builtin" else None,
-                                 write_mask=args.write_mask)
+                                 write_mask=args.write_mask,
+                                 warn=lambda text: print(f"warning: {text}", file=sys.stderr))
     choices, choice = annotation.prompts.get("choices", 1), annotation.prompts.get("choice", 0)
     print(f"saved annotation {annotation.id}: {annotation.class_name} on {annotation.run} frame "
           f"{annotation.frame_index}, {annotation.area} pixels"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 
 def register(sub) -> None:
@@ -29,27 +30,31 @@ def _volume(args) -> int:
     from reconstruction.silage import measure_silage, write_height_map
 
     classes = [c.strip() for c in args.classes.split(",") if c.strip()]
-    with Project.open(args.dir) as project:
+    with Project.open(args.dir, write=False) as project:
         project.run_info(args.run_name)
         if args.reconstruction:
             result = load_result(args.reconstruction)
         else:
             result = latest_result(project, args.run_name)
             if result is None:
+                project.require_writable("its run has no reconstruction yet, and making one stores it in the project")
                 done = reconstruct(project, args.run_name, missing="nearest",
                                    progress=ProgressBar(f"reconstruct {args.run_name}"))
                 result = load_result(done.folder)
         volume = measure_silage(project, args.run_name, result, classes, args.voxel)
     if args.height_map:
         write_height_map(volume, args.height_map)
+    share = result.share()
+    if share.low:
+        print(share.warning(), file=sys.stderr)
     if args.json:
         print(json.dumps({"run": args.run_name, "reconstruction": str(result.folder), "classes": classes,
-                          **volume.summary()}, indent=2))
+                          "tracking": share.as_dict(), **volume.summary()}, indent=2))
         return 0
     print(f"{'+'.join(classes)} volume: {volume.volume_m3:.3f} m^3 over {volume.length_m:.2f} m of feed alley "
           f"= {volume.volume_per_m:.3f} m^3/m (highest {volume.summary()['max_height_m']:.2f} m, "
           f"{volume.cell_size * 100:g} cm grid)")
-    print(f"reconstruction: {result.folder}")
+    print(f"reconstruction: {result.folder} ({share.text()})")
     if args.height_map:
         print(f"height map: {args.height_map}")
     return 0
