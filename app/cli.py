@@ -32,6 +32,7 @@ COMMAND_MODULES = (
     "dataset",
     "reconstruct",
     "volume",
+    "batch",
 )
 
 

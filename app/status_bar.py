@@ -19,7 +19,7 @@ class StatusWidgets:
         self.choice_label = QLabel()  # which of the segmenter's masks for these prompts is shown
         self.choice_label.hide()
         self.embedding_bar = QProgressBar()
-        self.embedding_bar.setFixedWidth(170)
+        self.embedding_bar.setFixedWidth(330)
         self.embedding_bar.setFormat("Embeddings %v/%m")
         self.embedding_bar.setRange(0, 1)
         self.embedding_bar.hide()
@@ -42,10 +42,11 @@ class StatusWidgets:
             keys = BY_ID["edit.next_choice"].keys[0]
             self.choice_label.setText(f"mask {proposal.choice + 1} of {proposal.choices} ({keys}: next)")
 
-    def show_embeddings(self, done: int, total: int) -> None:
+    def show_embeddings(self, done: int, total: int, rate: str) -> None:
         self.embedding_bar.setVisible(total > 0)
         self.embedding_bar.setMaximum(max(total, 1))
         self.embedding_bar.setValue(done)
+        self.embedding_bar.setFormat(f"Embeddings %v/%m · {rate}" if rate and done < total else "Embeddings %v/%m")
         self.embedding_bar.setToolTip(f"{done} of {total} labeling frames of the run have a cached embedding")
 
     def show_busy(self, text: str, done: int, total: int) -> None:

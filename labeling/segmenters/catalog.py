@@ -52,7 +52,7 @@ def model_names(folder: str | Path | None) -> list[str]:
 
 def find_models(folder: str | Path | None) -> list[ModelSpec]:
     """SAM pairs in ``folder`` with their contract; lone halves and unknown models carry a ``problem``."""
-    from labeling.segmenters.onnx_sam import detect_contract, open_session
+    from labeling.segmenters.sam_contract import detect_contract, open_session
 
     if folder is None or not Path(folder).is_dir():
         return []
