@@ -9,7 +9,7 @@ from app.cli import main
 from demo_subset import demo_subset_project
 from labeling.demo.demo_run import exact_masks
 from labeling.errors import Cancelled
-from labeling.labeling_ops import embed_run
+from labeling.segmenting import embed_run
 from labeling.project import Project
 from labeling.segmenters.base import Prompts
 from labeling.segmenters.builtin import BuiltinSegmenter

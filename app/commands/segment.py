@@ -89,7 +89,7 @@ def _models(args) -> int:
 def _embed(args) -> int:
     from app.paths import models_dir_for
     from app.progress_bar import ProgressBar
-    from labeling.labeling_ops import embed_run
+    from labeling.segmenting import embed_run
     from labeling.project import Project
     from labeling.segmenters.catalog import execution_provider, load_segmenter
 
@@ -111,7 +111,7 @@ def _embed(args) -> int:
 
 def _label(args) -> int:
     from app.paths import models_dir_for
-    from labeling.labeling_ops import label_frame
+    from labeling.segmenting import label_frame
     from labeling.project import Project
     from labeling.segmenters.base import Prompts
 

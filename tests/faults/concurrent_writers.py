@@ -13,7 +13,7 @@ WRITER = """
 import sys, time
 from pathlib import Path
 from labeling.errors import BarnlabError
-from labeling.labeling_ops import label_frame
+from labeling.segmenting import label_frame
 from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
 from labeling.segmenters.base import Prompts

@@ -1,4 +1,4 @@
-"""Scriptable labeling: one prompted proposal saved as an annotation, and embedding a whole run ahead of time."""
+"""Segmenting from a script: one prompted proposal saved as an annotation, and embedding a whole run ahead of time."""
 
 from __future__ import annotations
 
