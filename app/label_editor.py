@@ -486,9 +486,11 @@ class LabelEditor(QObject):
         segmenter_name, models_dir = self.segmenter_name, self.models_dir
 
         def job(_progress):
+            from reconstruction.odometry import relative_pose  # loads Open3D: only when propagating
+
             with Project.open(folder) as project:
                 return propagate(project, run_name, start, target, segmenter_name=segmenter_name,
-                                 models_dir=models_dir)
+                                 models_dir=models_dir, estimate_pose=relative_pose)
 
         text = f"Propagate frame {start} → {target}"
         self.run_job(job, text, lambda made: self._propagated(run_name, target, made, text))

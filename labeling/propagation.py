@@ -15,13 +15,15 @@ Each class's ``motion`` (see :data:`labeling.project.MOTIONS`) picks the method:
   Where the target sees what the source could not (new view at the image edge,
   places a cow hid), the segmenter grows the warped mask into that region.
 
-The relative pose comes from masked RGB-D odometry between the two frames
-(:func:`reconstruction.odometry.frame_to_frame`, chained through the frames in
-between for a start) with the moving objects masked out, unless the caller passes one.
+The relative pose is the caller's: a fixed ``target_from_source``, or an
+``estimate_pose`` callable (the CLI and the GUI pass
+:func:`reconstruction.odometry.relative_pose`, masked RGB-D odometry with the
+moving objects masked out), so this layer needs no reconstruction code.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -218,41 +220,8 @@ def extend_into_unseen(segmenter: Segmenter, target_embedding, warped: np.ndarra
     return warped | (proposal.mask & reach)
 
 
-def relative_pose(run: Run, source: Frame, target: Frame, source_dynamic: np.ndarray | None,
-                  target_dynamic: np.ndarray | None) -> np.ndarray:
-    """target_from_source by masked RGB-D odometry; the dynamic masks (cows) are left out of the fit.
-
-    Odometry converges only over small motions, so when frames lie between the two
-    it first chains frame-to-frame estimates through them (without masks), then
-    refines the direct estimate from that start.
-    """
-    from reconstruction.odometry import OdometryConfig, frame_to_frame
-
-    measured = source.depth[source.depth > 0]
-    if measured.size == 0:
-        raise BarnlabError(f"frame {source.index} has no depth measurements; odometry needs depth")
-    depth_max = float(np.percentile(measured, 99)) / run.depth_scale + 0.5
-    config = OdometryConfig(method="hybrid", depth_max=depth_max)
-    quick = OdometryConfig(method="p2p", iterations=(6, 4, 2), depth_max=depth_max)  # small steps converge fast
-    step = 1 if target.index > source.index else -1
-    chained, previous = np.eye(4), source
-    for index in range(source.index + step, target.index, step):
-        frame = run.load(index)
-        if frame.depth is None:
-            continue
-        estimate = frame_to_frame(previous, frame, run.intrinsics, run.depth_scale, config=quick)
-        if estimate.ok:
-            chained, previous = estimate.transform @ chained, frame
-    if previous is not source:
-        estimate = frame_to_frame(previous, target, run.intrinsics, run.depth_scale, None, target_dynamic, quick)
-        if estimate.ok:
-            chained = estimate.transform @ chained
-    estimate = frame_to_frame(source, target, run.intrinsics, run.depth_scale, source_dynamic, target_dynamic,
-                              config, init=chained)
-    if not estimate.ok:
-        raise BarnlabError(f"odometry from frame {source.index} to frame {target.index} of run {run.name!r} failed "
-                           "(too little depth structure); static masks cannot be warped")
-    return estimate.transform
+PoseEstimate = Callable[[Run, Frame, Frame, np.ndarray, np.ndarray], np.ndarray]
+"""(run, source, target, source_dynamic, target_dynamic) -> target_from_source; the dynamic masks are left out."""
 
 
 # ----- the project-level operation ---------------------------------------
@@ -271,7 +240,7 @@ class Propagated:
 def propagate(project, run: str, from_index: int, to_index: int, classes: list[str] | None = None,
               segmenter_name: str = "builtin", models_dir=None,
               target_from_source: np.ndarray | None = None, warp: WarpConfig = WarpConfig(),
-              overwrite: bool = False) -> Propagated:
+              overwrite: bool = False, estimate_pose: PoseEstimate | None = None) -> Propagated:
     """Propagate the annotations of frame ``from_index`` to ``to_index``.
 
     ``classes`` limits the classes (default: all on the source frame). Results
@@ -280,7 +249,8 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
     and the segmenter prompts or the pose used. A class a person already labeled
     on the target (source ``prompt`` or ``manual``) is skipped, unless ``overwrite``:
     then ``propagated`` and ``model`` annotations are replaced and the person's kept.
-    ``target_from_source`` overrides the odometry pose for static classes.
+    Static classes need ``target_from_source`` or ``estimate_pose`` (which is given the moving objects'
+    masks on both frames, to leave out).
     """
     from labeling.project import HUMAN_SOURCES
     from labeling.segmenters.cache import EmbeddingCache
@@ -328,12 +298,15 @@ def propagate(project, run: str, from_index: int, to_index: int, classes: list[s
             raise BarnlabError(f"run {run!r} has no depth on frame {from_index if source.depth is None else to_index}"
                                "; static classes are propagated through depth")
         pose = target_from_source
+        if pose is None and estimate_pose is None:
+            raise BarnlabError("static classes are propagated through the camera pose, and none was given "
+                               "(no pose and no pose estimate)")
         if pose is None:
             source_dynamic = np.zeros(source.color.shape[:2], bool)
             for annotation in on_source:
                 if motion[annotation.class_name] == "moving":
                     source_dynamic |= annotation.mask()
-            pose = relative_pose(the_run, source, target, source_dynamic, target_dynamic)
+            pose = estimate_pose(the_run, source, target, source_dynamic, target_dynamic)
         k, scale = the_run.intrinsics, the_run.depth_scale
         unseen = unseen_in_source(target.depth, source.depth, k, scale, pose, warp)
         for annotation in static:

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from labeling.errors import BarnlabError
-from reconstruction.trajectory import Trajectory
+from labeling.trajectory import Trajectory
 
 MAX_DIFFERENCE = 0.02
 RPE_SECONDS = 1.0

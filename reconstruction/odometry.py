@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labeling.errors import BarnlabError
-from labeling.run import Frame, Intrinsics
+from labeling.run import Frame, Intrinsics, Run
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
 
 METHODS = ("p2p", "hybrid", "intensity")
@@ -109,3 +109,38 @@ def frame_to_frame(source: Frame, target: Frame, intrinsics: Intrinsics, depth_s
     src = prepare_frame(source, intrinsics, depth_scale, source_mask, config)
     dst = prepare_frame(target, intrinsics, depth_scale, target_mask, config)
     return register(src.rgbd(device), dst.rgbd(device), intrinsics, depth_scale, src.valid_pixels, config, init)
+
+
+def relative_pose(run: Run, source: Frame, target: Frame, source_dynamic: np.ndarray | None,
+                  target_dynamic: np.ndarray | None) -> np.ndarray:
+    """target_from_source by masked RGB-D odometry (``labeling.propagation.PoseEstimate``); the dynamic masks (cows) are left out of the fit.
+
+    Odometry converges only over small motions, so when frames lie between the two
+    it first chains frame-to-frame estimates through them (without masks), then
+    refines the direct estimate from that start.
+    """
+    measured = source.depth[source.depth > 0]
+    if measured.size == 0:
+        raise BarnlabError(f"frame {source.index} has no depth measurements; odometry needs depth")
+    depth_max = float(np.percentile(measured, 99)) / run.depth_scale + 0.5
+    config = OdometryConfig(method="hybrid", depth_max=depth_max)
+    quick = OdometryConfig(method="p2p", iterations=(6, 4, 2), depth_max=depth_max)  # small steps converge fast
+    step = 1 if target.index > source.index else -1
+    chained, previous = np.eye(4), source
+    for index in range(source.index + step, target.index, step):
+        frame = run.load(index)
+        if frame.depth is None:
+            continue
+        estimate = frame_to_frame(previous, frame, run.intrinsics, run.depth_scale, config=quick)
+        if estimate.ok:
+            chained, previous = estimate.transform @ chained, frame
+    if previous is not source:
+        estimate = frame_to_frame(previous, target, run.intrinsics, run.depth_scale, None, target_dynamic, quick)
+        if estimate.ok:
+            chained = estimate.transform @ chained
+    estimate = frame_to_frame(source, target, run.intrinsics, run.depth_scale, source_dynamic, target_dynamic,
+                              config, init=chained)
+    if not estimate.ok:
+        raise BarnlabError(f"odometry from frame {source.index} to frame {target.index} of run {run.name!r} failed "
+                           "(too little depth structure); static masks cannot be warped")
+    return estimate.transform

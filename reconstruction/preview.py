@@ -13,7 +13,7 @@ from labeling.compositing import palette
 from labeling.projection import transform_points
 from reconstruction.evaluation import associate
 from reconstruction.silage import model_classes
-from reconstruction.trajectory import read_tum
+from labeling.trajectory import read_tum
 
 UNLABELED_RGB = (150, 150, 150)
 

@@ -21,7 +21,7 @@ from labeling.atomic import atomic_folder, write_json
 from labeling.errors import InputError
 from reconstruction.ply import check_ply, write_ply
 from reconstruction.tracker import TrackingResult, extract_mesh, extract_points
-from reconstruction.trajectory import Trajectory, read_tum, write_tum
+from labeling.trajectory import Trajectory, read_tum, write_tum
 
 FILES = ("trajectory.tum", "status.json", "mesh.ply", "points.ply")
 

@@ -140,7 +140,7 @@ class TrackingResult:
         return [f.status for f in self.frames]
 
     def trajectory(self):
-        from reconstruction.trajectory import Trajectory
+        from labeling.trajectory import Trajectory
 
         return Trajectory(self.timestamps, self.poses)
 

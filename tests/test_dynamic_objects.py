@@ -13,11 +13,11 @@ from labeling.project import Project
 from labeling.run import read_color, read_depth
 from labeling.sources import tum
 from labeling.sources.common import ImportOptions
-from reconstruction.dynamic_objects import (CompositeConfig, CompositedMasks, ObjectLayer, add_to_project,
-                                            composite, composite_run, interpolate_pose, open_composite,
-                                            place_objects, read_mask)
+from labeling.demo.composite import (CompositeConfig, ObjectLayer, add_to_project, composite, composite_run,
+                                     interpolate_pose, open_composite, place_objects, read_mask)
+from reconstruction.composited_masks import CompositedMasks
 from reconstruction.mask_sources import MaskContext
-from reconstruction.trajectory import read_tum, write_tum
+from labeling.trajectory import read_tum, write_tum
 
 FRAMES = 3
 

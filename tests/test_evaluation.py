@@ -12,7 +12,7 @@ from evo.core.trajectory import PoseTrajectory3D
 from app.cli import main
 from labeling.errors import BarnlabError
 from reconstruction.evaluation import associate, evaluate
-from reconstruction.trajectory import Trajectory, quaternion_to_matrix, read_tum, write_tum
+from labeling.trajectory import Trajectory, quaternion_to_matrix, read_tum, write_tum
 
 
 def perturbed(trajectory: Trajectory, rng: np.random.Generator, metres: float, radians: float) -> np.ndarray:

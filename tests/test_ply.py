@@ -49,7 +49,7 @@ def test_a_cut_off_or_miscounted_ply_is_refused(tmp_path):
 
 def test_a_cut_off_cached_result_is_not_loaded(tmp_path):
     from reconstruction.results import load_result
-    from reconstruction.trajectory import Trajectory, write_tum
+    from labeling.trajectory import Trajectory, write_tum
 
     folder = tmp_path / "result"
     folder.mkdir()

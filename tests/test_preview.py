@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from reconstruction.preview import Preview, camera_view, groundtruth_in_model_frame, nearest_frame
-from reconstruction.trajectory import Trajectory
+from labeling.trajectory import Trajectory
 
 
 def _pose(yaw: float, position) -> np.ndarray:

@@ -16,6 +16,7 @@ from labeling.errors import BarnlabError
 from labeling.propagation import (WarpConfig, previous_from_mask, prompts_from_mask, propagate, unseen_in_source,
                                   warp_static_mask)
 from labeling.run import Intrinsics
+from reconstruction.odometry import relative_pose
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -67,7 +68,7 @@ def test_propagate_static_with_known_pose_reaches_high_iou(demo):
 @pytest.mark.parametrize("target", [1, 2])
 def test_propagate_static_with_odometry_pose(demo, target):
     """One labeled step, and two (38 cm: odometry chains through the frame between, else it fails to converge)."""
-    made = propagate(demo.project, "demo", 0, target, classes=["silage"]).created
+    made = propagate(demo.project, "demo", 0, target, classes=["silage"], estimate_pose=relative_pose).created
     pose = np.array(made[0].prompts["target_from_source"])
     truth = relative(demo.poses, 0, target)
     assert np.linalg.norm(pose[:3, 3] - truth[:3, 3]) < 0.02
@@ -172,6 +173,8 @@ def test_propagate_rejects_same_frame_and_empty_source(demo):
         propagate(demo.project, "demo", 2, 1)
     with pytest.raises(BarnlabError, match="no class named"):
         propagate(demo.project, "demo", 0, 1, classes=["hay"])
+    with pytest.raises(BarnlabError, match="no pose"):  # static classes need a pose or an estimator for one
+        propagate(demo.project, "demo", 0, 1, classes=["silage"])
 
 
 def test_cli_propagate(demo):

@@ -14,7 +14,7 @@ from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
 from reconstruction.evaluation import evaluate
 from reconstruction.results import FILES, load_result
-from reconstruction.trajectory import Trajectory, read_tum
+from labeling.trajectory import Trajectory, read_tum
 
 
 def test_reconstruct_demo_with_annotation_masks(tmp_path):

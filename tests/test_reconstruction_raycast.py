@@ -16,7 +16,7 @@ import pytest
 import synthetic_room as room
 from reconstruction.evaluation import evaluate
 from reconstruction.tracker import Tracker, TrackerConfig
-from reconstruction.trajectory import Trajectory
+from labeling.trajectory import Trajectory
 
 VOXEL = 0.02
 TILT = 20.0  # walls not aligned with the voxel grid, as in a real scene

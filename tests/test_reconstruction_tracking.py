@@ -13,7 +13,7 @@ from reconstruction.evaluation import evaluate
 from reconstruction.mask_sources import FixedMasks, MaskContext, ResidualMasks
 from reconstruction.odometry import OdometryConfig, frame_to_frame
 from reconstruction.tracker import Tracker, TrackerConfig, extract_points
-from reconstruction.trajectory import Trajectory
+from labeling.trajectory import Trajectory
 
 VOXEL = 0.02
 CONFIG = TrackerConfig(voxel_size=VOXEL, depth_max=4.0, device="cpu")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from labeling.errors import Cancelled, InputError
-from reconstruction import trajectory as trajectory_module
-from reconstruction.trajectory import Trajectory, matrix_to_quaternion, quaternion_to_matrix, read_tum, write_tum
+from labeling import trajectory as trajectory_module
+from labeling.trajectory import Trajectory, matrix_to_quaternion, quaternion_to_matrix, read_tum, write_tum
 
 
 def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:

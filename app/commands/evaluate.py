@@ -17,7 +17,7 @@ def register(sub) -> None:
 
 def _evaluate(args) -> int:
     from reconstruction.evaluation import evaluate
-    from reconstruction.trajectory import read_tum
+    from labeling.trajectory import read_tum
 
     result = evaluate(read_tum(args.groundtruth), read_tum(args.estimate), args.max_diff)
     if args.json:

@@ -26,7 +26,7 @@ def _composite(args) -> int:
     from labeling.project import Project
     from labeling.sources import tum
     from labeling.sources.common import ImportOptions
-    from reconstruction.dynamic_objects import CompositeConfig, add_to_project, composite_run
+    from labeling.demo.composite import CompositeConfig, add_to_project, composite_run
 
     source = Path(args.source)
     if not tum.detect(source):

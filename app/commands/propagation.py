@@ -40,11 +40,12 @@ def _propagate(args) -> int:
     from app.paths import models_dir_for
     from labeling.project import Project
     from labeling.propagation import propagate
+    from reconstruction.odometry import relative_pose
 
     with Project.open(args.dir) as project:
         made = propagate(project, args.run_name, args.source, args.target, classes=args.classes,
                          segmenter_name=args.model, models_dir=models_dir_for(args.models),
-                         overwrite=args.overwrite)
+                         overwrite=args.overwrite, estimate_pose=relative_pose)
     counts: dict[str, int] = {}
     for annotation in made.created:
         counts[annotation.class_name] = counts.get(annotation.class_name, 0) + 1

@@ -25,7 +25,7 @@ from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.project import DB_NAME, Project
 from labeling.run import FrameRef, Run
-from reconstruction.trajectory import Trajectory, write_tum
+from labeling.trajectory import Trajectory, write_tum
 
 RUN_NAME = "demo"
 SOURCE_FORMAT = "demo"

@@ -32,7 +32,8 @@ from labeling.demo.demo_run import create_demo_project, read_labels  # noqa: E40
 from labeling.demo.scene import FIRST_COW, SILAGE  # noqa: E402
 from labeling.project import Project  # noqa: E402
 from labeling.propagation import propagate  # noqa: E402
-from reconstruction.trajectory import read_tum  # noqa: E402
+from reconstruction.odometry import relative_pose  # noqa: E402
+from labeling.trajectory import read_tum  # noqa: E402
 
 STEPS = 5
 CHAINS = 3  # chains start at evenly spaced labeled frames
@@ -70,7 +71,8 @@ def run_chain(project: Project, labeled: list[int], classes: list[str], pose_sou
         pose = groundtruth_pose(run, trajectory, source, target) if trajectory is not None else None
         began = time.perf_counter()
         made = propagate(project, "demo", source, target, classes=classes, segmenter_name=args.model,
-                         models_dir=args.models, target_from_source=pose).created
+                         models_dir=args.models, target_from_source=pose,
+                         estimate_pose=relative_pose).created
         seconds = time.perf_counter() - began
         for annotation in made:
             instance[annotation.id] = instance[annotation.prompts["from"]["annotation"]]

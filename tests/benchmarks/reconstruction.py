@@ -9,7 +9,7 @@ Parts (``--parts``, comma list, default all):
   synthesize_model_frame; P2P, 1 cm voxels), frame-to-frame P2P and Hybrid,
   frame-to-model P2P. Target: frame-to-model ATE <= 0.03 m and no slower than the baseline.
 - ``objects``: fr1_rpy with synthetic walking cows composited in
-  (:mod:`reconstruction.dynamic_objects`): frame-to-model P2P clean, masked with
+  (:mod:`labeling.demo.composite`): frame-to-model P2P clean, masked with
   the exact masks, unmasked. Targets: masked ATE <= 1.25 x clean; unmasked worse.
 - ``cost``: ms per frame masked vs unmasked on the composited frames (target
   ratio <= 1.10) with the per-stage times (raycast, track, integrate).
@@ -39,7 +39,7 @@ sys.path.insert(0, str(REPO))
 
 from labeling.run import Run  # noqa: E402
 from reconstruction.evaluation import EvaluationResult, evaluate  # noqa: E402
-from reconstruction.trajectory import Trajectory, read_tum  # noqa: E402
+from labeling.trajectory import Trajectory, read_tum  # noqa: E402
 
 FR1 = REPO.parent / "shared" / "data" / "tum_fr1_rpy_0_119"
 PARTS = ("demo", "fr1", "objects", "cost", "ablation")
@@ -180,7 +180,7 @@ def part_fr1(args, rows: list[Row], cache: dict) -> None:
 
 
 def composited_run(args) -> Run:
-    from reconstruction.dynamic_objects import CompositeConfig, composite_run, open_composite
+    from labeling.demo.composite import CompositeConfig, composite_run, open_composite
 
     config = CompositeConfig(seed=args.seed)
     folder = Path(args.cache) / f"fr1_rpy_objects_seed{args.seed}_{args.frames}"
@@ -194,7 +194,7 @@ def composited_run(args) -> Run:
 
 
 def part_objects(args, rows: list[Row], cache: dict) -> None:
-    from reconstruction.dynamic_objects import CompositedMasks
+    from reconstruction.composited_masks import CompositedMasks
 
     run = composited_run(args)
     groundtruth = read_tum(run.groundtruth)

@@ -29,7 +29,7 @@ from labeling.atomic import atomic_folder, write_image, write_json, write_text
 from labeling.errors import BarnlabError, InputError
 from labeling.progress import Progress, silent
 from labeling.run import FrameRef, Run, read_color, read_depth
-from reconstruction.trajectory import Trajectory, read_tum
+from labeling.trajectory import Trajectory, read_tum
 
 MASKS_FOLDER = "masks"
 INFO_FILE = "objects.json"
@@ -224,19 +224,6 @@ def open_composite(folder: str | Path) -> Run:
     run = tum.read(folder, ImportOptions())
     return dataclasses.replace(run, name=f"{info['name']}-objects", intrinsics=intrinsics,
                                depth_scale=info["depth_scale"], meta={**run.meta, "composited_objects": info})
-
-
-class CompositedMasks:
-    """Mask source (see :mod:`reconstruction.mask_sources`) giving a composited run's exact object masks."""
-
-    name = "composited-objects"
-    needs_raycast = False
-
-    def __init__(self, run: Run):
-        self._run = run
-
-    def mask(self, context) -> np.ndarray:
-        return read_mask(Path(self._run.source), self._run.frames[context.frame.index])
 
 
 def _composite_frame(run: Run, ref: FrameRef, objects: list[PlacedCow], groundtruth: Trajectory,
