@@ -1,23 +1,32 @@
-"""Where user data lives: the platform's standard places (QStandardPaths)."""
+"""Where user data lives: the platform's standard places, as Qt's ``QStandardPaths.AppDataLocation`` gives them.
+
+Computed without Qt (the headless CLI verbs use it): the XDG base directory on
+Linux, Application Support on macOS, %APPDATA% on Windows; then
+``barnlab/barnlab`` (organisation and application name, as the GUI sets them).
+"""
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
+ORGANISATION = APPLICATION = "barnlab"
 
-def _location(kind: str) -> Path:
-    from PySide6.QtCore import QCoreApplication, QStandardPaths
 
-    QCoreApplication.setOrganizationName("barnlab")
-    QCoreApplication.setApplicationName("barnlab")
-    path = Path(QStandardPaths.writableLocation(getattr(QStandardPaths.StandardLocation, kind)))
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+def _data_home() -> Path:
+    if sys.platform == "win32":
+        return Path(os.environ.get("APPDATA") or Path.home() / "AppData" / "Roaming")
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Application Support"
+    return Path(os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share")
 
 
 def user_data_dir() -> Path:
-    """Per-user data folder (e.g. ~/.local/share/barnlab/barnlab on Linux)."""
-    return _location("AppDataLocation")
+    """Per-user data folder (e.g. ~/.local/share/barnlab/barnlab on Linux), made if missing."""
+    path = _data_home() / ORGANISATION / APPLICATION
+    path.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def default_demo_dir() -> Path:
