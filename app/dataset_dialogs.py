@@ -15,7 +15,7 @@ from app.error_dialog import show_error
 from app.workers import Task, TaskRunner
 from labeling.errors import BarnlabError, Cancelled
 from labeling.export import FORMATS, export
-from labeling.export_lists import PATH_MODES
+from labeling.export.lists import PATH_MODES
 from labeling.import_coco import ImportReport, import_coco
 from labeling.project import Project
 from labeling.splits import MODES, SplitPlan, plan_split, save_split

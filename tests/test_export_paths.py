@@ -20,8 +20,8 @@ from labeled_project import make_project
 from labeling.compositing import label_map
 from labeling.errors import BarnlabError, InputError
 from labeling.export import export
-from labeling.export_folder import content_hash
-from labeling.export_paths import rebase_export
+from labeling.export.folder import content_hash
+from labeling.export.paths import rebase_export
 from labeling.splits import SplitPlan, plan_split, save_split
 
 RUNS = {"barn 1 morning": 14, "noon": 10, "held out": 5}

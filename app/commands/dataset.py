@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from labeling.export_lists import PATH_MODES
+from labeling.export.lists import PATH_MODES
 
 
 def register(sub) -> None:
@@ -153,7 +153,7 @@ def _export(args) -> int:
 
 
 def _export_paths(args) -> int:
-    from labeling.export_paths import rebase_export
+    from labeling.export.paths import rebase_export
 
     manifest = rebase_export(args.out, args.root, args.paths)
     where = f"absolute under {manifest['root']}" if manifest["root"] else f"relative to {args.out}"

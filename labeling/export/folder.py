@@ -12,7 +12,7 @@ from pathlib import Path
 
 from labeling.atomic import write_json
 from labeling.errors import InputError
-from labeling.export_lists import is_list, relative_text
+from labeling.export.lists import is_list, relative_text
 from labeling.progress import Progress, silent
 
 MANIFEST = "manifest.json"
@@ -34,7 +34,7 @@ def place_file(source: Path, target: Path) -> None:
 def content_hash(folder: Path, progress: Progress = silent, text: str = "hashing") -> str:
     """sha256 over every file but the manifest, in sorted relative-path order: path, NUL, sha256 of its bytes.
 
-    Image lists are hashed in their relative form (:func:`labeling.export_lists.relative_text`), so the
+    Image lists are hashed in their relative form (:func:`labeling.export.lists.relative_text`), so the
     hash does not depend on the path mode or the root they were written under. Files are hashed on a
     few threads (hashlib releases the GIL); the result does not depend on their number.
     """

@@ -3,8 +3,12 @@
 ``manifest.json`` holds ``"tool": "barnlab-export"``, the format, the split's
 name, parameters and seed, the class table, counts, for the semantic format the
 path mode of its image lists (and their root), and ``content_hash``: sha256 over
-every other file of the export (see :func:`labeling.export_folder.content_hash`).
-Where an export may be written is :func:`labeling.export_guard.check_target`'s call.
+every other file of the export (see :func:`labeling.export.folder.content_hash`).
+Where an export may be written is :func:`labeling.export.guard.check_target`'s call.
+
+The package: ``training_set`` collects what goes in, ``coco`` and ``semantic``
+write the two formats, ``folder`` the manifest and content hash, ``guard`` where
+an export may go, ``lists`` and ``paths`` the semantic image lists and their path modes.
 """
 
 from __future__ import annotations
@@ -13,17 +17,17 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from labeling import export_coco, export_semantic
+from labeling.export import coco, semantic
 from labeling.atomic import atomic_folder
 from labeling.compositing import class_table
 from labeling.errors import BarnlabError
-from labeling.export_folder import FORMAT_NAMES, write_manifest
-from labeling.export_guard import check_target, protected_paths
-from labeling.export_lists import PATH_MODES
-from labeling.export_set import collect
+from labeling.export.folder import FORMAT_NAMES, write_manifest
+from labeling.export.guard import check_target, protected_paths
+from labeling.export.lists import PATH_MODES
+from labeling.export.training_set import collect
 from labeling.progress import Progress, silent
 
-FORMATS = dict(zip(FORMAT_NAMES, (export_coco, export_semantic)))
+FORMATS = dict(zip(FORMAT_NAMES, (coco, semantic)))
 
 
 def export(project, out_dir: str | Path, format: str = "coco", split: str | None = None, force: bool = False,

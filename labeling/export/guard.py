@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from labeling.errors import InputError
-from labeling.export_folder import MANIFEST, content_hash, read_manifest
+from labeling.export.folder import MANIFEST, content_hash, read_manifest
 from labeling.progress import Progress, silent
 
 RELATIONS = ("is", "holds", "lies inside")

@@ -18,8 +18,8 @@ from labeling import masks
 from labeling.atomic import write_text
 from labeling.compositing import class_indices
 from labeling.errors import BarnlabError
-from labeling.export_folder import place_file
-from labeling.export_set import ExportFrame, ExportPart, ExportSet
+from labeling.export.folder import place_file
+from labeling.export.training_set import ExportFrame, ExportPart, ExportSet
 from labeling.progress import Progress, silent
 
 

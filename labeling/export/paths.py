@@ -6,8 +6,8 @@ from pathlib import Path
 
 from labeling.atomic import atomic_file, write_json, write_text
 from labeling.errors import BarnlabError, InputError
-from labeling.export_folder import MANIFEST, read_manifest
-from labeling.export_lists import PATH_MODES, is_list, list_line, list_names
+from labeling.export.folder import MANIFEST, read_manifest
+from labeling.export.lists import PATH_MODES, is_list, list_line, list_names
 
 
 def rebase_export(out: str | Path, root: str | Path | None = None, paths: str | None = None) -> dict:

@@ -4,7 +4,7 @@
 six digits), ``runs/<run>/masks/<frame>.png`` (uint8 class indices composited
 by class priority, 0 = background, as a palette PNG), ``folds/<i>/train.txt``
 and ``folds/<i>/eval.txt`` listing image paths (absolute, under the export's
-final folder, or relative to it: :mod:`labeling.export_lists`), ``test.txt``
+final folder, or relative to it: :mod:`labeling.export.lists`), ``test.txt``
 (without a split: ``all.txt``) and ``classes.json``.
 """
 
@@ -17,9 +17,9 @@ import numpy as np
 
 from labeling.atomic import write_bytes, write_image, write_json, write_text
 from labeling.compositing import class_table, label_map, palette
-from labeling.export_folder import place_file
-from labeling.export_lists import list_line
-from labeling.export_set import ExportFrame, ExportPart, ExportSet
+from labeling.export.folder import place_file
+from labeling.export.lists import list_line
+from labeling.export.training_set import ExportFrame, ExportPart, ExportSet
 from labeling.progress import Progress, silent
 from labeling.run import read_color
 
