@@ -15,7 +15,7 @@ from reconstruction.mask_sources import build_mask_sources
 from reconstruction.results import cache_folder, result_key, write_result
 from reconstruction.tracker import Tracker, TrackerConfig, TrackingResult
 
-FRAME_SELECTIONS = ("all", "labeled")
+FRAME_SELECTIONS = ("all", "annotated")
 
 
 @dataclass
@@ -26,13 +26,13 @@ class Reconstruction:
 
 
 def select_frames(project, run: str, selection: str) -> list[int] | None:
-    """``"all"`` -> None (every frame); ``"labeled"`` -> the annotated frames' indices."""
+    """``"all"`` -> None (every frame); ``"annotated"`` -> the indices of the frames with annotations."""
     if selection == "all":
         return None
-    if selection == "labeled":
+    if selection == "annotated":
         frames = project.labeled_frames(run)
         if not frames:
-            raise BarnlabError(f"run {run!r} has no labeled frames; use --frames all")
+            raise BarnlabError(f"run {run!r} has no annotated frames; use --frames all")
         return frames
     raise BarnlabError(f"unknown frame selection {selection!r}; use one of {', '.join(FRAME_SELECTIONS)}")
 

@@ -48,6 +48,19 @@ def test_reconstruct_without_out_goes_to_the_project_cache(tmp_path, capsys):
     assert load_result(folders[0]).status["config"]["voxel_size"] == 0.02
 
 
+def test_reconstruct_only_the_annotated_frames(tmp_path, capsys):
+    """``--frames annotated`` tracks the frames with annotations; ``labeled``, its old name, warns and does the same."""
+    project, _ = demo_subset_project(tmp_path / "project", [0, 2, 4], labeled=(1,))
+    project.close()
+    for selection in ("annotated", "labeled"):
+        out = tmp_path / selection
+        assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--mask-source", "none",
+                     "--frames", selection, "--voxel", "0.04", "--out", str(out)]) == 0
+        assert [f["index"] for f in load_result(out).status["frames"]] == [1]
+        warned = capsys.readouterr().err
+        assert ("--frames labeled is deprecated" in warned) == (selection == "labeled")
+
+
 def _tum_window(source: Path, folder: Path, count: int) -> Path:
     """A TUM folder holding the first ``count`` associated frames of ``source``."""
     folder.mkdir()

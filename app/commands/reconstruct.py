@@ -19,12 +19,15 @@ def register(sub) -> None:
     p.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default 0.01)")
     p.add_argument("--depth-max", type=float, default=3.0, help="ignore depth beyond this many metres (default 3)")
     p.add_argument("--device", choices=("cpu", "cuda"), help="default: cuda when available, else cpu")
-    p.add_argument("--frames", choices=("all", "labeled"), default="all")
+    p.add_argument("--frames", choices=("all", "annotated", "labeled"), default="all",
+                   help="every frame, or only the frames with annotations (labeled: deprecated name of annotated)")
     p.add_argument("--out", help="result folder (default: the project's cache, where the app finds it)")
     p.set_defaults(run=_reconstruct)
 
 
 def _reconstruct(args) -> int:
+    import sys
+
     from app.progress_bar import ProgressBar
     from labeling.project import Project
     from reconstruction.pipeline import reconstruct
@@ -32,6 +35,9 @@ def _reconstruct(args) -> int:
 
     config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
                            device=args.device)
+    if args.frames == "labeled":  # prelabel's 'labeled' means the labeling frames: this one was renamed
+        print("warning: --frames labeled is deprecated, use --frames annotated", file=sys.stderr)
+        args.frames = "annotated"
     classes = [c.strip() for c in args.classes.split(",") if c.strip()]
     with Project.open(args.dir) as project:
         done = reconstruct(project, args.run_name, config, args.mask_source, classes, args.missing_masks,
