@@ -3,6 +3,7 @@
     .venv/bin/python tests/benchmarks/segmenter_quality.py                      # the built-in segmenter
     .venv/bin/python tests/benchmarks/segmenter_quality.py --model NAME --models DIR   # a SAM ONNX model
     .venv/bin/python tests/benchmarks/segmenter_quality.py --seed 1                    # another demo scene
+    .venv/bin/python tests/benchmarks/segmenter_quality.py --set grow=2.5 --set iterations=5  # sweep BuiltinParams
 
 Demo: the labeling frames of the large (640x480) demo run, rendered in memory
 (or read from ``--demo PROJECT``), each cow and the silage prompted by the tight
@@ -31,6 +32,7 @@ sys.path.insert(0, str(REPO))
 
 from labeling.run import Frame, read_color, read_depth  # noqa: E402
 from labeling.segmenters.base import Prompts  # noqa: E402
+from labeling.segmenters.builtin import BuiltinParams, BuiltinSegmenter  # noqa: E402
 from labeling.segmenters.catalog import execution_provider, load_segmenter  # noqa: E402
 from labeling.segmenters.evaluation import box_of, click_ious, clicks_needed, iou  # noqa: E402
 
@@ -111,9 +113,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--noc-stride", type=int, default=1, help="NoC on every Nth demo labeling frame (default: all)")
     parser.add_argument("--seed", type=int, default=0, help="render the demo scene of this seed (0 is the bundled "
                         "demo; others move the cows a little and change coats and phases: a check on tuning)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="a labeling.segmenters.builtin.BuiltinParams field for the built-in segmenter (repeatable)")
     args = parser.parse_args(argv)
 
-    segmenter = load_segmenter(args.model, args.models)
+    if args.set:
+        if args.model != "builtin":
+            parser.error("--set tunes the built-in segmenter only")
+        params = BuiltinParams().with_settings(args.set)
+        segmenter = BuiltinSegmenter(params)
+        print("parameters: " + ", ".join(f"{s.partition('=')[0]}={getattr(params, s.partition('=')[0])!r}"
+                                          for s in args.set))
+    else:
+        segmenter = load_segmenter(args.model, args.models)
     rows: dict[str, list] = {}
     for frame, masks, with_noc in demo_objects(args.demo, args.noc_stride, args.seed):
         for name, found in masks.items():
