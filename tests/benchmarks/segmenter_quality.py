@@ -30,6 +30,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
+from labeling.errors import BarnlabError  # noqa: E402
 from labeling.run import Frame, read_color, read_depth  # noqa: E402
 from labeling.segmenters.base import Prompts  # noqa: E402
 from labeling.segmenters.builtin import BuiltinParams, BuiltinSegmenter  # noqa: E402
@@ -120,7 +121,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.set:
         if args.model != "builtin":
             parser.error("--set tunes the built-in segmenter only")
-        params = BuiltinParams().with_settings(args.set)
+        try:
+            params = BuiltinParams().with_settings(args.set)
+        except BarnlabError as error:
+            parser.error(str(error))
         segmenter = BuiltinSegmenter(params)
         print("parameters: " + ", ".join(f"{s.partition('=')[0]}={getattr(params, s.partition('=')[0])!r}"
                                           for s in args.set))
