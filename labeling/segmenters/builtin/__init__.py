@@ -24,7 +24,6 @@ One module per stage: ``embed`` (depth without holes, the rails), ``seeds``
 (the depth seed), ``refine`` (clicks on the last mask), ``grabcut`` (its input
 and what is kept) and ``snap`` (the proposal at the frame's size); every number
 they use is a field of :class:`BuiltinParams` (``params``).
-
 """
 
 from __future__ import annotations
