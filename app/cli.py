@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "dataset",
     "reconstruct",
     "volume",
+    "batch",
 )
 
 

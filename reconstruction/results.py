@@ -20,7 +20,7 @@ from pathlib import Path
 from labeling.atomic import atomic_folder, write_json
 from labeling.errors import InputError
 from reconstruction.ply import check_ply, write_ply
-from reconstruction.tracker import TrackingResult, extract_mesh, extract_points
+from reconstruction.tracking_result import EmptyModelError, TrackedShare, TrackingResult, extract_mesh, extract_points
 from labeling.trajectory import Trajectory, read_tum, write_tum
 
 FILES = ("trajectory.tum", "status.json", "mesh.ply", "points.ply")
@@ -41,7 +41,8 @@ def status_document(result: TrackingResult, run: str, mask_sources: list[str]) -
     return {
         "run": run, "device": result.device, "config": result.config.as_dict(), "mask_sources": mask_sources,
         "created": time.time(), "frame_count": len(result.frames), "status_counts": result.status_counts(),
-        "ms_per_frame": result.stage_ms(), "frames": [asdict(f) for f in result.frames],
+        "ms_per_frame": result.stage_ms(), "tracking": result.share().as_dict(),
+        "frames": [asdict(f) for f in result.frames],
     }
 
 
@@ -55,10 +56,15 @@ def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sour
     with atomic_folder(folder) as staging:
         write_tum(staging / "trajectory.tum", result.trajectory())
         write_json(staging / "status.json", status_document(result, run, mask_sources), indent=1)
-        # Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all.
-        weight = float(min(3, max(1, sum(f.integrated for f in result.frames))))
-        write_ply(staging / "mesh.ply", extract_mesh(result, weight, legacy=True))
-        write_ply(staging / "points.ply", extract_points(result, weight, legacy=True))
+        # Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all
+        # (Open3D keeps the surface where the weight exceeds the threshold).
+        weight = min(3.0, max(1, sum(f.integrated for f in result.frames)) - 0.5)
+        mesh, points = extract_mesh(result, weight, legacy=True), extract_points(result, weight, legacy=True)
+        if not (mesh.has_vertices() and points.has_points()):
+            raise EmptyModelError(f"run {run!r}: the model has no surface ({result.share().text()}, "
+                                  f"{weight:g}+ observations needed); nothing was written")
+        write_ply(staging / "mesh.ply", mesh)
+        write_ply(staging / "points.ply", points)
     return folder
 
 
@@ -79,6 +85,11 @@ class StoredResult:
         import open3d as o3d
 
         return o3d.io.read_point_cloud(str(self.folder / "points.ply"))
+
+    def share(self) -> TrackedShare:
+        """The share of frames tracked (also for results written before ``status.json`` held it)."""
+        frames = self.status.get("frames", [])
+        return TrackedShare.of([f["status"] for f in frames], [f.get("integrated", False) for f in frames])
 
 
 def load_result(folder: str | Path) -> StoredResult:

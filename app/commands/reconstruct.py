@@ -7,6 +7,13 @@ def register(sub) -> None:
     p = sub.add_parser("reconstruct", help="track a run with dynamic objects masked out and build its TSDF model")
     p.add_argument("dir", help="project folder")
     p.add_argument("--run", dest="run_name", required=True, metavar="R", help="run to reconstruct")
+    add_tracking_arguments(p)
+    p.add_argument("--out", help="result folder (default: the project's cache, where the app finds it)")
+    p.set_defaults(run=_reconstruct)
+
+
+def add_tracking_arguments(p) -> None:
+    """The masking and tracker options, shared with `barnlab batch reconstruct|volume`."""
     p.add_argument("--mask-source", default="annotations", metavar="SOURCES",
                    help="annotations, model, residual or none; a comma list combines them (default annotations)")
     p.add_argument("--classes", default="cow", help="comma list of classes to mask out (default cow)")
@@ -21,8 +28,22 @@ def register(sub) -> None:
     p.add_argument("--device", choices=("cpu", "cuda"), help="default: cuda when available, else cpu")
     p.add_argument("--frames", choices=("all", "annotated", "labeled"), default="all",
                    help="every frame, or only the frames with annotations (labeled: deprecated name of annotated)")
-    p.add_argument("--out", help="result folder (default: the project's cache, where the app finds it)")
-    p.set_defaults(run=_reconstruct)
+
+
+def tracking_options(args) -> dict:
+    """The options of :func:`add_tracking_arguments` as keyword arguments of the reconstruction core."""
+    import sys
+
+    from reconstruction.tracker import TrackerConfig
+
+    config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
+                           device=args.device)
+    if args.frames == "labeled":  # prelabel's 'labeled' means the labeling frames: this one was renamed
+        print("warning: --frames labeled is deprecated, use --frames annotated", file=sys.stderr)
+        args.frames = "annotated"
+    return {"config": config, "mask_source": args.mask_source,
+            "classes": [c.strip() for c in args.classes.split(",") if c.strip()],
+            "missing": args.missing_masks, "model_file": args.model_file, "frames": args.frames}
 
 
 def _reconstruct(args) -> int:
@@ -31,22 +52,21 @@ def _reconstruct(args) -> int:
     from app.progress_bar import ProgressBar
     from labeling.project import Project
     from reconstruction.pipeline import reconstruct
-    from reconstruction.tracker import TrackerConfig
 
-    config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
-                           device=args.device)
-    if args.frames == "labeled":  # prelabel's 'labeled' means the labeling frames: this one was renamed
-        print("warning: --frames labeled is deprecated, use --frames annotated", file=sys.stderr)
-        args.frames = "annotated"
-    classes = [c.strip() for c in args.classes.split(",") if c.strip()]
     with Project.open(args.dir) as project:
-        done = reconstruct(project, args.run_name, config, args.mask_source, classes, args.missing_masks,
-                           args.model_file, args.frames, args.out, ProgressBar(f"reconstruct {args.run_name}"))
+        done = reconstruct(project, args.run_name, **tracking_options(args), out=args.out,
+                           progress=ProgressBar(f"reconstruct {args.run_name}"))
     result = done.result
     counts = result.status_counts()
     stages = result.stage_ms()
     print(f"{len(result.frames)} frames on {result.device}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
     per_stage = ", ".join(f"{s} {stages[s]:.0f}" for s in ("raycast", "track", "integrate"))
     print(f"{stages['total']:.0f} ms/frame ({per_stage}); masks: {', '.join(done.mask_sources) or 'none'}")
+    share = result.share()
+    print(share.text())
+    if share.low:
+        print(share.warning(), file=sys.stderr)
+    for warning in done.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"wrote {done.folder}")
     return 0

@@ -43,7 +43,7 @@ def existing_models_dir(folder: str | Path) -> Path:
 
 def find_models(folder: str | Path | None) -> list[ModelSpec]:
     """SAM pairs in ``folder`` with their contract; lone halves and unknown models carry a ``problem``."""
-    from labeling.segmenters.onnx_sam import detect_contract, open_session
+    from labeling.segmenters.sam_contract import detect_contract, open_session
 
     if folder is None or not Path(folder).is_dir():
         return []
