@@ -130,7 +130,7 @@ def _embed_current(project, run: str, options: dict) -> bool:
 
 
 def _embed(project, run: str, options: dict, progress: Progress) -> str:
-    from labeling.labeling_ops import embed_run
+    from labeling.segmenting import embed_run
 
     computed, skipped = embed_run(project, run, _segmenter(options), progress)
     return f"{computed} embedded, {skipped} already cached"

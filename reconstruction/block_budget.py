@@ -143,7 +143,7 @@ class _BlockCounter:
 def _groundtruth_poses(run: Run, indices: list[int]) -> np.ndarray | None:
     """World-from-camera of each frame from the run's ground truth, or None where any frame has none."""
     from reconstruction.evaluation import associate
-    from reconstruction.trajectory import read_tum
+    from labeling.trajectory import read_tum
 
     if run.groundtruth is None or not run.groundtruth.is_file():
         return None

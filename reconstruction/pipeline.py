@@ -30,10 +30,10 @@ class Reconstruction:
 
 
 def select_frames(project, run: str, selection: str) -> list[int] | None:
-    """``"all"`` -> None (every frame); ``"labeled"`` -> the annotated frames' indices."""
+    """``"all"`` -> None (every frame); ``"annotated"`` -> the indices of the frames with annotations."""
     if selection == "all":
         return None
-    if selection == "labeled":
+    if selection == "annotated":
         frames = project.labeled_frames(run)
         if not frames:
             raise BarnlabError(f"run {run!r} has no annotated frames; use all frames instead", setting="frames")

@@ -10,7 +10,7 @@ import pytest
 from labeling.errors import BarnlabError
 from reconstruction.block_budget import capacity_verdict, check_capacity, estimate_blocks, sized_for_run
 from reconstruction.tracker import Tracker, TrackerConfig
-from reconstruction.trajectory import Trajectory, write_tum
+from labeling.trajectory import Trajectory, write_tum
 from tests.demo_subset import demo_subset_project
 
 CONFIG = TrackerConfig(device="cpu")

@@ -14,7 +14,7 @@ from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
 from reconstruction.evaluation import evaluate
 from reconstruction.results import FILES, load_result
-from reconstruction.trajectory import Trajectory, read_tum
+from labeling.trajectory import Trajectory, read_tum
 
 
 def test_reconstruct_demo_with_annotation_masks(tmp_path):
@@ -46,6 +46,19 @@ def test_reconstruct_without_out_goes_to_the_project_cache(tmp_path, capsys):
     assert len(folders) == 1
     assert str(folders[0]) in capsys.readouterr().out
     assert load_result(folders[0]).status["config"]["voxel_size"] == 0.02
+
+
+def test_reconstruct_only_the_annotated_frames(tmp_path, capsys):
+    """``--frames annotated`` tracks the frames with annotations; ``labeled``, its old name, warns and does the same."""
+    project, _ = demo_subset_project(tmp_path / "project", [0, 2, 4], labeled=(1,))
+    project.close()
+    for selection in ("annotated", "labeled"):
+        out = tmp_path / selection
+        assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--mask-source", "none",
+                     "--frames", selection, "--voxel", "0.04", "--out", str(out)]) == 0
+        assert [f["index"] for f in load_result(out).status["frames"]] == [1]
+        warned = capsys.readouterr().err
+        assert ("--frames labeled is deprecated" in warned) == (selection == "labeled")
 
 
 def _tum_window(source: Path, folder: Path, count: int) -> Path:

@@ -9,7 +9,7 @@ import synthetic_room as room
 from reconstruction.evaluation import evaluate
 from reconstruction.relocalise import Relocaliser, scale_motion
 from reconstruction.tracker import Tracker, TrackerConfig, pose_difference
-from reconstruction.trajectory import Trajectory
+from labeling.trajectory import Trajectory
 
 VOXEL = 0.02
 CONFIG = TrackerConfig(voxel_size=VOXEL, depth_max=4.0, device="cpu")

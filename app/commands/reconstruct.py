@@ -28,15 +28,21 @@ def add_tracking_arguments(p) -> None:
     p.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default 0.01)")
     p.add_argument("--depth-max", type=float, default=3.0, help="ignore depth beyond this many metres (default 3)")
     p.add_argument("--device", choices=DEVICES, help="default: cuda when available, else cpu")
-    p.add_argument("--frames", choices=FRAME_SELECTIONS, default="all")
+    p.add_argument("--frames", choices=(*FRAME_SELECTIONS, "labeled"), default="all",
+                   help="every frame, or only the frames with annotations (labeled: deprecated name of annotated)")
 
 
 def tracking_options(args) -> dict:
     """The options of :func:`add_tracking_arguments` as keyword arguments of the reconstruction core."""
+    import sys
+
     from reconstruction.tracker import TrackerConfig
 
     config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
                            device=args.device)
+    if args.frames == "labeled":  # prelabel's 'labeled' means the labeling frames: this one was renamed
+        print("warning: --frames labeled is deprecated, use --frames annotated", file=sys.stderr)
+        args.frames = "annotated"
     return {"config": config, "mask_source": args.mask_source,
             "classes": [c.strip() for c in args.classes.split(",") if c.strip()],
             "missing": args.missing_masks, "model_file": args.model_file, "frames": args.frames}

@@ -49,7 +49,7 @@ def track(run, device: str, sources=(), frames: int | None = None, **config):
 
 def ate(run, result) -> float:
     from reconstruction.evaluation import evaluate
-    from reconstruction.trajectory import read_tum
+    from labeling.trajectory import read_tum
 
     return evaluate(read_tum(run.groundtruth), result.trajectory()).ate.rmse
 
@@ -78,7 +78,7 @@ class MaskFolder:
 
 
 def check_fps(fr1, device: str, work: Path, frames: int | None) -> None:
-    from reconstruction.dynamic_objects import composite_run
+    from labeling.demo.composite import composite_run
     from reconstruction.mask_sources import ResidualMasks
 
     run = composite_run(fr1, work / "fr1_cows", frames=frames)

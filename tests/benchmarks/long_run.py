@@ -101,7 +101,7 @@ def measure(folder: str, masks: str) -> dict:
     from reconstruction.mask_sources import AnnotationMasks
     from reconstruction.silage import measure_silage
     from reconstruction.tracker import STAGES, Tracker, TrackerConfig, extract_mesh, extract_points
-    from reconstruction.trajectory import read_tum
+    from labeling.trajectory import read_tum
 
     config = TrackerConfig(device="cpu")
     with Project.open(folder) as project:
