@@ -5,9 +5,6 @@ Widgets call its methods and redraw on its signals; the pixel work is done by la
 
 from __future__ import annotations
 
-import dataclasses
-import threading
-from collections import OrderedDict
 from pathlib import Path
 from typing import Callable
 
@@ -15,21 +12,21 @@ import numpy as np
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtGui import QUndoStack
 
+from app import propagation_job
 from app.embedding_prefetch import EmbeddingPrefetcher
+from app.frame_prefetch import FramePrefetcher
 from app.undo_commands import (AddAnnotationCommand, DeleteAnnotationCommand, FrameStatusCommand,
-                               PromptCommand, PropagationCommand, UpdateAnnotationCommand)
+                               PromptCommand, UpdateAnnotationCommand)
 from app.workers import Task, TaskRunner
-from labeling import mask_edit, overlay
+from labeling import mask_edit, overlay, prompting
 from labeling.errors import BarnlabError, Cancelled
-from labeling.frame_state import frame_states, next_unlabeled
+from labeling.frame_annotations import drawing_order, next_in_turn
+from labeling.frame_state import frame_states, next_unlabeled, stepped
 from labeling.project import Annotation, ClassInfo, Project
-from labeling.propagation import Propagated, propagate
 from labeling.run import Frame, Run
 from labeling.segmenters.base import Prompts, Proposal, Segmenter
 from labeling.segmenters.cache import EmbeddingCache
 
-DECODE_AROUND = (-1, 1, 2, 3)  # frames, relative to the current one, decoded in the background for A / D
-FRAME_CACHE = 8  # decoded frames kept (least recently used dropped)
 UNDO_LIMIT = 200
 
 
@@ -58,7 +55,7 @@ class LabelEditor(QObject):
         self.embedder.failed.connect(self._background_failed)
         self.proposer = TaskRunner(1, self)
         self.jobs = TaskRunner(1, self)
-        self.decoder = TaskRunner(1, self)
+        self.frames = FramePrefetcher(self)  # decoded frames, and the current frame's neighbours in the background
         self.project: Project | None = None
         self.run: Run | None = None
         self.order: list[int] = []  # labeling frame indices of the run
@@ -78,8 +75,6 @@ class LabelEditor(QObject):
         self.segmenter_name = "builtin"
         self.models_dir: Path | None = None
         self.cache: EmbeddingCache | None = None
-        self._frames: OrderedDict[tuple[str, int], Frame] = OrderedDict()  # (run, frame) -> decoded frame
-        self._frames_lock = threading.Lock()
         self._generation = 0  # bumped by every prompt change: proposals computed for older prompts are dropped
         self._answered = 0  # the generation whose proposal is shown (another one is still being computed)
         self._reported: set[str] = set()
@@ -92,6 +87,7 @@ class LabelEditor(QObject):
         if self.project is not None:
             self.project.close()
         self.project, self.run, self.index, self.frame = project, None, None, None
+        self.frames.open(None)
         self.order, self.states, self.annotations, self.masks = [], {}, [], []
         self.prompts, self.proposal, self.refined_from, self.selected_id = Prompts(), None, None, None
         self.undo_stack.clear()
@@ -135,8 +131,7 @@ class LabelEditor(QObject):
 
     def open_run(self, name: str) -> None:
         self.run = self.project.run(name)
-        with self._frames_lock:
-            self._frames.clear()
+        self.frames.open(self.run)
         self.order = [f.index for f in self.run.labeling_frames()]
         self.states = frame_states(self.project, name)
         self.index = None
@@ -156,7 +151,7 @@ class LabelEditor(QObject):
         self.selected_id, self.hovered_id = None, None
         self._generation += 1
         try:
-            self.frame = self._decoded(self.run, index)
+            self.frame = self.frames.get(self.run, index)
         except BarnlabError as exc:
             self.frame = None
             self.error.emit(exc)
@@ -164,7 +159,7 @@ class LabelEditor(QObject):
         self.frameChanged.emit()
         self.annotationsChanged.emit()
         self.proposalChanged.emit()
-        self._prefetch_frames()
+        self.frames.around(self.order, index)
         self._prefetch()
 
     def show_frame(self, run_name: str, index: int) -> None:
@@ -175,10 +170,8 @@ class LabelEditor(QObject):
             self.go_to(index)
 
     def step(self, delta: int) -> None:
-        if not self.order:
-            return
-        position = self.order.index(self.index) if self.index in self.order else 0
-        self.go_to(self.order[max(0, min(len(self.order) - 1, position + delta))])
+        if self.order:
+            self.go_to(stepped(self.order, self.index, delta))
 
     def go_next_unlabeled(self) -> None:
         target = next_unlabeled(self.states, self.index)
@@ -198,9 +191,7 @@ class LabelEditor(QObject):
     # ----- annotations ---------------------------------------------------
 
     def _load_annotations(self) -> None:
-        priority = {c.name: c.priority for c in self.classes()}
-        found = self.project.annotations(self.run.name, self.index) if self.index is not None else []
-        self.annotations = sorted(found, key=lambda a: (priority.get(a.class_name, 0), a.id))
+        self.annotations = drawing_order(self.project, self.run.name, self.index) if self.index is not None else []
         self.masks = [a.mask() for a in self.annotations]
 
     def annotations_changed(self, select: int | None = None) -> None:
@@ -210,24 +201,18 @@ class LabelEditor(QObject):
         self.countsChanged.emit()
         self.states_changed()
 
+    def _colors(self) -> dict[str, str]:
+        return {c.name: c.color for c in self.classes()}
+
     def overlay(self, opacity: float, hidden: set[str]) -> np.ndarray | None:
         """RGBA image of the current frame's visible annotations, or None when there is no frame."""
         if self.frame is None:
             return None
-        colors = {c.name: overlay.hex_rgb(c.color) for c in self.classes()}
-        layers, highlight = [], None
-        for annotation, mask in zip(self.annotations, self.masks):
-            if annotation.class_name in hidden:
-                continue
-            if annotation.id == self.selected_id:
-                highlight = len(layers)
-            layers.append((mask, colors[annotation.class_name]))
-        return overlay.compose_overlay(self.frame.color.shape[:2], layers, opacity, highlight)
+        return overlay.annotations_overlay(self.frame.color.shape[:2], self.annotations, self.masks, self._colors(),
+                                           opacity, hidden, self.selected_id)
 
     def annotation_at(self, x: float, y: float, hidden: set[str]) -> Annotation | None:
-        visible = [(a, m) for a, m in zip(self.annotations, self.masks) if a.class_name not in hidden]
-        hit = overlay.annotation_at([m for _, m in visible], x, y)
-        return None if hit is None else visible[hit][0]
+        return overlay.visible_annotation_at(self.annotations, self.masks, x, y, hidden)
 
     def hover(self, annotation: Annotation | None) -> None:
         """Note the annotation under the cursor (what Del acts on when nothing is selected)."""
@@ -238,11 +223,7 @@ class LabelEditor(QObject):
 
     def hover_overlay(self, hidden: set[str]) -> np.ndarray | None:
         """RGBA image with the bright outline of the annotation under the cursor, or None."""
-        colors = {c.name: c.color for c in self.classes()}
-        for annotation, mask in zip(self.annotations, self.masks):
-            if annotation.id == self.hovered_id and annotation.class_name not in hidden:
-                return overlay.hover_outline(mask, overlay.hex_rgb(colors[annotation.class_name]))
-        return None
+        return overlay.hovered_outline(self.annotations, self.masks, self._colors(), hidden, self.hovered_id)
 
     def selected_annotation(self) -> Annotation | None:
         return next((a for a in self.annotations if a.id == self.selected_id), None)
@@ -253,11 +234,8 @@ class LabelEditor(QObject):
 
     def select_next_annotation(self) -> None:
         """Select the frame's masks in turn, topmost first (for the brush, eraser and Del by keyboard)."""
-        if not self.annotations:
-            return
-        ids = [a.id for a in reversed(self.annotations)]
-        position = ids.index(self.selected_id) + 1 if self.selected_id in ids else 0
-        self.select_annotation(ids[position % len(ids)])
+        if self.annotations:
+            self.select_annotation(next_in_turn(self.annotations, self.selected_id))
 
     def delete(self, annotation: Annotation | None) -> None:
         if annotation is None:
@@ -279,22 +257,17 @@ class LabelEditor(QObject):
     def add_point(self, x: float, y: float, positive: bool) -> None:
         if not self.inside(x, y):
             return
-        point = (round(x, 1), round(y, 1))
-        p = self.prompts
-        # new prompts start from the segmenter's best guess, refined from the mask shown (whichever choice)
-        prompts = (dataclasses.replace(p, positive=p.positive + (point,), choice=0) if positive
-                   else dataclasses.replace(p, negative=p.negative + (point,), choice=0))
+        # refined from the mask shown (whichever choice)
+        prompts = prompting.with_point(self.prompts, x, y, positive)
         self.undo_stack.push(PromptCommand(self, "Add positive point" if positive else "Add negative point",
                                            prompts, None, recompute=True, previous=self.proposal))
 
     def set_box(self, x0: float, y0: float, x1: float, y1: float) -> None:
         if self.frame is None:
             return
-        h, w = self.frame.color.shape[:2]
-        box = (max(0.0, x0), max(0.0, y0), min(float(w), x1), min(float(h), y1))
-        if box[2] - box[0] < 2 or box[3] - box[1] < 2:
+        prompts = prompting.with_box(self.prompts, x0, y0, x1, y1, self.frame.color.shape[:2])
+        if prompts is None:
             return
-        prompts = dataclasses.replace(self.prompts, box=tuple(round(v, 1) for v in box), choice=0)
         self.undo_stack.push(PromptCommand(self, "Draw box", prompts, None, recompute=True, previous=self.proposal))
 
     def next_choice(self) -> None:
@@ -306,7 +279,7 @@ class LabelEditor(QObject):
         if self._answered != self._generation:
             self.message.emit("The proposal is still being computed")
             return
-        prompts = dataclasses.replace(self.prompts, choice=(proposal.choice + 1) % proposal.choices)
+        prompts = prompting.next_choice(self.prompts, proposal)
         self.undo_stack.push(PromptCommand(self, f"Mask choice {prompts.choice + 1} of {proposal.choices}", prompts,
                                            proposal, recompute=True, previous=self.refined_from))
 
@@ -324,10 +297,7 @@ class LabelEditor(QObject):
             mask = mask_edit.stroke(selected.mask(), points, self.radius, not erase)
             self.undo_stack.push(UpdateAnnotationCommand(self, selected, mask, f"{name} {selected.class_name}"))
             return
-        base = self.proposal.mask if self.proposal is not None else np.zeros(self.frame.color.shape[:2], bool)
-        mask = mask_edit.stroke(base, points, self.radius, not erase)
-        proposal = (Proposal(mask, 1.0) if self.proposal is None
-                    else dataclasses.replace(self.proposal, mask=mask))
+        proposal = prompting.stroked(self.proposal, self.frame.color.shape[:2], points, self.radius, erase)
         self.undo_stack.push(PromptCommand(self, f"{name} proposal", self.prompts, proposal, recompute=False,
                                            previous=self.refined_from))
 
@@ -354,10 +324,7 @@ class LabelEditor(QObject):
 
     def inside(self, x: float, y: float) -> bool:
         """Whether image pixel (x, y) lies on the current frame."""
-        if self.frame is None:
-            return False
-        h, w = self.frame.color.shape[:2]
-        return 0 <= x < w and 0 <= y < h
+        return self.frame is not None and prompting.inside(self.frame.color.shape[:2], x, y)
 
     def _request_proposal(self, previous: Proposal | None) -> None:
         if self.cache is None or self.frame is None:
@@ -366,7 +333,7 @@ class LabelEditor(QObject):
             return
         generation, frame, prompts, cache, segmenter = (self._generation, self.frame, self.prompts, self.cache,
                                                         self.segmenter)
-        run_name, embed = self.run.name, self.embedder.embed
+        run_name = self.run.name
 
         def job(_progress):
             return segmenter.propose(cache.get(run_name, frame), prompts, previous)
@@ -383,44 +350,10 @@ class LabelEditor(QObject):
             self.proposal, self._answered = proposal, generation
             self.proposalChanged.emit()
 
-    # ----- background decoding and embeddings ----------------------------------
-
-    def _decoded(self, run: Run, index: int) -> Frame:
-        """Frame ``index`` of ``run``: prefetched if it was, else decoded now (on the calling thread)."""
-        key = (run.name, index)
-        with self._frames_lock:
-            frame = self._frames.get(key)
-            if frame is not None:
-                self._frames.move_to_end(key)
-                return frame
-        frame = run.load(index)
-        with self._frames_lock:
-            if run is self.run:  # a frame of a run closed meanwhile is not kept
-                self._frames[key] = frame
-                while len(self._frames) > FRAME_CACHE:
-                    self._frames.popitem(last=False)
-        return frame
-
-    def _prefetch_frames(self) -> None:
-        """Decode the neighbours of the current frame in the background, so A / D show them at once."""
-        self.decoder.clear_queued()
-        position = self.order.index(self.index) if self.index in self.order else None
-        if position is None:
-            return
-        run = self.run
-        for offset in DECODE_AROUND:
-            if 0 <= position + offset < len(self.order):
-                index = self.order[position + offset]
-                with self._frames_lock:
-                    if (run.name, index) in self._frames:
-                        continue
-                # a frame that fails to decode is reported when it is shown
-                self.decoder.start(Task(lambda _progress, i=index: self._decoded(run, i), f"decoding frame {index}"))
-
     def _prefetch(self) -> None:
         """Embed the run in the background from the current frame on."""
         if self.cache is not None and self.index in self.order:
-            self.embedder.follow(self.index, self._decoded)
+            self.embedder.follow(self.index, self.frames.get)
 
     def _background_failed(self, exc: BaseException) -> None:
         """Report each distinct background error once (prefetching would repeat it for every frame)."""
@@ -429,40 +362,11 @@ class LabelEditor(QObject):
             self._reported.add(text)
             self.error.emit(exc)
 
-    # ----- propagation ---------------------------------------------------
+    # ----- propagation and other long work ----------------------------------
 
     def propagate(self) -> None:
         """Propagate this frame's masks to the next labeling frame of the run, then show that frame."""
-        if self.index is None or not self.annotations:
-            self.message.emit("This frame has no annotations to propagate")
-            return
-        if self.jobs.busy():
-            self.message.emit("A background job is still running")
-            return
-        position = self.order.index(self.index)
-        if position + 1 >= len(self.order):
-            self.message.emit("This is the last frame of the run")
-            return
-        folder, run_name, start, target = self.project.folder, self.run.name, self.index, self.order[position + 1]
-        segmenter_name, models_dir = self.segmenter_name, self.models_dir
-
-        def job(_progress):
-            from reconstruction.odometry import relative_pose  # loads Open3D: only when propagating
-
-            with Project.open(folder) as project:
-                return propagate(project, run_name, start, target, segmenter_name=segmenter_name,
-                                 models_dir=models_dir, estimate_pose=relative_pose)
-
-        text = f"Propagate frame {start} → {target}"
-        self.run_job(job, text, lambda made: self._propagated(run_name, target, made, text))
-
-    def _propagated(self, run_name: str, target: int, made: Propagated, text: str) -> None:
-        self.show_frame(run_name, target)
-        self.undo_stack.push(PropagationCommand(self, made.created, made.replaced, text))
-        replaced = f", replacing {len(made.replaced)} earlier" if made.replaced else ""
-        skipped = f"; kept your {', '.join(made.skipped)}" if made.skipped else ""
-        self.message.emit(f"{text}: {len(made.created)} masks{replaced}{skipped}" + "".join(
-            f"; {warning}" for warning in made.warnings))
+        propagation_job.propagate_next(self)
 
     def run_job(self, function: Callable, text: str, on_done: Callable) -> Task:
         """Run long work (import, demo, propagation) in the background with progress in the status bar."""
@@ -483,7 +387,7 @@ class LabelEditor(QObject):
 
     def cancel_background(self) -> None:
         """Cancel all background work and wait for it (used before switching project)."""
-        for runner in (self.jobs, self.proposer, self.decoder):
+        for runner in (self.jobs, self.proposer, self.frames):
             runner.shutdown()
         self.embedder.stop()
 

@@ -1,4 +1,4 @@
-"""One frame's annotations as a user lists them without the editor (``barnlab annotations``)."""
+"""One frame's annotations: as a user lists them (``barnlab annotations``), and in the Label tab's drawing order."""
 
 from __future__ import annotations
 
@@ -37,3 +37,18 @@ def frame_annotations(project: Project, run: str, frame_index: int) -> list[Anno
         rows.append(AnnotationRow(a.id, a.class_name, a.source, a.area, bbox, a.updated, problem))
     return rows
 
+
+
+def drawing_order(project: Project, run: str, frame_index: int) -> list:
+    """The frame's annotations as the Label tab draws them: by class priority (lowest first), then by id."""
+    priority = {c.name: c.priority for c in project.classes()}
+    return sorted(project.annotations(run, frame_index), key=lambda a: (priority.get(a.class_name, 0), a.id))
+
+
+def next_in_turn(annotations: list, selected: int | None) -> int | None:
+    """The id after ``selected`` when stepping through ``annotations`` topmost (last drawn) first; None if none."""
+    ids = [a.id for a in reversed(annotations)]
+    if not ids:
+        return None
+    position = ids.index(selected) + 1 if selected in ids else 0
+    return ids[position % len(ids)]

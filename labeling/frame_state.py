@@ -27,3 +27,10 @@ def next_unlabeled(states: dict[int, str], current: int | None) -> int | None:
         if states[index] == "todo" and index != current:
             return index
     return None
+
+
+def stepped(order: list[int], current: int | None, delta: int) -> int:
+    """The frame ``delta`` places from ``current`` in ``order`` (from the first when ``current`` is not in it),
+    held at either end."""
+    position = order.index(current) if current in order else 0
+    return order[max(0, min(len(order) - 1, position + delta))]

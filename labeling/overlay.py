@@ -103,3 +103,32 @@ def annotation_at(masks: list[np.ndarray], x: float, y: float) -> int | None:
         if 0 <= row < mask.shape[0] and 0 <= col < mask.shape[1] and mask[row, col]:
             return i
     return None
+
+
+def annotations_overlay(shape: tuple[int, int], annotations, masks: list[np.ndarray], colors: dict[str, str],
+                        opacity: float, hidden: set[str], selected: int | None) -> np.ndarray:
+    """RGBA image of the visible ``annotations`` (with their ``masks``), the one with id ``selected`` highlighted."""
+    layers, highlight = [], None
+    for annotation, mask in zip(annotations, masks):
+        if annotation.class_name in hidden:
+            continue
+        if annotation.id == selected:
+            highlight = len(layers)
+        layers.append((mask, hex_rgb(colors[annotation.class_name])))
+    return compose_overlay(shape, layers, opacity, highlight)
+
+
+def hovered_outline(annotations, masks: list[np.ndarray], colors: dict[str, str], hidden: set[str],
+                    hovered: int | None) -> np.ndarray | None:
+    """RGBA image with the bright outline of the visible annotation with id ``hovered``, or None."""
+    for annotation, mask in zip(annotations, masks):
+        if annotation.id == hovered and annotation.class_name not in hidden:
+            return hover_outline(mask, hex_rgb(colors[annotation.class_name]))
+    return None
+
+
+def visible_annotation_at(annotations, masks: list[np.ndarray], x: float, y: float, hidden: set[str]):
+    """The topmost visible annotation under image point (x, y), or None."""
+    visible = [(a, m) for a, m in zip(annotations, masks) if a.class_name not in hidden]
+    hit = annotation_at([m for _, m in visible], x, y)
+    return None if hit is None else visible[hit][0]

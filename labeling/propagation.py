@@ -236,6 +236,12 @@ class Propagated:
     skipped: list[str]  # classes left alone because a person already labeled them on the target frame
     warnings: tuple[str, ...] = ()  # problems that did not stop it (an embedding the full disk could not cache)
 
+    def describe(self) -> str:
+        """E.g. "3 masks, replacing 1 earlier; kept your cow", as the app's status bar shows it."""
+        replaced = f", replacing {len(self.replaced)} earlier" if self.replaced else ""
+        skipped = f"; kept your {', '.join(self.skipped)}" if self.skipped else ""
+        return f"{len(self.created)} masks{replaced}{skipped}" + "".join(f"; {w}" for w in self.warnings)
+
 
 def propagate(project, run: str, from_index: int, to_index: int, classes: list[str] | None = None,
               segmenter_name: str = "builtin", models_dir=None,

@@ -235,7 +235,7 @@ def test_stepping_shows_frames_decoded_in_the_background(qtbot, demo):
 
     editor.run.load = recording_load
     for step_key, expected in ((Qt.Key.Key_D, 1), (Qt.Key.Key_D, 2), (Qt.Key.Key_A, 1), (Qt.Key.Key_A, 0)):
-        qtbot.waitUntil(lambda: not editor.decoder.busy(), timeout=10000)
+        qtbot.waitUntil(lambda: not editor.frames.runner.busy(), timeout=10000)
         key(qtbot, window, step_key)
         assert editor.index == expected
         np.testing.assert_array_equal(editor.frame.color, load(expected).color)
