@@ -36,9 +36,9 @@ step reconstruct "$bin" reconstruct "$smoke/demo" --run demo --device cpu --mask
 for file in mesh.ply points.ply trajectory.tum status.json; do
   test -s "$smoke/recon/$file" || { echo "smoke test: reconstruct wrote no $file" >&2; exit 1; }
 done
-onnx_segments() {  # a SAM test double (tests/sam_onnx_doubles.py) run by the frozen onnxruntime
-  .venv/bin/python -c "import sys; sys.path.insert(0, 'tests'); from pathlib import Path; \
-from sam_onnx_doubles import write_pair; write_pair(Path(sys.argv[1]), 'double', 'sam2')" "$smoke/models"
+onnx_segments() {  # a SAM test double (tests/support/doubles/sam_onnx.py) run by the frozen onnxruntime
+  .venv/bin/python -c "import sys; sys.path.insert(0, '.'); from pathlib import Path; \
+from tests.support.doubles.sam_onnx import write_pair; write_pair(Path(sys.argv[1]), 'double', 'sam2')" "$smoke/models"
   "$bin" label "$smoke/demo" --run demo --frame 0 --class cow --point 160,120,1 --model double \
     --models "$smoke/models" --write-mask "$smoke/mask.png"
   test -s "$smoke/mask.png"

@@ -28,7 +28,7 @@ the depth of pixel ``(floor(u), floor(v))``, not of the nearest pixel, while the
 odometry and the raycast put pixel ``(i, j)`` at exactly ``(i, j)``; each frame is
 fused half a pixel off. Integrating with the principal point moved by +0.5
 pixel makes Open3D read the nearest pixel (``integration_correction``).
-``tests/test_reconstruction_raycast.py`` measures both offsets and both fixes.
+``tests/reconstruction/test_reconstruction_raycast.py`` measures both offsets and both fixes.
 
 Poses are world_from_camera, world = first tracked camera, stamped with the
 depth image's timestamp (the pose comes from the depth).

@@ -23,7 +23,7 @@ sys.path.insert(0, str(REPO))
 
 from reconstruction.batch import batch_tasks, make_engine, run_batch  # noqa: E402
 from reconstruction.batch_tasks import execute  # noqa: E402
-from tests.batch_project import batch_project  # noqa: E402
+from tests.support.batch_project import batch_project  # noqa: E402
 
 RUNS = ("run_1", "run_2", "run_3", "run_4")
 OPTIONS = {"config": {"device": "cpu"}}

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from labeled_project import blob_masks  # noqa: E402
+from tests.support.labeled_project import blob_masks  # noqa: E402
 from labeling import masks  # noqa: E402
 from labeling.export import export  # noqa: E402
 from labeling.project import Project  # noqa: E402

@@ -3,7 +3,7 @@
     .venv/bin/python tests/benchmarks/import_scale.py [--seconds S] [--frames N ...] [--keep DIR]
 
 Writes a ROS 2 ``.db3`` recording of colour and depth at 640×480 with the RealSense
-SDK (``tests/realsense_recordings.py``), then imports its first N frames
+SDK (``tests/support/realsense_recordings.py``), then imports its first N frames
 (``--duration``) into a fresh project, each import in its own process, and prints
 the wall time, frames per second and that process's peak resident memory. Frames
 stream to disk, so the peak must not grow with N.
@@ -19,10 +19,10 @@ import tempfile
 import time
 from pathlib import Path
 
-TESTS = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(TESTS))
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
 
-from realsense_recordings import FPS, SPECS, write  # noqa: E402
+from tests.support.realsense_recordings import FPS, SPECS, write  # noqa: E402
 
 
 def import_once(recording: Path, frames: int, folder: Path) -> tuple[float, int, float]:
@@ -34,7 +34,7 @@ def import_once(recording: Path, frames: int, folder: Path) -> tuple[float, int,
             "print(count, re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1))")
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-c", code, str(folder), str(recording), str((frames - 0.5) / FPS)],
-                          capture_output=True, text=True, cwd=TESTS.parent)
+                          capture_output=True, text=True, cwd=REPO)
     if done.returncode != 0:
         sys.exit(f"importing {frames} frames failed:\n{done.stderr[-2000:]}")
     seconds = time.perf_counter() - start

@@ -18,7 +18,7 @@ from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
 from labeling.segmenters.base import Prompts
 from labeling.splits import SplitPlan, plan_split, save_split
-from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture: the app's settings stay in tmp_path)
+from tests.support.app_gui import isolated_settings  # noqa: F401 (autouse fixture: the app's settings stay in tmp_path)
 
 folder, go, action, arg = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3], sys.argv[4]
 with Project.open(folder) as project:

@@ -21,9 +21,9 @@ import cv2
 import numpy as np
 import pytest
 
-from demo_subset import demo_subset_project
-from doubles.semantic import BLUE, GREEN, RED, semantic_test_double
-from labeled_project import make_project
+from tests.support.demo_subset import demo_subset_project
+from tests.support.doubles.semantic import BLUE, GREEN, RED, semantic_test_double
+from tests.support.labeled_project import make_project
 from labeling import masks
 from labeling.project import DB_NAME, Project
 from labeling.run import FrameRef, Intrinsics, Run

@@ -21,11 +21,11 @@ import pytest
 from app.cli import main
 from concurrent_writers import race
 from fault_mounts import fill_disk, read_only, small_disk
-from labeled_project import make_project
+from tests.support.labeled_project import make_project
 from labeling import masks
 from labeling.project import Project
 from labeling.splits import SplitPlan, plan_split, save_split
-from tests.app_gui import isolated_settings  # noqa: F401 (autouse fixture: the app's settings stay in tmp_path)
+from tests.support.app_gui import isolated_settings  # noqa: F401 (autouse fixture: the app's settings stay in tmp_path)
 
 DB = "barnlab.sqlite"
 LABEL = ["label", "--run", "a", "--frame", "0", "--class", "cow", "--box", "10,10,110,80"]
@@ -198,8 +198,8 @@ def test_read_only_project_with_wal_files_reads_the_latest_rows(project, tmp_pat
 def test_the_app_opens_a_read_only_project_and_refuses_edits_in_a_dialog(qtbot, project, monkeypatch):
     from PySide6.QtWidgets import QMessageBox
 
-    from tests.app_gui import double_loader, make_window
-    from tests.doubles.segmenters import DiscSegmenterDouble
+    from tests.support.app_gui import double_loader, make_window
+    from tests.support.doubles.segmenters import DiscSegmenterDouble
 
     shown = []
     monkeypatch.setattr(QMessageBox, "warning",

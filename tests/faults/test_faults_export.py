@@ -20,7 +20,7 @@ import pytest
 
 from app.cli import main
 from conftest import shared_data
-from demo_subset import demo_subset_project
+from tests.support.demo_subset import demo_subset_project
 from labeling.errors import InputError
 from labeling.export import export
 from labeling.project import Project

@@ -24,8 +24,8 @@ import pytest
 from app.cli import main
 from labeling.errors import shorten
 from labeling.project import DB_NAME, Project
-from tests.demo_subset import demo_subset_template, fresh_copy
-from tests.labeled_project import make_project
+from tests.support.demo_subset import demo_subset_template, fresh_copy
+from tests.support.labeled_project import make_project
 
 REPO = Path(__file__).resolve().parents[2]
 STAGING = re.compile(r"^\..+\.\d+-[0-9a-f]{8}\.(tmp|old)")

@@ -4,7 +4,6 @@ type, with the value and the file named; the project stays unchanged."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import cv2
@@ -16,8 +15,7 @@ from labeling.errors import BarnlabError, InputError
 from labeling.project import Project
 from labeling.sources import import_run
 
-sys.path.insert(0, str(Path(__file__).parents[1]))
-from import_project import assert_unchanged, project  # noqa: E402, F401 (fixture)
+from tests.support.import_project import assert_unchanged, project  # noqa: E402, F401 (fixture)
 
 RECORDING = Path(__file__).parents[1] / "data" / "realsense" / "with_imu.bag"
 BAD_OPTIONS = [

@@ -19,7 +19,7 @@ from labeling.project import Project
 from reconstruction.pipeline import reconstruct
 from reconstruction.tracker_config import SettingError, TrackerConfig, check_device
 from reconstruction.tracking_result import EmptyModelError
-from tests import synthetic_room as room
+from tests.support import synthetic_room as room
 
 
 def _project(folder: Path, count: int = 6, blank_depth: bool = False) -> Path:

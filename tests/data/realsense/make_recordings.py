@@ -19,9 +19,9 @@ from importlib.metadata import version
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parents[1]))
+sys.path.insert(0, str(HERE.parents[2]))
 
-from realsense_recordings import SPECS, write  # noqa: E402
+from tests.support.realsense_recordings import SPECS, write  # noqa: E402
 
 
 def main() -> None:
