@@ -59,4 +59,5 @@ def reconstruct(project, run: str, config: TrackerConfig = TrackerConfig(), mask
     result.require_model(run)
     warning = check_capacity(result.model, run)  # raises when the model ran out of blocks
     folder = Path(out) if out is not None else cache_folder(project, run, result_key(config.as_dict(), names, indices))
-    return Reconstruction(write_result(result, folder, run, names), result, names, [warning] if warning else [])
+    notes = [g.describe() for g in result.growths] + ([warning] if warning else [])
+    return Reconstruction(write_result(result, folder, run, names), result, names, notes)

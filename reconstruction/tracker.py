@@ -47,6 +47,7 @@ from labeling.progress import Progress, silent
 from labeling.projection import back_project, project_points, transform_points
 from labeling.run import Frame, Run
 from reconstruction.mask_sources import MaskContext, MaskSource, union
+from reconstruction.model_capacity import CapacityGuard
 from reconstruction.odometry import OdometryEstimate, register
 from reconstruction.relocalise import Anchor, Relocaliser, scale_motion
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
@@ -72,11 +73,13 @@ class _Keyframe:
 
 
 class Tracker:
-    """``Tracker(config).run(run, masks)`` tracks a run; see the module doc for the algorithm."""
+    """``Tracker(config).run(run, masks)`` tracks a run; see the module doc for the algorithm. ``fixed_hashmap``:
+    keep the model's hash map from filling (:mod:`reconstruction.model_capacity`); default on CUDA only."""
 
-    def __init__(self, config: TrackerConfig = TrackerConfig()):
+    def __init__(self, config: TrackerConfig = TrackerConfig(), fixed_hashmap: bool | None = None):
         self.config = config
         self.device = resolve_device(config.device)
+        self.fixed_hashmap = fixed_hashmap
         self.odometry = config.odometry()
         self.frame_odometry = config.odometry(frame_to_frame=True)
 
@@ -97,7 +100,7 @@ class Tracker:
                 loop.step(index)
         progress(len(indices), len(indices), "done")
         return TrackingResult(np.array([r.timestamp for r in loop.reports]), np.array(loop.poses), loop.reports,
-                              str(self.device), self.config, loop.model)
+                              str(self.device), self.config, loop.model, loop.capacity.growths)
 
 
 class _Loop:
@@ -117,9 +120,12 @@ class _Loop:
         self.K = intrinsic_tensor(run.intrinsics)
         self.K_integrate = self._integration_intrinsics()
         self.rays: np.ndarray | None = None  # H×W×3 pixel rays (z = 1), made by the first _model_masks
-        blocks = self.cfg.block_count or (40000 if self.device.get_type() == o3c.Device.DeviceType.CUDA else 2000)
+        cuda = self.device.get_type() == o3c.Device.DeviceType.CUDA
+        blocks = self.cfg.block_count or (40000 if cuda else 2000)
         self.model = slam.Model(self.cfg.voxel_size, self.cfg.block_resolution, blocks,
                                 o3c.Tensor(np.eye(4)), self.device)
+        self.capacity = CapacityGuard(self.model, run.name, self.cfg.voxel_size, self.cfg.block_resolution,
+                                      cuda if tracker.fixed_hashmap is None else tracker.fixed_hashmap)
         self.relocaliser = Relocaliser(self.cfg, run.intrinsics, run.depth_scale, self.model) \
             if self.cfg.relocalise else None
         self.poses: list[np.ndarray] = []
@@ -383,4 +389,5 @@ class _Loop:
             return
         report.integrated = self.integrated_last = True
         self.model_empty = False
+        self.capacity.integrated(report.index)
 

@@ -94,6 +94,7 @@ class TrackingResult:
     device: str
     config: TrackerConfig
     model: object | None = None  # open3d.t.pipelines.slam.Model
+    growths: list = field(default_factory=list)  # reconstruction.model_capacity.Growth, one per hash-map growth
 
     @property
     def status(self) -> list[str]:

@@ -18,13 +18,15 @@ Targets: the longest run's median ms/frame within 1.2x of the shortest's; memory
 masked.
 
 Run: ``.venv/bin/python tests/benchmarks/long_run.py [--frames 500,1500,3000] [--masks exact,builtin,none]
-[--quick] [--work DIR]``. ``--quick`` is 500 frames with exact masks and unmasked. Rendered projects are
-kept in ``--work`` and reused.
+[--quick] [--work DIR] [--results FILE]``. ``--quick`` is 500 frames with exact masks and unmasked. Rendered
+projects are kept in ``--work`` and reused. ``--results`` keeps each row in a JSON file (a row measured again
+replaces its old one), so lengths run one at a time are tabled and checked together.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
 import resource
 import shutil
@@ -100,7 +102,8 @@ def measure(folder: str, masks: str) -> dict:
     from reconstruction.evaluation import evaluate
     from reconstruction.mask_sources import AnnotationMasks
     from reconstruction.silage import measure_silage
-    from reconstruction.tracker import STAGES, Tracker, TrackerConfig, extract_mesh, extract_points
+    from reconstruction.tracker import Tracker, TrackerConfig
+    from reconstruction.tracking_result import STAGES, extract_mesh, extract_points
     from labeling.trajectory import read_tum
 
     config = TrackerConfig(device="cpu")
@@ -190,18 +193,23 @@ def main() -> int:
     parser.add_argument("--masks", default="exact,builtin,none", help="comma list of exact, builtin, none")
     parser.add_argument("--quick", action="store_true", help="500 frames, exact masks and unmasked")
     parser.add_argument("--work", type=Path, help="folder for the rendered projects (default: a temporary one)")
+    parser.add_argument("--results", type=Path, help="JSON file of rows kept across runs (read, extended, written)")
     args = parser.parse_args()
     lengths = [500] if args.quick else [int(n) for n in args.frames.split(",")]
     kinds = ["exact", "none"] if args.quick else [k.strip() for k in args.masks.split(",")]
     work = args.work or Path(tempfile.mkdtemp(prefix="barnlab-long-"))
     context = multiprocessing.get_context("spawn")
-    rows = []
+    rows = [tuple(row) for row in json.loads(args.results.read_text())] if args.results and args.results.exists() \
+        else []
     for frames in lengths:
         folders = projects(work, frames, set(kinds))
         for masks in kinds:
             with context.Pool(1) as pool:  # a fresh process per run: its peak memory is this run's
-                rows.append((frames, masks, pool.apply(measure, (str(folders["builtin" if masks == "builtin"
-                                                                          else "exact"]), masks))))
+                row = pool.apply(measure, (str(folders["builtin" if masks == "builtin" else "exact"]), masks))
+            rows = sorted([r for r in rows if r[:2] != (frames, masks)] + [(frames, masks, row)],
+                          key=lambda r: (r[0], r[1]))
+            if args.results:
+                args.results.write_text(json.dumps(rows, indent=1))
             print_table(rows)
     return 0 if check_targets(rows) else 1
 
