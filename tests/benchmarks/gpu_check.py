@@ -5,7 +5,9 @@
 - ``fps``: fr1_rpy (640x480, 1 cm voxels) with the demo's cows composited in, on the device, masked by the exact
   masks, by residuals, by both, and unmasked; each masked variant must exceed 30 frames/s on CUDA (thesis).
 - ``long demo``: a long demo alley reconstructed with the hash map sized by the estimate made before tracking;
-  the estimate must hold the blocks used (at most twice them) and the model must not run out.
+  the estimate must hold the blocks used (at most twice them) and the model must not run out; then again from an
+  eighth of the estimate (``hash map growth``): the model must grow during tracking (reconstruction.model_capacity)
+  and end with the same blocks (2 %) and ATE (3 mm).
 - ``onnxruntime``: with ``onnxruntime-gpu`` installed, its CUDA provider must be available.
 
 On ``--device cpu`` (the test suite, with tiny inputs) every step runs the same code; the frame-rate target is
@@ -31,6 +33,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE] + [str(R
 ATE_NOISE_M, ATE_NOISE_SHARE = 0.003, 0.2
 FPS_TARGET = 30.0
 WARMUP = 3  # frames left out of the frame rate (CUDA kernels load on the first ones)
+GROWTH_SHORTFALL = 8  # the growth check starts from an eighth of the estimated blocks
 failures: list[str] = []
 
 
@@ -40,11 +43,11 @@ def report(verdict: str, name: str, detail: str) -> None:
         failures.append(name)
 
 
-def track(run, device: str, sources=(), frames: int | None = None, **config):
+def track(run, device: str, sources=(), frames: int | None = None, fixed_hashmap: bool | None = None, **config):
     from reconstruction.tracker import Tracker, TrackerConfig
 
     indices = list(range(min(frames or len(run.frames), len(run.frames))))
-    return Tracker(TrackerConfig(device=device, **config)).run(run, list(sources), indices)
+    return Tracker(TrackerConfig(device=device, **config), fixed_hashmap).run(run, list(sources), indices)
 
 
 def ate(run, result) -> float:
@@ -118,6 +121,26 @@ def check_long_demo(device: str, work: Path, frames: int) -> None:
            f"{frames} frames ({run.meta['alley_length_m']:.0f} m, rendered in {rendered:.0f} s): {used} blocks used, "
            f"{estimate.blocks} estimated ({estimate.method}, {estimate.megabytes(c.block_resolution):.0f} MB)"
            + (f"; {warning}" if warning else ""))
+    check_growth(run, device, result, estimate.blocks // GROWTH_SHORTFALL)
+
+
+def check_growth(run, device: str, sized, blocks: int) -> None:
+    """The run again with a hash map far too small (the guard on, as on CUDA): it must grow during tracking and
+    end with the blocks and ATE of the run that was sized by the estimate."""
+    from labeling.errors import BarnlabError
+
+    try:
+        small = track(run, device, fixed_hashmap=True, block_count=blocks)
+    except BarnlabError as exc:
+        report("FAIL", "hash map growth", str(exc))
+        return
+    used, expected = small.model.voxel_grid.hashmap().size(), sized.model.voxel_grid.hashmap().size()
+    ours, theirs = ate(run, small), ate(run, sized)
+    ok = bool(small.growths) and abs(used - expected) <= 0.02 * expected and abs(ours - theirs) <= ATE_NOISE_M
+    report("PASS" if ok else "FAIL", "hash map growth",
+           f"from {blocks} blocks on {device}: {len(small.growths)} growths to "
+           f"{small.model.voxel_grid.hashmap().capacity()}, {used} blocks used (sized run {expected}), "
+           f"ATE {1000 * ours:.1f} mm (sized run {1000 * theirs:.1f} mm)")
 
 
 def check_onnxruntime() -> None:

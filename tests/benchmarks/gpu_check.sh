@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # GPU check: barnlab installed from a clean copy of this checkout, then reconstruction on CUDA against the CPU
 # (fr1_rpy and the demo: ATE within noise), frames per second at 640x480 with 1 cm voxels (every masked variant
-# > 30 FPS), a long demo alley against the hash-map estimate, and onnxruntime's CUDA provider when
-# onnxruntime-gpu is installed. One PASS/FAIL/SKIP/INFO line per check; exit 0 only when none failed.
+# > 30 FPS), a long demo alley against the hash-map estimate and grown from a small hash map, and onnxruntime's
+# CUDA provider when onnxruntime-gpu is installed. One PASS/FAIL/SKIP/INFO line per check; exit 0 only when none failed.
 # Refuses to run (exit 2) without a CUDA device that Open3D can use. About 4 minutes on one H100/H200.
 #
 # Usage: bash tests/benchmarks/gpu_check.sh [--data TUM_FR1_RPY_DIR] [--frames N] [--long-frames N]

@@ -1,6 +1,6 @@
 """tests/benchmarks/gpu_check.sh without a GPU: it refuses to run, and with `--device cpu` every other step
-(the clean install, the ATE comparisons, frame rates, the long demo against the hash-map estimate, the
-onnxruntime report) runs on tiny inputs and passes."""
+(the clean install, the ATE comparisons, frame rates, the long demo against the hash-map estimate and grown
+from a small hash map, the onnxruntime report) runs on tiny inputs and passes."""
 
 from __future__ import annotations
 
@@ -35,6 +35,6 @@ def test_every_step_but_cuda_passes_on_the_cpu_with_tiny_inputs():
     verdicts = {line.split(":")[0] for line in lines}
     assert {"INFO cuda", "PASS install from a clean copy", "PASS fr1_rpy ATE on cpu vs cpu",
             "PASS demo ATE on cpu vs cpu", "INFO fps exact masks", "INFO fps residual", "INFO fps exact + residual",
-            "PASS long demo hash map"} <= verdicts
+            "PASS long demo hash map", "PASS hash map growth"} <= verdicts
     assert verdicts & {"SKIP onnxruntime CUDA provider", "PASS onnxruntime CUDA provider"}
     assert lines[-2] == "PASS: every check"
