@@ -46,6 +46,7 @@ from labeling.errors import BarnlabError
 from labeling.progress import Progress, silent
 from labeling.projection import back_project, project_points, transform_points
 from labeling.run import Frame, Run
+from reconstruction.free_space import FreeSpaceCarver
 from reconstruction.mask_sources import MaskContext, MaskSource, union
 from reconstruction.model_capacity import CapacityGuard
 from reconstruction.odometry import OdometryEstimate, register
@@ -126,6 +127,7 @@ class _Loop:
                                 o3c.Tensor(np.eye(4)), self.device)
         self.capacity = CapacityGuard(self.model, run.name, self.cfg.voxel_size, self.cfg.block_resolution,
                                       cuda if tracker.fixed_hashmap is None else tracker.fixed_hashmap)
+        self.carver = FreeSpaceCarver(self.cfg, run.intrinsics, run.depth_scale, self.K)
         self.relocaliser = Relocaliser(self.cfg, run.intrinsics, run.depth_scale, self.model) \
             if self.cfg.relocalise else None
         self.poses: list[np.ndarray] = []
@@ -390,4 +392,5 @@ class _Loop:
         report.integrated = self.integrated_last = True
         self.model_empty = False
         self.capacity.integrated(report.index)
+        self.carver.integrated(self.model, prepared.depth, self._raycast_pose(pose), pose)
 

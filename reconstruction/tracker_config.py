@@ -37,7 +37,9 @@ class TrackerConfig:
     ``block_count`` (voxel blocks to reserve) defaults to 40000 on CUDA, whose hash
     map cannot grow, and 2000 on the CPU, whose hash map grows on demand.
     The ``min_*``/``max_*`` fields and ``confirm_frames`` drive loss detection;
-    ``relocalise`` turns on the search for a lost camera (:mod:`reconstruction.relocalise`).
+    ``relocalise`` turns on the search for a lost camera (:mod:`reconstruction.relocalise`);
+    ``carve_every`` N > 0 clears model surface that every Nth integrated frame sees through
+    (:mod:`reconstruction.free_space`), 0 leaves it.
     """
 
     method: str = "p2p"
@@ -66,6 +68,7 @@ class TrackerConfig:
     min_coverage: float = 0.3
     confirm_frames: int = 3
     relocalise: bool = True
+    carve_every: int = 0
 
     def __post_init__(self):
         problems = _problems(self)
@@ -125,6 +128,8 @@ def _problems(c: TrackerConfig) -> list[str]:
          f"the mask dilation must be a whole number >= 0 pixels (got {c.mask_dilation})"),
         (isinstance(c.confirm_frames, int) and c.confirm_frames >= 0,
          f"the confirmation frames must be a whole number >= 0 (got {c.confirm_frames})"),
+        (isinstance(c.carve_every, int) and not isinstance(c.carve_every, bool) and c.carve_every >= 0,
+         f"the free-space carving interval must be a whole number >= 0 frames (got {c.carve_every})"),
         (number(c.min_fitness) and 0 <= c.min_fitness <= 1,
          f"the minimum fitness must be in [0, 1] (got {c.min_fitness})"),
         (number(c.min_coverage) and c.min_coverage >= 0, f"the minimum coverage must be >= 0 (got {c.min_coverage})"),

@@ -11,7 +11,9 @@ platform, wall, windrow, rail and posts: the feed under a muzzle or the platform
 
 Masks: ``exact`` (every frame's exact cow masks), ``builtin`` (the built-in segmenter prompted with one box per
 object on the labeling frames, every 6th; the frames between take the nearest labeled frame's mask grown by the
-gap, as the app does), ``none`` (unmasked). Silage labels for the volume: exact, or the built-in segmenter's.
+gap, as the app does), ``none`` (unmasked); ``+carve`` after any of them (``exact+carve``) also clears model surface
+that every CARVE_EVERY-th frame sees through (:mod:`reconstruction.free_space`). Silage labels for the volume:
+exact, or the built-in segmenter's.
 
 Targets: the longest run's median ms/frame within 1.2x of the shortest's; memory in MB per metre of alley
 (reported; linear growth means a flat MB/m); ATE per metre at most 1.5x the shortest run's; ghosts <= 1 %
@@ -45,6 +47,7 @@ from labeling.project import Project  # noqa: E402
 
 GHOST_DISTANCE, STATIC_DISTANCE = 0.05, 0.02
 TIME_GROWTH, ATE_GROWTH, GHOST_TARGET = 1.2, 1.5, 0.01
+CARVE_EVERY = 3
 
 
 class ExactCowMasks:
@@ -106,7 +109,8 @@ def measure(folder: str, masks: str) -> dict:
     from reconstruction.tracking_result import STAGES, extract_mesh, extract_points
     from labeling.trajectory import read_tum
 
-    config = TrackerConfig(device="cpu")
+    masks, carve = masks.partition("+")[::2]
+    config = TrackerConfig(device="cpu", carve_every=CARVE_EVERY if carve == "carve" else 0)
     with Project.open(folder) as project:
         run = project.run(RUN_NAME)
         estimate = estimate_blocks(run, config.voxel_size, config.block_resolution, config.depth_max, config.trunc)
@@ -202,10 +206,10 @@ def main() -> int:
     rows = [tuple(row) for row in json.loads(args.results.read_text())] if args.results and args.results.exists() \
         else []
     for frames in lengths:
-        folders = projects(work, frames, set(kinds))
+        folders = projects(work, frames, {k.partition("+")[0] for k in kinds})
         for masks in kinds:
             with context.Pool(1) as pool:  # a fresh process per run: its peak memory is this run's
-                row = pool.apply(measure, (str(folders["builtin" if masks == "builtin" else "exact"]), masks))
+                row = pool.apply(measure, (str(folders["builtin" if masks.startswith("builtin") else "exact"]), masks))
             rows = sorted([r for r in rows if r[:2] != (frames, masks)] + [(frames, masks, row)],
                           key=lambda r: (r[0], r[1]))
             if args.results:
@@ -215,12 +219,12 @@ def main() -> int:
 
 
 def print_table(rows) -> None:
-    print(f"\n{'frames':>6} {'masks':8} {'alley m':>7} {'load':>5} {'mask':>5} {'ray':>5} {'track':>5} "
+    print(f"\n{'frames':>6} {'masks':13} {'alley m':>7} {'load':>5} {'mask':>5} {'ray':>5} {'track':>5} "
           f"{'integ':>5} {'median':>6} {'peak MB':>7} {'MB/m':>5} {'blocks':>7} {'estim':>7} {'tris':>8} "
           f"{'ATE mm':>6} {'mm/m':>5} {'vol err':>7} {'ghosts':>6} {'lost':>4}")
     for frames, masks, r in rows:
         s = r["stage_ms"]
-        print(f"{frames:6d} {masks:8} {r['alley_m']:7.1f} {s['load']:5.0f} {s['mask']:5.0f} {s['raycast']:5.0f} "
+        print(f"{frames:6d} {masks:13} {r['alley_m']:7.1f} {s['load']:5.0f} {s['mask']:5.0f} {s['raycast']:5.0f} "
               f"{s['track']:5.0f} {s['integrate']:5.0f} {r['median_ms']:6.0f} {r['peak_mb']:7.0f} "
               f"{r['peak_mb'] / r['alley_m']:5.0f} {r['blocks']:7d} {r['estimate']:7d} {r['triangles']:8d} "
               f"{1000 * r['ate_m']:6.1f} {1000 * r['ate_m'] / r['alley_m']:5.2f} {100 * r['volume_error']:+6.1f}% "
@@ -242,7 +246,7 @@ def check_targets(rows) -> bool:
                 (f"ATE per metre {long} <= {ATE_GROWTH} x {short} ({masks})",
                  last["ate_m"] / last["alley_m"] <= ATE_GROWTH * first["ate_m"] / first["alley_m"]),
             ]
-        if masks != "none":
+        if not masks.startswith("none"):
             checks.append((f"ghosts <= {100 * GHOST_TARGET:.0f} % ({masks})",
                            all(r["ghosts"] <= GHOST_TARGET for _, r in mine)))
         for text, passed in checks:
