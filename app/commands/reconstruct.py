@@ -28,6 +28,8 @@ def add_tracking_arguments(p) -> None:
     p.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default 0.01)")
     p.add_argument("--depth-max", type=float, default=3.0, help="ignore depth beyond this many metres (default 3)")
     p.add_argument("--device", choices=DEVICES, help="default: cuda when available, else cpu")
+    p.add_argument("--carve-every", type=int, default=0, metavar="N",
+                   help="clear model surface that every Nth integrated frame sees through (default 0: off)")
     p.add_argument("--frames", choices=(*FRAME_SELECTIONS, "labeled"), default="all",
                    help="every frame, or only the frames with annotations (labeled: deprecated name of annotated)")
 
@@ -39,7 +41,7 @@ def tracking_options(args) -> dict:
     from reconstruction.tracker import TrackerConfig
 
     config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
-                           device=args.device)
+                           device=args.device, carve_every=args.carve_every)
     if args.frames == "labeled":  # prelabel's 'labeled' means the labeling frames: this one was renamed
         print("warning: --frames labeled is deprecated, use --frames annotated", file=sys.stderr)
         args.frames = "annotated"

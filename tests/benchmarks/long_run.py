@@ -12,8 +12,8 @@ platform, wall, windrow, rail and posts: the feed under a muzzle or the platform
 Masks: ``exact`` (every frame's exact cow masks), ``builtin`` (the built-in segmenter prompted with one box per
 object on the labeling frames, every 6th; the frames between take the nearest labeled frame's mask grown by the
 gap, as the app does), ``none`` (unmasked); ``+carve`` after any of them (``exact+carve``) also clears model surface
-that every CARVE_EVERY-th frame sees through (:mod:`reconstruction.free_space`). Silage labels for the volume:
-exact, or the built-in segmenter's.
+that every CARVE_EVERY-th frame sees through (:mod:`reconstruction.free_space`), ``+residual`` adds the residual
+masks (``--mask-source ...,residual``). Silage labels for the volume: exact, or the built-in segmenter's.
 
 Targets: the longest run's median ms/frame within 1.2x of the shortest's; memory in MB per metre of alley
 (reported; linear growth means a flat MB/m); ATE per metre at most 1.5x the shortest run's; ghosts <= 1 %
@@ -42,10 +42,10 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 sys.path.append(str(Path(__file__).resolve().parent))  # volume.py; after the repo, whose packages it must not shadow
 
-from labeling.demo import RUN_NAME, DemoScene, create_demo_project, exact_masks  # noqa: E402
+from labeling.demo import RUN_NAME, create_demo_project, exact_masks  # noqa: E402
 from labeling.project import Project  # noqa: E402
+from tests.support.demo_ghosts import ghost_fraction  # noqa: E402
 
-GHOST_DISTANCE, STATIC_DISTANCE = 0.05, 0.02
 TIME_GROWTH, ATE_GROWTH, GHOST_TARGET = 1.2, 1.5, 0.01
 CARVE_EVERY = 3
 
@@ -103,19 +103,19 @@ def measure(folder: str, masks: str) -> dict:
     """Track the project's demo run with ``masks`` and measure everything (runs in its own process)."""
     from reconstruction.block_budget import estimate_blocks
     from reconstruction.evaluation import evaluate
-    from reconstruction.mask_sources import AnnotationMasks
+    from reconstruction.mask_sources import AnnotationMasks, ResidualMasks
     from reconstruction.silage import measure_silage
     from reconstruction.tracker import Tracker, TrackerConfig
     from reconstruction.tracking_result import STAGES, extract_mesh, extract_points
     from labeling.trajectory import read_tum
 
-    masks, carve = masks.partition("+")[::2]
-    config = TrackerConfig(device="cpu", carve_every=CARVE_EVERY if carve == "carve" else 0)
+    masks, *extras = masks.split("+")
+    config = TrackerConfig(device="cpu", carve_every=CARVE_EVERY if "carve" in extras else 0)
     with Project.open(folder) as project:
         run = project.run(RUN_NAME)
         estimate = estimate_blocks(run, config.voxel_size, config.block_resolution, config.depth_max, config.trunc)
         sources = {"exact": [ExactCowMasks(run)], "builtin": [AnnotationMasks(project, RUN_NAME, ("cow",), "nearest")],
-                   "none": []}[masks]
+                   "none": []}[masks] + ([ResidualMasks()] if "residual" in extras else [])
         result = Tracker(config).run(run, sources)
         accuracy = evaluate(read_tum(run.groundtruth), result.trajectory())
         volume = measure_silage(project, RUN_NAME, result)
@@ -135,60 +135,6 @@ def measure(folder: str, masks: str) -> dict:
             "alley_m": run.meta["alley_length_m"], "ghosts": ghost_fraction(world, run.meta["seed"], len(run.frames)),
             "lost": result.status_counts()["lost"],
         }
-
-
-def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
-    """Share of ``points`` (demo world) within GHOST_DISTANCE of a cow ellipsoid at any frame's time and more
-    than STATIC_DISTANCE from the static scene."""
-    if not len(points):
-        return 0.0
-    scene = DemoScene.build(seed, frames)
-    order = np.argsort(points[:, 0])
-    xs, near_cow = points[order, 0], np.zeros(len(points), bool)
-    for t in scene.times():
-        for cow in scene.cows:
-            x = cow.origin(t)[0]
-            lo, hi = np.searchsorted(xs, [x - 1.8, x + 1.8])
-            if lo == hi:
-                continue
-            parts = cow.parts(t)
-            low = np.min([p.bounds()[0] for p in parts], axis=0) - GHOST_DISTANCE
-            high = np.max([p.bounds()[1] for p in parts], axis=0) + GHOST_DISTANCE
-            slab = order[lo:hi]
-            slab = slab[np.all((points[slab] >= low) & (points[slab] <= high), axis=1)]  # the cow's box only
-            for part in parts:
-                local = (points[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
-                near_cow[slab] |= np.einsum("ij,ij->i", local, local) <= 1.0
-    ghosts = np.flatnonzero(near_cow)
-    static = static_distance(points[ghosts], scene) <= STATIC_DISTANCE
-    return float(len(ghosts) - static.sum()) / len(points)
-
-
-def static_distance(points: np.ndarray, scene: DemoScene) -> np.ndarray:
-    """Distance of each point to the nearest static surface of the demo scene (boxes, windrow, rail, posts)."""
-    from labeling.demo.raycast import Box, Cylinder, HeightField
-
-    best = np.full(len(points), np.inf)
-    for primitive in scene.static:
-        if isinstance(primitive, Box):
-            lo, hi = primitive.bounds()
-            outside = np.linalg.norm(np.maximum(np.maximum(lo - points, points - hi), 0.0), axis=1)
-            inside = np.min(np.minimum(points - lo, hi - points), axis=1)
-            distance = np.where(outside > 0, outside, np.abs(inside))
-        elif isinstance(primitive, HeightField):
-            lo, hi = primitive.bounds()
-            within = np.all((points[:, :2] >= lo[:2]) & (points[:, :2] <= hi[:2]), axis=1)
-            distance = np.where(within, np.abs(points[:, 2] - primitive.height(points[:, 0], points[:, 1])), np.inf)
-        elif isinstance(primitive, Cylinder):
-            others = [i for i in range(3) if i != primitive.axis]
-            radial = np.linalg.norm(points[:, others] - primitive.center[others], axis=1)
-            along = points[:, primitive.axis]
-            within = (along >= primitive.extent[0]) & (along <= primitive.extent[1])
-            distance = np.where(within, np.abs(radial - primitive.radius), np.inf)
-        else:
-            continue
-        best = np.minimum(best, distance)
-    return best
 
 
 def main() -> int:

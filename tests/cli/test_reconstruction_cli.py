@@ -41,11 +41,14 @@ def test_reconstruct_without_out_goes_to_the_project_cache(tmp_path, capsys):
     project, _ = demo_subset_project(tmp_path / "project", [0, 2, 4], labeled=(0,))
     project.close()
     assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--mask-source", "none",
-                 "--frames", "all", "--voxel", "0.02"]) == 0
+                 "--frames", "all", "--voxel", "0.02", "--carve-every", "2"]) == 0
     folders = list((tmp_path / "project" / "cache" / "reconstructions" / "demo").iterdir())
     assert len(folders) == 1
     assert str(folders[0]) in capsys.readouterr().out
-    assert load_result(folders[0]).status["config"]["voxel_size"] == 0.02
+    config = load_result(folders[0]).status["config"]
+    assert config["voxel_size"] == 0.02 and config["carve_every"] == 2
+    assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--carve-every", "-1"]) == 1
+    assert "the free-space carving interval must be a whole number >= 0 frames (got -1)" in capsys.readouterr().err
 
 
 def test_reconstruct_only_the_annotated_frames(tmp_path, capsys):

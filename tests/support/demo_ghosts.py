@@ -1,0 +1,69 @@
+"""The ghost fraction of a model of the demo scene: how much of its surface is cow that should not be there.
+
+The share of model surface points within GHOST_DISTANCE of where any cow was at any time (the demo's exact
+ellipsoids, each grown by GHOST_DISTANCE, at every frame's time) that are not static scene (more than
+STATIC_DISTANCE from the demo's exact floor, curb, platform, wall, windrow, rail and posts: the feed under a
+muzzle or the platform under a hoof is no ghost). Points are in the demo's world.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from labeling.demo import DemoScene
+
+GHOST_DISTANCE, STATIC_DISTANCE = 0.05, 0.02
+
+
+def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
+    """Share of ``points`` (demo world) within GHOST_DISTANCE of a cow ellipsoid at any frame's time and more
+    than STATIC_DISTANCE from the static scene."""
+    if not len(points):
+        return 0.0
+    scene = DemoScene.build(seed, frames)
+    order = np.argsort(points[:, 0])
+    xs, near_cow = points[order, 0], np.zeros(len(points), bool)
+    for t in scene.times():
+        for cow in scene.cows:
+            x = cow.origin(t)[0]
+            lo, hi = np.searchsorted(xs, [x - 1.8, x + 1.8])
+            if lo == hi:
+                continue
+            parts = cow.parts(t)
+            low = np.min([p.bounds()[0] for p in parts], axis=0) - GHOST_DISTANCE
+            high = np.max([p.bounds()[1] for p in parts], axis=0) + GHOST_DISTANCE
+            slab = order[lo:hi]
+            slab = slab[np.all((points[slab] >= low) & (points[slab] <= high), axis=1)]  # the cow's box only
+            for part in parts:
+                local = (points[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
+                near_cow[slab] |= np.einsum("ij,ij->i", local, local) <= 1.0
+    ghosts = np.flatnonzero(near_cow)
+    static = static_distance(points[ghosts], scene) <= STATIC_DISTANCE
+    return float(len(ghosts) - static.sum()) / len(points)
+
+
+def static_distance(points: np.ndarray, scene: DemoScene) -> np.ndarray:
+    """Distance of each point to the nearest static surface of the demo scene (boxes, windrow, rail, posts)."""
+    from labeling.demo.raycast import Box, Cylinder, HeightField
+
+    best = np.full(len(points), np.inf)
+    for primitive in scene.static:
+        if isinstance(primitive, Box):
+            lo, hi = primitive.bounds()
+            outside = np.linalg.norm(np.maximum(np.maximum(lo - points, points - hi), 0.0), axis=1)
+            inside = np.min(np.minimum(points - lo, hi - points), axis=1)
+            distance = np.where(outside > 0, outside, np.abs(inside))
+        elif isinstance(primitive, HeightField):
+            lo, hi = primitive.bounds()
+            within = np.all((points[:, :2] >= lo[:2]) & (points[:, :2] <= hi[:2]), axis=1)
+            distance = np.where(within, np.abs(points[:, 2] - primitive.height(points[:, 0], points[:, 1])), np.inf)
+        elif isinstance(primitive, Cylinder):
+            others = [i for i in range(3) if i != primitive.axis]
+            radial = np.linalg.norm(points[:, others] - primitive.center[others], axis=1)
+            along = points[:, primitive.axis]
+            within = (along >= primitive.extent[0]) & (along <= primitive.extent[1])
+            distance = np.where(within, np.abs(radial - primitive.radius), np.inf)
+        else:
+            continue
+        best = np.minimum(best, distance)
+    return best
