@@ -1,6 +1,7 @@
-"""The labeling state of the window: project, run, frame, prompts, proposal, undo stack, background work.
+"""The Label tab's Qt adapter: project, run, frame, undo stack and background work around the Qt-free
+:class:`labeling.editor_state.EditorState` (prompts, proposal, choice, the frame's annotations and selection).
 
-Widgets call its methods and redraw on its signals; the pixel work is done by labeling/.
+Widgets call its methods and redraw on its signals; the state decides, the pixel work is done by labeling/.
 """
 
 from __future__ import annotations
@@ -18,16 +19,21 @@ from app.frame_prefetch import FramePrefetcher
 from app.undo_commands import (AddAnnotationCommand, DeleteAnnotationCommand, FrameStatusCommand,
                                PromptCommand, UpdateAnnotationCommand)
 from app.workers import Task, TaskRunner
-from labeling import mask_edit, overlay, prompting
+from labeling import mask_edit
+from labeling.editor_state import EditorState, PromptEdit, PromptState, ProposalRequest, Refused
 from labeling.errors import BarnlabError, Cancelled
-from labeling.frame_annotations import drawing_order, next_in_turn
+from labeling.frame_annotations import drawing_order
 from labeling.frame_state import frame_states, next_unlabeled, stepped
 from labeling.project import Annotation, ClassInfo, Project
 from labeling.run import Frame, Run
-from labeling.segmenters.base import Prompts, Proposal, Segmenter
+from labeling.segmenters.base import Proposal, Segmenter
 from labeling.segmenters.cache import EmbeddingCache
 
 UNDO_LIMIT = 200
+
+
+def _editing(name: str) -> property:
+    return property(lambda self: getattr(self.editing, name), doc=f"``editing.{name}`` (read-only).")
 
 
 class LabelEditor(QObject):
@@ -62,21 +68,13 @@ class LabelEditor(QObject):
         self.states: dict[int, str] = {}
         self.index: int | None = None
         self.frame: Frame | None = None
-        self.annotations: list[Annotation] = []  # of the current frame, drawn in this order
-        self.masks: list[np.ndarray] = []
-        self.selected_id: int | None = None
-        self.hovered_id: int | None = None  # the annotation under the cursor
-        self.prompts = Prompts()
-        self.proposal: Proposal | None = None
-        self.refined_from: Proposal | None = None  # the proposal the current one was computed from
+        self.editing = EditorState()
         self.class_name: str | None = None
         self.radius = 8
         self.segmenter: Segmenter | None = None
         self.segmenter_name = "builtin"
         self.models_dir: Path | None = None
         self.cache: EmbeddingCache | None = None
-        self._generation = 0  # bumped by every prompt change: proposals computed for older prompts are dropped
-        self._answered = 0  # the generation whose proposal is shown (another one is still being computed)
         self._reported: set[str] = set()
         self.stopped = False
 
@@ -88,8 +86,8 @@ class LabelEditor(QObject):
             self.project.close()
         self.project, self.run, self.index, self.frame = project, None, None, None
         self.frames.open(None)
-        self.order, self.states, self.annotations, self.masks = [], {}, [], []
-        self.prompts, self.proposal, self.refined_from, self.selected_id = Prompts(), None, None, None
+        self.order, self.states = [], {}
+        self.editing.step_to_frame(None, [])
         self.undo_stack.clear()
         classes = self.classes()
         self.class_name = classes[0].name if classes else None
@@ -112,8 +110,7 @@ class LabelEditor(QObject):
         if self.run is not None:
             self.embedder.open(self.cache, self.run, self.order)
             self._prefetch()
-        if not self.prompts.is_empty():
-            self._request_proposal(self.proposal)
+        self._request_proposal(self.editing.request(self.editing.proposal))
 
     def _make_cache(self) -> None:
         self.cache = None
@@ -147,15 +144,13 @@ class LabelEditor(QObject):
     def go_to(self, index: int) -> None:
         """Show frame ``index`` (prompts are cleared); an unreadable frame is reported and shown empty."""
         self.index = index
-        self.prompts, self.proposal, self.refined_from = Prompts(), None, None
-        self.selected_id, self.hovered_id = None, None
-        self._generation += 1
         try:
             self.frame = self.frames.get(self.run, index)
         except BarnlabError as exc:
             self.frame = None
             self.error.emit(exc)
-        self._load_annotations()
+        self.editing.step_to_frame(None if self.frame is None else self.frame.color.shape[:2],
+                                 self._frame_annotations())
         self.frameChanged.emit()
         self.annotationsChanged.emit()
         self.proposalChanged.emit()
@@ -190,13 +185,15 @@ class LabelEditor(QObject):
 
     # ----- annotations ---------------------------------------------------
 
-    def _load_annotations(self) -> None:
-        self.annotations = drawing_order(self.project, self.run.name, self.index) if self.index is not None else []
-        self.masks = [a.mask() for a in self.annotations]
+    prompts, proposal = _editing("prompts"), _editing("proposal")
+    annotations, masks = _editing("annotations"), _editing("masks")
+    selected_id, hovered_id = _editing("selected_id"), _editing("hovered_id")
+
+    def _frame_annotations(self) -> list[Annotation]:
+        return drawing_order(self.project, self.run.name, self.index) if self.index is not None else []
 
     def annotations_changed(self, select: int | None = None) -> None:
-        self.selected_id = select
-        self._load_annotations()
+        self.editing.set_annotations(self._frame_annotations(), select)
         self.annotationsChanged.emit()
         self.countsChanged.emit()
         self.states_changed()
@@ -206,36 +203,31 @@ class LabelEditor(QObject):
 
     def overlay(self, opacity: float, hidden: set[str]) -> np.ndarray | None:
         """RGBA image of the current frame's visible annotations, or None when there is no frame."""
-        if self.frame is None:
-            return None
-        return overlay.annotations_overlay(self.frame.color.shape[:2], self.annotations, self.masks, self._colors(),
-                                           opacity, hidden, self.selected_id)
+        return self.editing.overlay(self._colors(), opacity, hidden)
 
     def annotation_at(self, x: float, y: float, hidden: set[str]) -> Annotation | None:
-        return overlay.visible_annotation_at(self.annotations, self.masks, x, y, hidden)
+        return self.editing.annotation_at(x, y, hidden)
 
     def hover(self, annotation: Annotation | None) -> None:
         """Note the annotation under the cursor (what Del acts on when nothing is selected)."""
-        hovered = None if annotation is None else annotation.id
-        if hovered != self.hovered_id:
-            self.hovered_id = hovered
+        if self.editing.hover(annotation):
             self.hoverChanged.emit()
 
     def hover_overlay(self, hidden: set[str]) -> np.ndarray | None:
         """RGBA image with the bright outline of the annotation under the cursor, or None."""
-        return overlay.hovered_outline(self.annotations, self.masks, self._colors(), hidden, self.hovered_id)
+        return self.editing.hover_overlay(self._colors(), hidden)
 
     def selected_annotation(self) -> Annotation | None:
-        return next((a for a in self.annotations if a.id == self.selected_id), None)
+        return self.editing.selected()
 
     def select_annotation(self, annotation_id: int | None) -> None:
-        self.selected_id = annotation_id
+        self.editing.select(annotation_id)
         self.annotationsChanged.emit()
 
     def select_next_annotation(self) -> None:
         """Select the frame's masks in turn, topmost first (for the brush, eraser and Del by keyboard)."""
-        if self.annotations:
-            self.select_annotation(next_in_turn(self.annotations, self.selected_id))
+        if self.editing.select_next():
+            self.annotationsChanged.emit()
 
     def delete(self, annotation: Annotation | None) -> None:
         if annotation is None:
@@ -244,110 +236,80 @@ class LabelEditor(QObject):
         self.undo_stack.push(DeleteAnnotationCommand(self, annotation))
 
     def accept(self) -> None:
-        if self.proposal is None or not self.proposal.mask.any():
-            self.message.emit("No proposal to accept: click on the object first")
-            return
-        if self.class_name is None:
-            self.message.emit("No class to accept into")
-            return
-        self.undo_stack.push(AddAnnotationCommand(self, self.class_name, self.proposal))
+        proposal = self.editing.acceptable(self.class_name)
+        if isinstance(proposal, Refused):
+            self.message.emit(proposal.reason)
+        else:
+            self.undo_stack.push(AddAnnotationCommand(self, self.class_name, proposal))
 
     # ----- prompts and proposal -----------------------------------------------
 
     def add_point(self, x: float, y: float, positive: bool) -> None:
-        if not self.inside(x, y):
-            return
-        # refined from the mask shown (whichever choice)
-        prompts = prompting.with_point(self.prompts, x, y, positive)
-        self.undo_stack.push(PromptCommand(self, "Add positive point" if positive else "Add negative point",
-                                           prompts, None, recompute=True, previous=self.proposal))
+        self._push(self.editing.click(x, y, positive))
 
     def set_box(self, x0: float, y0: float, x1: float, y1: float) -> None:
-        if self.frame is None:
-            return
-        prompts = prompting.with_box(self.prompts, x0, y0, x1, y1, self.frame.color.shape[:2])
-        if prompts is None:
-            return
-        self.undo_stack.push(PromptCommand(self, "Draw box", prompts, None, recompute=True, previous=self.proposal))
+        self._push(self.editing.box(x0, y0, x1, y1))
 
     def next_choice(self) -> None:
         """Propose the segmenter's next mask for the same prompts, from what the current one was refined from."""
-        proposal = self.proposal
-        if proposal is None or proposal.choices < 2:
-            self.message.emit("The segmenter offers no other mask for these prompts")
-            return
-        if self._answered != self._generation:
-            self.message.emit("The proposal is still being computed")
-            return
-        prompts = prompting.next_choice(self.prompts, proposal)
-        self.undo_stack.push(PromptCommand(self, f"Mask choice {prompts.choice + 1} of {proposal.choices}", prompts,
-                                           proposal, recompute=True, previous=self.refined_from))
+        self._push(self.editing.next_choice())
 
     def clear_prompts(self) -> None:
-        if not self.prompts.is_empty() or self.proposal is not None:
-            self.undo_stack.push(PromptCommand(self, "Clear prompts", Prompts(), None, recompute=False))
+        self._push(self.editing.clear())
 
     def stroke(self, points: list[tuple[float, float]], erase: bool) -> None:
         """A brush (or eraser) stroke: edits the selected annotation, else the pending proposal."""
-        if self.frame is None:
+        selected = self.editing.selected()
+        if selected is None or self.frame is None:
+            self._push(self.editing.stroke_proposal(points, self.radius, erase))
             return
+        mask = mask_edit.stroke(selected.mask(), points, self.radius, not erase)
         name = "Erase" if erase else "Brush"
-        selected = self.selected_annotation()
-        if selected is not None:
-            mask = mask_edit.stroke(selected.mask(), points, self.radius, not erase)
-            self.undo_stack.push(UpdateAnnotationCommand(self, selected, mask, f"{name} {selected.class_name}"))
-            return
-        proposal = prompting.stroked(self.proposal, self.frame.color.shape[:2], points, self.radius, erase)
-        self.undo_stack.push(PromptCommand(self, f"{name} proposal", self.prompts, proposal, recompute=False,
-                                           previous=self.refined_from))
+        self.undo_stack.push(UpdateAnnotationCommand(self, selected, mask, f"{name} {selected.class_name}"))
 
-    def prompt_state(self) -> tuple[Prompts, Proposal | None, Proposal | None]:
-        """What undo restores: the prompts, the proposal and the proposal it was refined from."""
-        return self.prompts, self.proposal, self.refined_from
+    def _push(self, edit: PromptEdit | Refused | None) -> None:
+        """Push a gesture's prompt edit on the undo stack, or say why it does not apply."""
+        if isinstance(edit, Refused):
+            self.message.emit(edit.reason)
+        elif edit is not None:
+            self.undo_stack.push(PromptCommand(self, edit))
 
-    def set_prompt_state(self, prompts: Prompts, proposal: Proposal | None, previous: Proposal | None = None,
-                         recompute: bool = False) -> None:
-        """Show ``prompts`` and ``proposal``, refined from ``previous``; with ``recompute`` a new proposal is
-        computed from ``previous`` (``proposal``, else ``previous``, is shown meanwhile)."""
-        self.prompts, self.refined_from = prompts, previous
-        self._generation += 1
-        if recompute and not prompts.is_empty():
-            self.proposal = proposal if proposal is not None else previous
-            self._request_proposal(previous)
-        else:
-            self.proposal = proposal
-            self._answered = self._generation
+    def set_prompt_state(self, state: PromptState, recompute: bool = False) -> None:
+        """Show ``state``; with ``recompute`` a new proposal is computed (``state.proposal``, else the one it
+        refines from, is shown meanwhile)."""
+        request = self.editing.show(state, recompute)
+        if request is not None:
+            self._request_proposal(request)
         self.proposalChanged.emit()
 
     def proposal_outline(self) -> list[np.ndarray]:
-        return [] if self.proposal is None else overlay.mask_outline(self.proposal.mask)
+        return self.editing.proposal_outline()
 
     def inside(self, x: float, y: float) -> bool:
         """Whether image pixel (x, y) lies on the current frame."""
-        return self.frame is not None and prompting.inside(self.frame.color.shape[:2], x, y)
+        return self.editing.inside(x, y)
 
-    def _request_proposal(self, previous: Proposal | None) -> None:
+    def _request_proposal(self, request: ProposalRequest | None) -> None:
+        if request is None:
+            return
         if self.cache is None or self.frame is None:
             if self.segmenter is None:
                 self.message.emit("The segmenter is still loading; the proposal follows")
             return
-        generation, frame, prompts, cache, segmenter = (self._generation, self.frame, self.prompts, self.cache,
-                                                        self.segmenter)
-        run_name = self.run.name
+        frame, cache, segmenter, run_name = self.frame, self.cache, self.segmenter, self.run.name
 
         def job(_progress):
-            return segmenter.propose(cache.get(run_name, frame), prompts, previous)
+            return segmenter.propose(cache.get(run_name, frame), request.prompts, request.previous)
 
         task = Task(job, "proposal")
         task.signals.finished.connect(lambda result: self.embedder.embedded(run_name, frame.index))
-        task.signals.finished.connect(lambda result: self._proposal_done(generation, result))
+        task.signals.finished.connect(lambda result: self._proposal_done(request, result))
         task.signals.failed.connect(self._background_failed)
         self.proposer.clear_queued()
         self.proposer.start(task)
 
-    def _proposal_done(self, generation: int, proposal: Proposal) -> None:
-        if generation == self._generation and not self.stopped:
-            self.proposal, self._answered = proposal, generation
+    def _proposal_done(self, request: ProposalRequest, proposal: Proposal) -> None:
+        if not self.stopped and self.editing.arrived(request, proposal):
             self.proposalChanged.emit()
 
     def _prefetch(self) -> None:

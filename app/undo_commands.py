@@ -9,9 +9,10 @@ import numpy as np
 from PySide6.QtGui import QUndoCommand
 
 from labeling.actions import Accepted, accept_proposal, delete_annotation, frame_status, redo_accept, undo_accept
+from labeling.editor_state import PromptEdit, PromptState
 from labeling.errors import BarnlabError
 from labeling.project import Annotation
-from labeling.segmenters.base import Prompts, Proposal
+from labeling.segmenters.base import Proposal
 
 if TYPE_CHECKING:
     from app.label_editor import LabelEditor
@@ -35,28 +36,23 @@ def stored(command: type[QUndoCommand]) -> type[QUndoCommand]:
 
 
 class PromptCommand(QUndoCommand):
-    """A prompt change (point, box, mask choice, clear) or a brush stroke on the pending proposal.
+    """A prompt change (point, box, mask choice, clear) or a brush stroke on the pending proposal: one
+    :class:`labeling.editor_state.PromptEdit` on the frame it was made on."""
 
-    ``previous`` is the proposal the new one refines from; with ``recompute`` ``proposal`` is shown until
-    the new one arrives (None: ``previous`` is).
-    """
-
-    def __init__(self, editor: "LabelEditor", text: str, prompts: Prompts, proposal: Proposal | None,
-                 recompute: bool, previous: Proposal | None = None):
-        super().__init__(text)
+    def __init__(self, editor: "LabelEditor", edit: PromptEdit):
+        super().__init__(edit.text)
         self.editor = editor
         self.where = (editor.run.name, editor.index)
-        self.before = editor.prompt_state()
-        self.after = (prompts, proposal, previous)
-        self.recompute = recompute
+        self.before = editor.editing.prompt_state()
+        self.edit = edit
 
     def redo(self) -> None:
         self.editor.show_frame(*self.where)
-        self.editor.set_prompt_state(*self.after, recompute=self.recompute)
+        self.editor.set_prompt_state(self.edit.after, recompute=self.edit.recompute)
 
     def undo(self) -> None:
         self.editor.show_frame(*self.where)
-        self.editor.set_prompt_state(*self.before, recompute=False)
+        self.editor.set_prompt_state(self.before)
 
 
 @stored
@@ -68,7 +64,7 @@ class AddAnnotationCommand(QUndoCommand):
         self.editor = editor
         self.where = (editor.run.name, editor.index)
         self.class_name, self.proposal = class_name, proposal
-        self.prompt_state = editor.prompt_state()
+        self.prompt_state = editor.editing.prompt_state()
         self.accepted: Accepted | None = None
 
     def redo(self) -> None:
@@ -76,16 +72,16 @@ class AddAnnotationCommand(QUndoCommand):
         self.editor.show_frame(*self.where)
         if self.accepted is None:
             self.accepted = accept_proposal(project, *self.where, self.class_name, self.proposal,
-                                            self.prompt_state[0], self.editor.segmenter_name)
+                                            self.prompt_state.prompts, self.editor.segmenter_name)
         else:
             self.accepted = redo_accept(project, self.accepted)
-        self.editor.set_prompt_state(Prompts(), None, recompute=False)
+        self.editor.set_prompt_state(PromptState())
         self.editor.annotations_changed(select=self.accepted.annotation.id)
 
     def undo(self) -> None:
         self.editor.show_frame(*self.where)
         undo_accept(self.editor.project, self.accepted)
-        self.editor.set_prompt_state(*self.prompt_state, recompute=False)
+        self.editor.set_prompt_state(self.prompt_state)
         self.editor.annotations_changed()
 
 
