@@ -70,10 +70,7 @@ def _reconstruct_current(project, run: str, options: dict) -> bool:
 def _reconstruct(project, run: str, options: dict, progress: Progress) -> str:
     from reconstruction.pipeline import reconstruct
 
-    config, mask_source, classes, missing, model_file, frames = _tracker_options(options)
-    done = reconstruct(project, run, config, mask_source, classes, missing, model_file, frames, None, progress)
-    counts = ", ".join(f"{n} {s}" for s, n in done.result.status_counts().items())
-    return f"{len(done.result.frames)} frames ({counts}), {done.result.stage_ms()['total']:.0f} ms/frame"
+    return reconstruct(project, run, *_tracker_options(options), None, progress).describe()
 
 
 def _volume_options(options: dict) -> dict:
@@ -96,16 +93,15 @@ def _volume_current(project, run: str, options: dict) -> bool:
 
 
 def _volume(project, run: str, options: dict, progress: Progress) -> str:
-    from reconstruction.results import load_result
+    from reconstruction.pipeline import reconstruct
     from reconstruction.silage import measure_silage
 
     options = _volume_options(options)
     found = _reconstruction(project, run, options)
     if found is None:
-        _reconstruct(project, run, options, progress)
-        found = _reconstruction(project, run, options)
+        found = reconstruct(project, run, *_tracker_options(options), None, progress)
     classes = list(options.get("volume_classes", ("silage",)))
-    volume = measure_silage(project, run, load_result(found.folder), classes, options.get("volume_voxel"))
+    volume = measure_silage(project, run, found, classes, options.get("volume_voxel"))
     summary = {"run": run, "reconstruction": str(found.folder), "classes": classes, **volume.summary()}
     with atomic_file(volume_file(project, run, options, found)) as temporary:
         temporary.write_text(json.dumps(summary, indent=1))

@@ -16,7 +16,6 @@ from labeling.progress import Progress, silent
 from reconstruction.cache import cached_result
 from reconstruction.pipeline import reconstruct
 from reconstruction.preview import Preview, class_colors, load_preview
-from reconstruction.results import load_result
 from reconstruction.silage import measure_silage
 from reconstruction.tracker import TrackerConfig
 from reconstruction.volume import VolumeResult
@@ -54,7 +53,7 @@ def masked_vs_unmasked(project, run: str, config: TrackerConfig = TrackerConfig(
             def scaled(done: int, total: int, text: str, side: int = side) -> None:
                 progress(side * total + done, 2 * total, f"{SIDES[side]}: {text}")
 
-            found = load_result(reconstruct(project, run, config, spec, classes, policy, progress=scaled).folder)
+            found = reconstruct(project, run, config, spec, classes, policy, progress=scaled)
         if found is None:
             return None
         stored.append(found)

@@ -7,7 +7,6 @@ model into which no frame was integrated is an error and writes nothing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
@@ -16,17 +15,8 @@ from labeling.progress import Progress, silent
 from reconstruction.block_budget import check_capacity, sized_for_run
 from reconstruction.choices import FRAME_SELECTIONS
 from reconstruction.mask_sources import build_mask_sources
-from reconstruction.results import cache_folder, result_key, write_result
-from reconstruction.tracker import Tracker, TrackerConfig, TrackingResult
-
-
-
-@dataclass
-class Reconstruction:
-    folder: Path
-    result: TrackingResult
-    mask_sources: list[str]
-    warnings: list[str] = field(default_factory=list)
+from reconstruction.results import Reconstruction, cache_folder, result_key, write_result
+from reconstruction.tracker import Tracker, TrackerConfig
 
 
 def select_frames(project, run: str, selection: str) -> list[int] | None:
@@ -44,7 +34,8 @@ def select_frames(project, run: str, selection: str) -> list[int] | None:
 def reconstruct(project, run: str, config: TrackerConfig = TrackerConfig(), mask_source: str = "annotations",
                 classes: Sequence[str] = ("cow",), missing: str = "skip", model_file=None, frames: str = "all",
                 out: str | Path | None = None, progress: Progress = silent) -> Reconstruction:
-    """Track ``run`` with the given masks and write the result to ``out`` (default: the project cache).
+    """Track ``run`` with the given masks and write the result to ``out`` (default: the project cache); the
+    result is what :func:`reconstruction.results.load_result` reads back from there.
 
     Raises :class:`reconstruction.tracker_config.SettingError` before any work when the
     settings or the run cannot work, :class:`reconstruction.tracking_result.EmptyModelError`
@@ -59,4 +50,4 @@ def reconstruct(project, run: str, config: TrackerConfig = TrackerConfig(), mask
     result.require_model(run)
     warning = check_capacity(result.model, run)  # raises when the model ran out of blocks
     folder = Path(out) if out is not None else cache_folder(project, run, result_key(config.as_dict(), names, indices))
-    return Reconstruction(write_result(result, folder, run, names), result, names, [warning] if warning else [])
+    return write_result(result, folder, run, [warning] if warning else [])

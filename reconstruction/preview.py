@@ -12,6 +12,7 @@ import numpy as np
 from labeling.compositing import palette
 from labeling.projection import transform_points
 from reconstruction.evaluation import associate
+from reconstruction.results import Reconstruction
 from reconstruction.silage import model_classes
 from reconstruction.tracking_result import TrackedShare
 from labeling.trajectory import read_tum
@@ -49,20 +50,20 @@ class Preview:
         return self.poses[int(np.argmin(np.abs(self.frame_indices - frame_index)))]
 
 
-def load_preview(stored, groundtruth_path=None) -> Preview:
-    """A stored result (:class:`reconstruction.results.StoredResult`) as a :class:`Preview`."""
+def load_preview(stored: Reconstruction, groundtruth_path=None) -> Preview:
+    """A result in its folder as a :class:`Preview`."""
     mesh = stored.mesh()
     vertices = np.asarray(mesh.vertices, dtype=np.float32)
     colors = (np.clip(np.asarray(mesh.vertex_colors), 0, 1) * 255).astype(np.uint8) if mesh.has_vertex_colors() \
         else np.full((len(vertices), 3), 200, np.uint8)
-    frames = stored.status["frames"]
+    frames = stored.frames
     poses = stored.trajectory.poses
     truth = None
     if groundtruth_path is not None:
         truth = groundtruth_in_model_frame(read_tum(groundtruth_path), stored.trajectory.timestamps, poses)
     return Preview(vertices, np.asarray(mesh.triangles, dtype=np.int64), colors,
-                   np.array([f["index"] for f in frames], dtype=np.int64), poses, [f["status"] for f in frames],
-                   truth, list(stored.status.get("mask_sources", [])), str(stored.folder), stored.share())
+                   np.array([f.index for f in frames], dtype=np.int64), poses, stored.status,
+                   truth, list(stored.mask_sources), str(stored.folder), stored.share())
 
 
 def groundtruth_in_model_frame(groundtruth, timestamps: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
@@ -79,7 +80,7 @@ def groundtruth_in_model_frame(groundtruth, timestamps: np.ndarray, poses: np.nd
     return transform_points(model_from_truth, positions)
 
 
-def class_colors(project, run_name: str, stored, vertices: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str]]]:
+def class_colors(project, run_name: str, stored: Reconstruction, vertices: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str]]]:
     """Per-vertex RGB by projected annotation class (grey where none), and the legend ``[(name, "#rrggbb")]``."""
     classes = project.classes()
     table = palette(classes)

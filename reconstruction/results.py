@@ -14,14 +14,19 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
+from typing import Sequence
+
+import numpy as np
 
 from labeling.atomic import atomic_folder, write_json
 from labeling.errors import InputError
-from reconstruction.ply import check_ply, write_ply
-from reconstruction.tracking_result import EmptyModelError, TrackedShare, TrackingResult, extract_mesh, extract_points
 from labeling.trajectory import Trajectory, read_tum, write_tum
+from reconstruction.ply import check_ply, write_ply
+from reconstruction.tracker_config import TrackerConfig
+from reconstruction.tracking_result import (EmptyModelError, FrameReport, TrackedRun, TrackingResult, extract_mesh,
+                                            extract_points)
 
 FILES = ("trajectory.tum", "status.json", "mesh.ply", "points.ply")
 
@@ -36,63 +41,87 @@ def cache_folder(project, run: str, key: str) -> Path:
     return project.cache_dir / "reconstructions" / run / key
 
 
-def status_document(result: TrackingResult, run: str, mask_sources: list[str]) -> dict:
-    """What ``status.json`` holds."""
-    return {
-        "run": run, "device": result.device, "config": result.config.as_dict(), "mask_sources": mask_sources,
-        "created": time.time(), "frame_count": len(result.frames), "status_counts": result.status_counts(),
-        "ms_per_frame": result.stage_ms(), "tracking": result.share().as_dict(),
-        "frames": [asdict(f) for f in result.frames],
-    }
+@dataclass
+class Reconstruction(TrackedRun):
+    """A run's reconstruction in its result folder: the same whether :func:`reconstruction.pipeline.reconstruct`
+    just wrote it or :func:`load_result` read it back. The geometry is read from the folder on demand."""
+
+    folder: Path
+    run: str
+    trajectory: Trajectory
+    frames: list[FrameReport]
+    device: str
+    config: TrackerConfig
+    mask_sources: list[str]
+    created: float
+    warnings: list[str] = field(default_factory=list)  # e.g. the model came close to its block budget
+
+    @property
+    def mesh_path(self) -> Path:
+        return self.folder / "mesh.ply"
+
+    @property
+    def points_path(self) -> Path:
+        return self.folder / "points.ply"
+
+    def mesh(self):
+        import open3d as o3d
+
+        return o3d.io.read_triangle_mesh(str(self.mesh_path))
+
+    def points(self):
+        import open3d as o3d
+
+        return o3d.io.read_point_cloud(str(self.points_path))
+
+    def surface_points(self) -> np.ndarray:
+        return np.asarray(self.points().points, dtype=np.float64)
+
+    def document(self) -> dict:
+        """What ``status.json`` holds."""
+        return {
+            "run": self.run, "device": self.device, "config": self.config.as_dict(),
+            "mask_sources": self.mask_sources, "created": self.created, "warnings": self.warnings,
+            "frame_count": len(self.frames), "status_counts": self.status_counts(), "ms_per_frame": self.stage_ms(),
+            "tracking": self.share().as_dict(), "frames": [asdict(f) for f in self.frames],
+        }
+
+    @classmethod
+    def from_document(cls, folder: Path, trajectory: Trajectory, document: dict) -> "Reconstruction":
+        """The result that ``document`` (``status.json``) describes; keys that older versions did not write
+        take their defaults."""
+        reports = {f.name for f in fields(FrameReport)}
+        settings = {f.name for f in fields(TrackerConfig)}
+        config = {k: tuple(v) if isinstance(v, list) else v for k, v in document.get("config", {}).items()
+                  if k in settings}
+        return cls(folder, document.get("run", folder.parent.name), trajectory,
+                   [FrameReport(**{k: v for k, v in f.items() if k in reports}) for f in document.get("frames", [])],
+                   document.get("device", ""), TrackerConfig(**config), list(document.get("mask_sources", [])),
+                   float(document.get("created", 0.0)), list(document.get("warnings", [])))
 
 
-def write_result(result: TrackingResult, folder: str | Path, run: str, mask_sources: list[str]) -> Path:
-    """Write the four result files into ``folder`` atomically (replacing an older result there).
+def write_result(result: TrackingResult, folder: str | Path, run: str, warnings: Sequence[str] = ()) -> Reconstruction:
+    """Write the four result files of ``result`` into ``folder`` atomically (replacing an older result there).
 
     Each file is verified (PLY counts and sizes read back); a failed write raises
     WriteError and leaves the older result as it was.
     """
-    folder = Path(folder)
-    with atomic_folder(folder) as staging:
-        write_tum(staging / "trajectory.tum", result.trajectory())
-        write_json(staging / "status.json", status_document(result, run, mask_sources), indent=1)
-        # Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all
-        # (Open3D keeps the surface where the weight exceeds the threshold).
-        weight = min(3.0, max(1, sum(f.integrated for f in result.frames)) - 0.5)
+    done = Reconstruction(Path(folder), run, result.trajectory, result.frames, result.device, result.config,
+                          result.mask_sources, time.time(), list(warnings))
+    with atomic_folder(done.folder) as staging:
+        write_tum(staging / "trajectory.tum", done.trajectory)
+        write_json(staging / "status.json", done.document(), indent=1)
+        weight = result.surface_weight()
         mesh, points = extract_mesh(result, weight, legacy=True), extract_points(result, weight, legacy=True)
         if not (mesh.has_vertices() and points.has_points()):
             raise EmptyModelError(f"run {run!r}: the model has no surface ({result.share().text()}, "
                                   f"{weight:g}+ observations needed); nothing was written")
         write_ply(staging / "mesh.ply", mesh)
         write_ply(staging / "points.ply", points)
-    return folder
+    return done
 
 
-@dataclass
-class StoredResult:
-    """A result folder read back: trajectory and status now, geometry on demand."""
-
-    folder: Path
-    trajectory: Trajectory
-    status: dict
-
-    def mesh(self):
-        import open3d as o3d
-
-        return o3d.io.read_triangle_mesh(str(self.folder / "mesh.ply"))
-
-    def points(self):
-        import open3d as o3d
-
-        return o3d.io.read_point_cloud(str(self.folder / "points.ply"))
-
-    def share(self) -> TrackedShare:
-        """The share of frames tracked (also for results written before ``status.json`` held it)."""
-        frames = self.status.get("frames", [])
-        return TrackedShare.of([f["status"] for f in frames], [f.get("integrated", False) for f in frames])
-
-
-def load_result(folder: str | Path) -> StoredResult:
+def load_result(folder: str | Path) -> Reconstruction:
     """Read a result folder written by :func:`write_result`, or raise InputError naming what is missing or cut off."""
     folder = Path(folder)
     missing = [name for name in FILES if not (folder / name).is_file()]
@@ -100,8 +129,11 @@ def load_result(folder: str | Path) -> StoredResult:
         raise InputError(folder, f"is not a complete reconstruction (missing {', '.join(missing)})")
     for name in ("mesh.ply", "points.ply"):
         check_ply(folder / name)
+    path = folder / "status.json"
     try:
-        status = json.loads((folder / "status.json").read_text())
+        document = json.loads(path.read_text())
+        return Reconstruction.from_document(folder, read_tum(folder / "trajectory.tum"), document)
     except json.JSONDecodeError as exc:
-        raise InputError(folder / "status.json", f"is not valid JSON ({exc})") from None
-    return StoredResult(folder, read_tum(folder / "trajectory.tum"), status)
+        raise InputError(path, f"is not valid JSON ({exc})") from None
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise InputError(path, f"does not describe a reconstruction ({type(exc).__name__}: {exc})") from None

@@ -17,34 +17,8 @@ import numpy as np
 from labeling.compositing import class_indices, label_map
 from labeling.errors import BarnlabError
 from reconstruction.class_projection import LabeledView, classes_from_votes, point_votes
+from reconstruction.tracking_result import TrackedRun
 from reconstruction.volume import VolumeResult, silage_volume
-
-
-def frame_poses(result) -> dict[int, np.ndarray]:
-    """Frame index -> world_from_camera of every frame the result did not lose.
-
-    ``result`` is a :class:`reconstruction.tracking_result.TrackingResult` or a stored
-    result (:class:`reconstruction.results.StoredResult`).
-    """
-    if _is_stored(result):
-        reports = [(f["index"], f["status"]) for f in result.status["frames"]]
-        poses = result.trajectory.poses
-    else:
-        reports = [(f.index, f.status) for f in result.frames]
-        poses = result.poses
-    return {index: pose for (index, status), pose in zip(reports, poses) if status != "lost"}
-
-
-def _is_stored(result) -> bool:
-    """Whether ``result`` is a stored result (its ``status`` is the ``status.json`` document) or a live one."""
-    return isinstance(getattr(result, "status", None), dict)
-
-
-def result_voxel(result) -> float:
-    """The voxel size the result was built with."""
-    if _is_stored(result):
-        return float(result.status["config"]["voxel_size"])
-    return float(result.config.voxel_size)
 
 
 def labeled_views(project, run_name: str, poses: dict[int, np.ndarray]) -> list[LabeledView]:
@@ -74,7 +48,7 @@ def labeled_views(project, run_name: str, poses: dict[int, np.ndarray]) -> list[
     return views
 
 
-def model_classes(project, run_name: str, result, points: np.ndarray, depth_tolerance: float = 0.05,
+def model_classes(project, run_name: str, result: TrackedRun, points: np.ndarray, depth_tolerance: float = 0.05,
                   spread: float | None = None) -> np.ndarray:
     """Class index of each of ``points`` (N×3, model frame), voted by the annotated frames that see it.
 
@@ -84,7 +58,7 @@ def model_classes(project, run_name: str, result, points: np.ndarray, depth_tole
     angles) take the class of the nearest voted point within ``spread`` metres
     (default three voxels).
     """
-    views = labeled_views(project, run_name, frame_poses(result))
+    views = labeled_views(project, run_name, result.frame_poses())
     if not views:
         raise BarnlabError(f"run {run_name!r} has no annotated frame with a reconstructed pose; "
                            "label some frames of the reconstructed part first")
@@ -92,7 +66,7 @@ def model_classes(project, run_name: str, result, points: np.ndarray, depth_tole
     classes = classes_from_votes(votes)
     voted = votes.sum(axis=1) > 0
     if voted.any() and not voted.all():
-        radius = spread if spread is not None else 3.0 * result_voxel(result)
+        radius = spread if spread is not None else 3.0 * result.config.voxel_size
         nearest, distance = _nearest(points[voted], points[~voted])
         classes[np.flatnonzero(~voted)[distance <= radius]] = classes[voted][nearest[distance <= radius]]
     return classes
@@ -113,38 +87,28 @@ def _nearest(dataset: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.n
     return nearest[:, 0].astype(np.int64), np.sqrt(squared[:, 0])
 
 
-def up_direction(result) -> np.ndarray:
+def up_direction(result: TrackedRun) -> np.ndarray:
     """Mean up axis (-y of the camera frames) of the result's poses, in the model frame."""
-    poses = np.array(list(frame_poses(result).values()))
+    poses = np.array(list(result.frame_poses().values()))
     up = -poses[:, :3, 1].mean(axis=0)
     return up / np.linalg.norm(up)
 
 
-def measure_silage(project, run_name: str, result, classes: Sequence[str] = ("silage",),
+def measure_silage(project, run_name: str, result: TrackedRun, classes: Sequence[str] = ("silage",),
                    voxel: float | None = None, points: np.ndarray | None = None) -> VolumeResult:
     """Volume of ``classes`` in the reconstruction ``result`` of ``run_name``, gridded at ``voxel`` metres.
 
-    ``points`` defaults to the result's surface point cloud (``points.ply`` or
-    the live model); ``voxel`` to the result's voxel size.
+    ``points`` defaults to the result's surface points; ``voxel`` to the result's voxel size.
     """
     index = class_indices(project.classes())
     unknown = [c for c in classes if c not in index]
     if unknown:
         raise BarnlabError(f"{project.folder}: no class named {', '.join(unknown)} (classes: {', '.join(index)})")
     if points is None:
-        points = model_points(result)
+        points = result.surface_points()
     labels = model_classes(project, run_name, result, points)
     is_silage = np.isin(labels, [index[c] for c in classes])
-    return silage_volume(points, is_silage, voxel or result_voxel(result), up=up_direction(result))
-
-
-def model_points(result) -> np.ndarray:
-    """N×3 float64 surface points of a stored result's ``points.ply`` or a live result's model."""
-    if _is_stored(result):
-        return np.asarray(result.points().points, dtype=np.float64)
-    from reconstruction.tracking_result import extract_points
-
-    return extract_points(result).point.positions.numpy().astype(np.float64)
+    return silage_volume(points, is_silage, voxel or result.config.voxel_size, up=up_direction(result))
 
 
 def write_height_map(volume: VolumeResult, path) -> None:

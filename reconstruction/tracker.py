@@ -80,11 +80,11 @@ class Tracker:
         self.odometry = config.odometry()
         self.frame_odometry = config.odometry(frame_to_frame=True)
 
-    def run(self, run: Run, masks: MaskSource | Sequence[MaskSource] = (), frames: Sequence[int] | None = None,
+    def run(self, run: Run, masks: Sequence[MaskSource] = (), frames: Sequence[int] | None = None,
             progress: Progress = silent) -> TrackingResult:
         """Track ``frames`` (indices into ``run.frames``, default all) of ``run`` with ``masks`` removed."""
         self.config.check(run)
-        sources = [masks] if hasattr(masks, "mask") else list(masks)
+        sources = list(masks)
         indices = list(range(len(run.frames))) if frames is None else list(frames)
         if not indices:
             raise SettingError(f"run {run.name!r}: no frames to reconstruct")
@@ -97,7 +97,7 @@ class Tracker:
                 loop.step(index)
         progress(len(indices), len(indices), "done")
         return TrackingResult(np.array([r.timestamp for r in loop.reports]), np.array(loop.poses), loop.reports,
-                              str(self.device), self.config, loop.model)
+                              str(self.device), self.config, loop.model, [s.name for s in sources])
 
 
 class _Loop:

@@ -4,16 +4,21 @@ A frame is *tracked* when it has a pose the checks accepted (status ``tracked``,
 ``recovered`` or ``relocalised``), *lost* otherwise. :class:`TrackedShare` turns
 the statuses into the text the CLI, ``status.json`` and the 3D tab show; a model
 into which no frame was integrated is an :class:`EmptyModelError`.
+:class:`TrackedRun` is what every result offers, whether fresh from the tracker
+(:class:`TrackingResult`, the model in memory) or in its result folder
+(:class:`reconstruction.results.Reconstruction`), so no caller asks which it has.
 """
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
 from labeling.errors import BarnlabError
+from labeling.trajectory import Trajectory
 from reconstruction.tracker_config import TrackerConfig
 
 STATUSES = ("tracked", "recovered", "relocalised", "lost")
@@ -84,25 +89,23 @@ class FrameReport:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-@dataclass
-class TrackingResult:
-    """Poses (N×4×4 world_from_camera) stamped with depth timestamps, per-frame reports, and the model."""
+class TrackedRun(ABC):
+    """A tracked run: per-frame reports, the ``trajectory`` of their poses (depth timestamps), the device and
+    config it ran with, the names of its mask sources, and the model's surface points."""
 
-    timestamps: np.ndarray
-    poses: np.ndarray
     frames: list[FrameReport]
+    trajectory: Trajectory
     device: str
     config: TrackerConfig
-    model: object | None = None  # open3d.t.pipelines.slam.Model
+    mask_sources: list[str]
+
+    @abstractmethod
+    def surface_points(self) -> np.ndarray:
+        """N×3 float64 points of the model's surface (seen by :meth:`surface_weight` frames or more)."""
 
     @property
     def status(self) -> list[str]:
         return [f.status for f in self.frames]
-
-    def trajectory(self):
-        from labeling.trajectory import Trajectory
-
-        return Trajectory(self.timestamps, self.poses)
 
     def stage_ms(self) -> dict[str, float]:
         """Mean milliseconds per frame for each stage and in total."""
@@ -115,6 +118,44 @@ class TrackingResult:
 
     def share(self) -> TrackedShare:
         return TrackedShare.of(self.status, [f.integrated for f in self.frames])
+
+    def surface_weight(self) -> float:
+        """Surfaces seen fewer than three times are noise, unless fewer frames were integrated at all (Open3D
+        keeps the surface where the weight exceeds this)."""
+        return min(3.0, max(1, sum(f.integrated for f in self.frames)) - 0.5)
+
+    def frame_poses(self) -> dict[int, np.ndarray]:
+        """Frame index -> world_from_camera of every frame that was not lost."""
+        return {f.index: pose for f, pose in zip(self.frames, self.trajectory.poses) if f.status != "lost"}
+
+    def describe(self) -> str:
+        """E.g. "6 frames on CPU:0: 6 tracked, 0 recovered, 0 relocalised, 0 lost; 812 ms/frame (raycast 10,
+        track 300, integrate 100); masks: annotations(cow,nearest)"."""
+        counts = ", ".join(f"{n} {s}" for s, n in self.status_counts().items())
+        stages = self.stage_ms()
+        per_stage = ", ".join(f"{s} {stages[s]:.0f}" for s in ("raycast", "track", "integrate"))
+        return (f"{len(self.frames)} frames on {self.device}: {counts}; {stages['total']:.0f} ms/frame ({per_stage}); "
+                f"masks: {', '.join(self.mask_sources) or 'none'}")
+
+
+@dataclass
+class TrackingResult(TrackedRun):
+    """Poses (N×4×4 world_from_camera) stamped with depth timestamps, per-frame reports, and the model."""
+
+    timestamps: np.ndarray
+    poses: np.ndarray
+    frames: list[FrameReport]
+    device: str
+    config: TrackerConfig
+    model: object | None = None  # open3d.t.pipelines.slam.Model
+    mask_sources: list[str] = field(default_factory=list)
+
+    @property
+    def trajectory(self) -> Trajectory:
+        return Trajectory(self.timestamps, self.poses)
+
+    def surface_points(self) -> np.ndarray:
+        return extract_points(self, self.surface_weight()).point.positions.numpy().astype(np.float64)
 
     def require_model(self, run: str) -> None:
         """Raise :class:`EmptyModelError` (with the tracked share) when no frame was integrated."""

@@ -58,13 +58,8 @@ def _reconstruct(args) -> int:
     with Project.open(args.dir) as project:
         done = reconstruct(project, args.run_name, **tracking_options(args), out=args.out,
                            progress=ProgressBar(f"reconstruct {args.run_name}"))
-    result = done.result
-    counts = result.status_counts()
-    stages = result.stage_ms()
-    print(f"{len(result.frames)} frames on {result.device}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
-    per_stage = ", ".join(f"{s} {stages[s]:.0f}" for s in ("raycast", "track", "integrate"))
-    print(f"{stages['total']:.0f} ms/frame ({per_stage}); masks: {', '.join(done.mask_sources) or 'none'}")
-    share = result.share()
+    print(done.describe())
+    share = done.share()
     print(share.text())
     if share.low:
         print(share.warning(), file=sys.stderr)

@@ -38,9 +38,8 @@ def _volume(args) -> int:
             result = latest_result(project, args.run_name)
             if result is None:
                 project.require_writable("its run has no reconstruction yet, and making one stores it in the project")
-                done = reconstruct(project, args.run_name, missing="nearest",
-                                   progress=ProgressBar(f"reconstruct {args.run_name}"))
-                result = load_result(done.folder)
+                result = reconstruct(project, args.run_name, missing="nearest",
+                                     progress=ProgressBar(f"reconstruct {args.run_name}"))
         volume = measure_silage(project, args.run_name, result, classes, args.voxel)
     if args.height_map:
         write_height_map(volume, args.height_map)

@@ -51,7 +51,7 @@ def ate(run, result) -> float:
     from reconstruction.evaluation import evaluate
     from labeling.trajectory import read_tum
 
-    return evaluate(read_tum(run.groundtruth), result.trajectory()).ate.rmse
+    return evaluate(read_tum(run.groundtruth), result.trajectory).ate.rmse
 
 
 def check_ate(name: str, run, device: str, sources, frames: int | None) -> None:

@@ -110,7 +110,7 @@ def measure(folder: str, masks: str) -> dict:
         sources = {"exact": [ExactCowMasks(run)], "builtin": [AnnotationMasks(project, RUN_NAME, ("cow",), "nearest")],
                    "none": []}[masks]
         result = Tracker(config).run(run, sources)
-        accuracy = evaluate(read_tum(run.groundtruth), result.trajectory())
+        accuracy = evaluate(read_tum(run.groundtruth), result.trajectory)
         volume = measure_silage(project, RUN_NAME, result)
         points = extract_points(result).point.positions.numpy().astype(np.float64)
         # the model's world is the first camera's; the ATE alignment of a nearly straight path is no use here

@@ -128,7 +128,7 @@ def status_text(result) -> str:
 
 def tracked_row(part: str, case: str, groundtruth: Trajectory, result, times: tuple[float, float],
                 check: str = "") -> Row:
-    return Row(part, case, len(result.frames), evaluate(groundtruth, result.trajectory()), *times,
+    return Row(part, case, len(result.frames), evaluate(groundtruth, result.trajectory), *times,
                result.stage_ms(), status_text(result), check)
 
 
@@ -155,7 +155,7 @@ def part_demo(args, rows: list[Row]) -> None:
             run = project.run(RUN_NAME)
             groundtruth = read_tum(run.groundtruth)
             frames = min(args.demo_frames, len(run.frames))
-            masks = AnnotationMasks(project, RUN_NAME, ("cow",), missing="nearest")
+            masks = [AnnotationMasks(project, RUN_NAME, ("cow",), missing="nearest")]
             masked = tracked_row("demo", "F2M P2P, cows masked (annotations)", groundtruth,
                                  *track(run, frames, masks, device=args.device))
             unmasked = tracked_row("demo", "F2M P2P, unmasked", groundtruth,
@@ -211,7 +211,7 @@ def part_objects(args, rows: list[Row], cache: dict) -> None:
     clean = tracked_row("objects", "F2M P2P, clean frames", read_tum(FR1 / "groundtruth.txt"), *cache["clean"])
     clean.check = (f"objects cover {100 * coverage.mean():.0f}% of the image on average, "
                    f">=15% in {int((coverage >= 0.15).sum())} frames")
-    masked_result = track(run, args.frames, CompositedMasks(run), device=args.device)
+    masked_result = track(run, args.frames, [CompositedMasks(run)], device=args.device)
     unmasked_result = track(run, args.frames, (), device=args.device)
     cache["masked"], cache["unmasked"] = masked_result, unmasked_result
     masked = tracked_row("objects", "F2M P2P, objects masked (exact)", groundtruth, *masked_result)

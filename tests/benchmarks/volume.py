@@ -32,7 +32,6 @@ from labeling.segmenters.base import Prompts  # noqa: E402
 from labeling.segmenters.builtin import BuiltinSegmenter  # noqa: E402
 from labeling.segmenters.evaluation import box_of, iou  # noqa: E402
 from reconstruction.pipeline import reconstruct  # noqa: E402
-from reconstruction.results import load_result  # noqa: E402
 from reconstruction.silage import measure_silage  # noqa: E402
 from reconstruction.tracker import TrackerConfig  # noqa: E402
 
@@ -106,12 +105,12 @@ def main() -> int:
         project = projects[source]
         start = time.perf_counter()
         done = reconstruct(project, RUN_NAME, config, mask_source, ("cow",), missing)
-        volume = measure_silage(project, RUN_NAME, load_result(done.folder))
+        volume = measure_silage(project, RUN_NAME, done)
         error = volume.volume_m3 / truth - 1.0
         masking = f"{mask_source} ({missing})" if mask_source != "none" else "none (unmasked)"
-        ms = 1000 * (time.perf_counter() - start) / len(done.result.frames)
+        ms = 1000 * (time.perf_counter() - start) / len(done.frames)
         print(f"{source:8} {masking:22} {volume.volume_m3:10.4f} {100 * error:+7.2f}% {volume.volume_per_m:7.4f} "
-              f"{volume.length_m:8.2f} {ms:8.0f} {done.result.status_counts()['lost']:4d}")
+              f"{volume.length_m:8.2f} {ms:8.0f} {done.status_counts()['lost']:4d}")
         failed |= (source, mask_source, missing) == TARGET_ROW and abs(error) > TARGET_ERROR
     print(f"target: |error| <= {100 * TARGET_ERROR:.0f} % with exact masks, every frame masked (nearest; what the "
           f"app and `barnlab volume` use): {'missed' if failed else 'met'}")

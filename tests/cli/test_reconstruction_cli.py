@@ -26,11 +26,10 @@ def test_reconstruct_demo_with_annotation_masks(tmp_path):
     assert code == 0
     assert all((out / name).stat().st_size > 0 for name in FILES)
     stored = load_result(out)
-    frames = stored.status["frames"]
-    assert [f["status"] for f in frames] == ["tracked"] * 6
+    assert stored.status == ["tracked"] * 6
     # Labeled frames use their own masks, the others the nearest labeled frame's mask.
-    assert all(f["masked_pixels"] > 0 for f in frames)
-    assert stored.status["mask_sources"] == ["annotations(cow,nearest)"]
+    assert all(f.masked_pixels > 0 for f in stored.frames)
+    assert stored.mask_sources == ["annotations(cow,nearest)"]
     truth = Trajectory(np.arange(6.0), np.linalg.inv(poses[0]) @ np.array(poses))
     estimate = Trajectory(np.arange(6.0), stored.trajectory.poses)
     assert evaluate(truth, estimate).ate.rmse < 0.02
@@ -45,7 +44,7 @@ def test_reconstruct_without_out_goes_to_the_project_cache(tmp_path, capsys):
     folders = list((tmp_path / "project" / "cache" / "reconstructions" / "demo").iterdir())
     assert len(folders) == 1
     assert str(folders[0]) in capsys.readouterr().out
-    assert load_result(folders[0]).status["config"]["voxel_size"] == 0.02
+    assert load_result(folders[0]).config.voxel_size == 0.02
 
 
 def test_reconstruct_only_the_annotated_frames(tmp_path, capsys):
@@ -56,7 +55,7 @@ def test_reconstruct_only_the_annotated_frames(tmp_path, capsys):
         out = tmp_path / selection
         assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--mask-source", "none",
                      "--frames", selection, "--voxel", "0.04", "--out", str(out)]) == 0
-        assert [f["index"] for f in load_result(out).status["frames"]] == [1]
+        assert [f.index for f in load_result(out).frames] == [1]
         warned = capsys.readouterr().err
         assert ("--frames labeled is deprecated" in warned) == (selection == "labeled")
 
@@ -80,7 +79,7 @@ def test_reconstruct_imported_tum_frames(tmp_path, fr1_rpy):
     out = tmp_path / "out"
     assert main(["reconstruct", str(project_dir), "--run", "rpy", "--mask-source", "none", "--out", str(out)]) == 0
     stored = load_result(out)
-    assert stored.status["status_counts"]["tracked"] == 15
+    assert stored.status_counts()["tracked"] == 15
     # Poses are stamped with the depth images' timestamps.
     depth_stamps = [float(line.split()[2]) for line in (window / "associations.txt").read_text().splitlines()]
     assert np.allclose(stored.trajectory.timestamps, depth_stamps)

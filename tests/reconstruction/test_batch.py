@@ -71,7 +71,7 @@ def _check_cache(folder: Path) -> None:
     with Project.open(folder) as project:  # where `barnlab reconstruct` and the app look
         for run in GOOD_RUNS:
             found = cached_result(project, run, TrackerConfig(device="cpu"))
-            assert found is not None and found.status["frame_count"] == 8
+            assert found is not None and len(found.frames) == 8
             assert found.mesh().has_triangles()
         assert cached_result(project, BROKEN_RUN, TrackerConfig(device="cpu")) is None
 

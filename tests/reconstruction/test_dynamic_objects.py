@@ -158,8 +158,8 @@ def test_masking_the_composited_cow_keeps_tracking_accurate(source_run, tmp_path
     assert min(run.meta["composited_objects"]["coverage"]) > 0.3
     groundtruth = read_tum(run.groundtruth)
     tracker = Tracker(TrackerConfig(device="cpu"))
-    masked = evaluate(groundtruth, tracker.run(run, CompositedMasks(run)).trajectory()).ate.rmse
-    unmasked = evaluate(groundtruth, tracker.run(run, ()).trajectory()).ate.rmse
+    masked = evaluate(groundtruth, tracker.run(run, [CompositedMasks(run)]).trajectory).ate.rmse
+    unmasked = evaluate(groundtruth, tracker.run(run, ()).trajectory).ate.rmse
     assert masked < 0.02 and unmasked > 2 * masked
 
 

@@ -57,7 +57,7 @@ def test_a_cut_off_cached_result_is_not_loaded(tmp_path):
     (folder / "status.json").write_text('{"frames": []}')
     write_ply(folder / "mesh.ply", sphere())
     write_ply(folder / "points.ply", o3d.geometry.PointCloud())
-    assert load_result(folder).status == {"frames": []}
+    assert load_result(folder).frames == []
     (folder / "mesh.ply").write_bytes((folder / "mesh.ply").read_bytes()[:2000])
     with pytest.raises(InputError, match="mesh.ply: the file is cut off after 2000 of its"):
         load_result(folder)

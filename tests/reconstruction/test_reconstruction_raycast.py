@@ -103,7 +103,7 @@ def room_run(tmp_path_factory):
 
 def _ate(run, poses, result) -> float:
     truth = Trajectory(np.array([f.depth_timestamp for f in run.frames]), np.linalg.inv(poses[0]) @ poses)
-    return evaluate(truth, result.trajectory()).ate.rmse
+    return evaluate(truth, result.trajectory).ate.rmse
 
 
 def test_frame_to_model_tracking_drifts_without_the_correction(room_run):

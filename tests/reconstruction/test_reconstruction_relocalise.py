@@ -46,7 +46,7 @@ def test_a_gap_of_dropped_frames_is_bridged(fast_room):
     assert result.share().share == 1.0
     # Integration waits until three frames in a row (the relocalised one first) have accepted poses.
     assert [f.integrated for f in result.frames] == [True] * 4 + [False, False, True]
-    assert evaluate(_truth(run, poses, KEPT), result.trajectory()).ate.rmse < VOXEL
+    assert evaluate(_truth(run, poses, KEPT), result.trajectory).ate.rmse < VOXEL
 
 
 def test_frames_still_lost_stay_out_of_the_model(tmp_path):

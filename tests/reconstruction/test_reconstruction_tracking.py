@@ -28,7 +28,7 @@ def room_run(tmp_path_factory):
 
 def _ate(run, poses, result) -> float:
     truth = Trajectory(np.array([f.depth_timestamp for f in run.frames]), np.linalg.inv(poses[0]) @ poses)
-    return evaluate(truth, result.trajectory()).ate.rmse
+    return evaluate(truth, result.trajectory).ate.rmse
 
 
 def _box_mask(run, world_from_camera, index) -> np.ndarray:
@@ -54,7 +54,7 @@ def test_masked_pixels_are_not_integrated(room_run):
     source = FixedMasks({i: _box_mask(run, poses[i], i) for i in frames}, "exact-box")
     assert all(source.masks[i].sum() > 200 for i in frames)
     plain = Tracker(CONFIG).run(run, frames=frames)
-    masked = Tracker(CONFIG).run(run, source, frames=frames)
+    masked = Tracker(CONFIG).run(run, [source], frames=frames)
     assert _points_in_box(plain, poses) > 300
     assert _points_in_box(masked, poses) == 0
     assert all(f.masked_pixels > 200 for f in masked.frames)
@@ -180,7 +180,7 @@ def test_residual_masks_keep_an_object_that_moves_in_out_of_the_model(tmp_path, 
         frames[i] = FrameRef(i, frames[i].timestamp, frames[i].color_path, path, frames[i].depth_timestamp)
     moved_in = Run(run.name, run.intrinsics, run.depth_scale, frames[:8])
     plain = Tracker(CONFIG).run(moved_in)
-    masked = Tracker(CONFIG).run(moved_in, ResidualMasks())
+    masked = Tracker(CONFIG).run(moved_in, [ResidualMasks()])
     # Surfaces a view sees for the first time in front of known background (a box's side) count as
     # residual too, so the static frames are not free of masks, but they keep most of the image.
     assert max(f.masked_pixels for f in masked.frames[:4]) < 0.15 * 160 * 120

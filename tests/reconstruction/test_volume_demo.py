@@ -14,7 +14,7 @@ from labeling.demo.scene import FRAME_COUNT, LABEL_STRIDE, DemoScene
 from labeling.errors import BarnlabError
 from reconstruction.cache import cached_result, latest_result
 from reconstruction.pipeline import reconstruct
-from reconstruction.silage import measure_silage, model_classes, model_points
+from reconstruction.silage import measure_silage, model_classes
 from reconstruction.tracker import TrackerConfig
 
 STRIDE = 3  # 0.09 m between frames; the tracker loses frames at stride 4
@@ -45,7 +45,7 @@ def demo(tmp_path_factory):
 def test_volume_with_exact_masks_is_within_six_percent_on_a_third_of_the_frames(demo):
     project, result, true_volume = demo.project, demo.result, demo.true_volume
     volume = measure_silage(project, "demo", result)
-    assert result.status["status_counts"]["lost"] == 0
+    assert result.status_counts()["lost"] == 0
     # Every third frame only: -3.1 % to -4.6 % over repeated runs (Open3D's CPU tracking is not deterministic),
     # so 6 % here; the 5 % target is checked on the full run by tests/benchmarks/volume.py.
     assert volume.volume_m3 == pytest.approx(true_volume, rel=0.06)
@@ -54,7 +54,7 @@ def test_volume_with_exact_masks_is_within_six_percent_on_a_third_of_the_frames(
 
 def test_model_points_take_the_classes_of_the_annotations(demo):
     project, result = demo.project, demo.result
-    points = model_points(result)
+    points = result.surface_points()
     classes = model_classes(project, "demo", result, points)
     # into the demo's world frame (x along the alley, z up) through the first camera's true pose
     world = points @ demo.first_pose[:3, :3].T + demo.first_pose[:3, 3]
@@ -79,7 +79,7 @@ def test_volume_cli_prints_json_and_writes_the_height_map(demo, tmp_path, capsys
     assert report["tracking"]["share"] == 1.0 and report["tracking"]["lost"] == 0
     assert image.stat().st_size > 1000
     assert main(["volume", str(project.folder), "--run", "demo"]) == 0
-    frames = len(result.status["frames"])
+    frames = len(result.frames)
     assert f"(tracked {frames} of {frames} frames (100 %))" in capsys.readouterr().out
 
 
