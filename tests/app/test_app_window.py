@@ -186,7 +186,9 @@ def test_frame_stepping_never_stalls_the_event_loop(qtbot, demo):
     probe.stop()
     worst = max(gaps[1:])
     print(f"latency probe: {len(gaps)} ticks, max gap {worst} ms")
-    assert worst < 100, f"event loop stalled for {worst} ms"
+    # An embedding on the GUI thread would stall it for the double's 300 ms; below that the stall is the
+    # machine's load (this is a correctness check, not a latency target: those live in tests/benchmarks).
+    assert worst < 250, f"event loop stalled for {worst} ms"
     editor = window.editor
     assert editor.index == 0
     qtbot.waitUntil(lambda: not editor.embedder.busy() and not editor.proposer.busy(), timeout=10000)
