@@ -19,8 +19,7 @@ from app.frame_prefetch import FramePrefetcher
 from app.undo_commands import (AddAnnotationCommand, DeleteAnnotationCommand, FrameStatusCommand,
                                PromptCommand, UpdateAnnotationCommand)
 from app.workers import Task, TaskRunner
-from labeling import mask_edit
-from labeling.editor_state import EditorState, PromptEdit, PromptState, ProposalRequest, Refused
+from labeling.editor_state import EditorState, MaskEdit, PromptEdit, PromptState, ProposalRequest, Refused
 from labeling.errors import BarnlabError, Cancelled
 from labeling.frame_annotations import drawing_order
 from labeling.frame_state import frame_states, next_unlabeled, stepped
@@ -259,18 +258,14 @@ class LabelEditor(QObject):
 
     def stroke(self, points: list[tuple[float, float]], erase: bool) -> None:
         """A brush (or eraser) stroke: edits the selected annotation, else the pending proposal."""
-        selected = self.editing.selected()
-        if selected is None or self.frame is None:
-            self._push(self.editing.stroke_proposal(points, self.radius, erase))
-            return
-        mask = mask_edit.stroke(selected.mask(), points, self.radius, not erase)
-        name = "Erase" if erase else "Brush"
-        self.undo_stack.push(UpdateAnnotationCommand(self, selected, mask, f"{name} {selected.class_name}"))
+        self._push(self.editing.stroke(points, self.radius, erase))
 
-    def _push(self, edit: PromptEdit | Refused | None) -> None:
-        """Push a gesture's prompt edit on the undo stack, or say why it does not apply."""
+    def _push(self, edit: PromptEdit | MaskEdit | Refused | None) -> None:
+        """Push a gesture's edit on the undo stack, or say why it does not apply."""
         if isinstance(edit, Refused):
             self.message.emit(edit.reason)
+        elif isinstance(edit, MaskEdit):
+            self.undo_stack.push(UpdateAnnotationCommand(self, edit.annotation, edit.mask, edit.text))
         elif edit is not None:
             self.undo_stack.push(PromptCommand(self, edit))
 

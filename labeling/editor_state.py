@@ -1,8 +1,8 @@
 """The Label tab's state without Qt: the current frame's annotations and selection, the prompts, the proposal
 and its mask choice, and which segmenter answer is still wanted.
 
-Each gesture returns what it leads to (a :class:`PromptEdit` to push on the undo stack, a :class:`Refused`
-with the reason to show, or None for nothing), so the window's adapter only pushes, repaints and signals.
+Each gesture returns what it leads to (a :class:`PromptEdit` or :class:`MaskEdit` to push on the undo stack,
+a :class:`Refused` with the reason to show, or None for nothing), so the window's adapter only pushes, repaints and signals.
 Every prompt change bumps a generation number; a proposal computed for an older generation is dropped.
 """
 
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from labeling import overlay, prompting
+from labeling import mask_edit, overlay, prompting
 from labeling.frame_annotations import next_in_turn
 from labeling.project import Annotation
 from labeling.segmenters.base import Prompts, Proposal
@@ -35,6 +35,15 @@ class PromptEdit:
     text: str
     after: PromptState
     recompute: bool
+
+
+@dataclass(frozen=True)
+class MaskEdit:
+    """A brush or eraser stroke on an accepted annotation: its undo text and the annotation's new mask."""
+
+    text: str
+    annotation: Annotation
+    mask: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -157,13 +166,17 @@ class EditorState:
             return None
         return PromptEdit("Clear prompts", PromptState(), recompute=False)
 
-    def stroke_proposal(self, points: list[tuple[float, float]], radius: int, erase: bool) -> PromptEdit | None:
-        """A brush or eraser stroke on the pending proposal (a new one when there is none)."""
+    def stroke(self, points: list[tuple[float, float]], radius: int, erase: bool) -> MaskEdit | PromptEdit | None:
+        """A brush or eraser stroke: on the selected annotation, else on the pending proposal (a new one when
+        there is none)."""
         if self.shape is None:
             return None
+        name, selected = "Erase" if erase else "Brush", self.selected()
+        if selected is not None:
+            return MaskEdit(f"{name} {selected.class_name}", selected,
+                            mask_edit.stroke(selected.mask(), points, radius, not erase))
         proposal = prompting.stroked(self.proposal, self.shape, points, radius, erase)
-        return PromptEdit(f"{'Erase' if erase else 'Brush'} proposal",
-                          PromptState(self.prompts, proposal, self.refined_from), recompute=False)
+        return PromptEdit(f"{name} proposal", PromptState(self.prompts, proposal, self.refined_from), recompute=False)
 
     def acceptable(self, class_name: str | None) -> Proposal | Refused:
         """The proposal to store into ``class_name``, or why there is none to accept."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labeling.editor_state import EditorState, PromptEdit, PromptState, Refused
+from labeling.editor_state import EditorState, MaskEdit, PromptEdit, PromptState, Refused
 from labeling.frame_annotations import drawing_order
 from labeling.segmenters.builtin import BuiltinSegmenter
 from labeling.segmenters.base import Prompts
@@ -97,12 +97,12 @@ def test_accept_needs_a_mask_and_a_class_and_clear_drops_everything(frames):
     state = shown(frames)
     assert state.acceptable("cow") == Refused("No proposal to accept: click on the object first")
     assert state.clear() is None
-    stroke = state.stroke_proposal([(30.0, 20.0)], 4, erase=False)
+    stroke = state.stroke([(30.0, 20.0)], 4, erase=False)
     assert stroke.text == "Brush proposal" and not stroke.recompute
     assert state.show(stroke.after, stroke.recompute) is None
     assert state.proposal.mask[20, 30] and state.acceptable(None) == Refused("No class to accept into")
     assert state.acceptable("cow") is state.proposal
-    erased = state.stroke_proposal([(30.0, 20.0)], 6, erase=True)
+    erased = state.stroke([(30.0, 20.0)], 6, erase=True)
     assert erased.text == "Erase proposal" and not erased.after.proposal.mask.any()
     clear = state.clear()
     assert clear.after == PromptState() and not clear.recompute
@@ -125,3 +125,17 @@ def test_stepping_shows_the_frames_annotations_and_forgets_prompts_and_selection
     state.step_to_frame(None, [])  # an unreadable frame: nothing to click on or draw
     assert state.click(5, 5, positive=True) is None and state.overlay({}, 0.5, set()) is None
     assert not state.select_next()
+
+
+def test_a_stroke_edits_the_selected_annotation_not_the_proposal(frames):
+    state = shown(frames)
+    state.select_next()
+    top = state.selected()
+    ys, xs = np.nonzero(top.mask())
+    inside = (float(xs[len(xs) // 2]), float(ys[len(ys) // 2]))
+    erased = state.stroke([inside], 5, erase=True)
+    assert isinstance(erased, MaskEdit) and erased.annotation is top and erased.text == f"Erase {top.class_name}"
+    assert not erased.mask[int(inside[1]), int(inside[0])] and erased.mask.sum() < top.mask().sum()
+    assert state.proposal is None  # the pending proposal is untouched
+    state.select(None)
+    assert isinstance(state.stroke([inside], 5, erase=False), PromptEdit)
