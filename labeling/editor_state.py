@@ -2,7 +2,8 @@
 and its mask choice, and which segmenter answer is still wanted.
 
 Each gesture returns what it leads to (a :class:`PromptEdit` or :class:`MaskEdit` to push on the undo stack,
-a :class:`Refused` with the reason to show, or None for nothing), so the window's adapter only pushes, repaints and signals.
+a :class:`Refused` with the reason to show, or None for nothing), so the window's adapter only pushes,
+repaints and signals.
 Every prompt change bumps a generation number; a proposal computed for an older generation is dropped.
 """
 

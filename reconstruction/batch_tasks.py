@@ -14,11 +14,15 @@ import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from labeling.atomic import atomic_file
 from labeling.errors import BarnlabError
 from labeling.progress import Progress, silent
 from labeling.project import Project
+
+if TYPE_CHECKING:
+    from reconstruction.results import Reconstruction
 
 KINDS = ("reconstruct", "volume", "embed", "prelabel")
 
@@ -78,8 +82,8 @@ def _volume_options(options: dict) -> dict:
     return {"missing": "nearest", **options}
 
 
-def volume_file(project, run: str, options: dict, reconstruction) -> Path:
-    """Where the volume of ``reconstruction`` (a stored result) for these options is kept."""
+def volume_file(project, run: str, options: dict, reconstruction: Reconstruction) -> Path:
+    """Where the volume of ``reconstruction`` for these options is kept."""
     text = json.dumps({"classes": list(options.get("volume_classes", ("silage",))),
                        "voxel": options.get("volume_voxel")}, sort_keys=True)
     key = hashlib.sha1(text.encode()).hexdigest()[:8]

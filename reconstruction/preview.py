@@ -80,7 +80,8 @@ def groundtruth_in_model_frame(groundtruth, timestamps: np.ndarray, poses: np.nd
     return transform_points(model_from_truth, positions)
 
 
-def class_colors(project, run_name: str, stored: Reconstruction, vertices: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str]]]:
+def class_colors(project, run_name: str, stored: Reconstruction,
+                 vertices: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str]]]:
     """Per-vertex RGB by projected annotation class (grey where none), and the legend ``[(name, "#rrggbb")]``."""
     classes = project.classes()
     table = palette(classes)

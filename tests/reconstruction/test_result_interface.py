@@ -40,7 +40,8 @@ def test_written_and_cached_results_are_one_type_with_equal_descriptions(results
     _, written, cached, _, _ = results
     assert type(written) is type(cached) is Reconstruction
     assert written.describe() == cached.describe()
-    assert written.describe().startswith("8 frames on CPU:0: ") and "masks: annotations(cow,nearest)" in written.describe()
+    described = written.describe()
+    assert described.startswith("8 frames on CPU:0: ") and described.endswith("masks: annotations(cow,nearest)")
     assert written.share() == cached.share() and written.frames == cached.frames and written.config == cached.config
     assert written.created == cached.created and written.mask_sources == cached.mask_sources
     assert written.mesh_path == cached.mesh_path == written.folder / "mesh.ply" and cached.mesh_path.is_file()
