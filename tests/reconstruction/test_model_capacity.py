@@ -69,7 +69,7 @@ def test_a_small_fixed_map_grows_during_tracking_and_keeps_the_run(demo):
     hashmap = small.model.voxel_grid.hashmap()
     assert hashmap.capacity() == small.growths[-1].new_capacity > hashmap.size()
     assert small.status_counts()["lost"] == 0
-    ate_small, ate_ample = (evaluate(truth, r.trajectory()).ate.rmse for r in (small, ample))
+    ate_small, ate_ample = (evaluate(truth, r.trajectory).ate.rmse for r in (small, ample))
     assert ate_small == pytest.approx(ate_ample, abs=0.002)
     assert hashmap.size() == pytest.approx(ample.model.voxel_grid.hashmap().size(), rel=0.02)
     assert "grew from 300 to" in small.growths[0].describe()
