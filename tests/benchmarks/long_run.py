@@ -165,12 +165,12 @@ def main() -> int:
 
 
 def print_table(rows) -> None:
-    print(f"\n{'frames':>6} {'masks':13} {'alley m':>7} {'load':>5} {'mask':>5} {'ray':>5} {'track':>5} "
+    print(f"\n{'frames':>6} {'masks':16} {'alley m':>7} {'load':>5} {'mask':>5} {'ray':>5} {'track':>5} "
           f"{'integ':>5} {'median':>6} {'peak MB':>7} {'MB/m':>5} {'blocks':>7} {'estim':>7} {'tris':>8} "
           f"{'ATE mm':>6} {'mm/m':>5} {'vol err':>7} {'ghosts':>6} {'lost':>4}")
     for frames, masks, r in rows:
         s = r["stage_ms"]
-        print(f"{frames:6d} {masks:13} {r['alley_m']:7.1f} {s['load']:5.0f} {s['mask']:5.0f} {s['raycast']:5.0f} "
+        print(f"{frames:6d} {masks:16} {r['alley_m']:7.1f} {s['load']:5.0f} {s['mask']:5.0f} {s['raycast']:5.0f} "
               f"{s['track']:5.0f} {s['integrate']:5.0f} {r['median_ms']:6.0f} {r['peak_mb']:7.0f} "
               f"{r['peak_mb'] / r['alley_m']:5.0f} {r['blocks']:7d} {r['estimate']:7d} {r['triangles']:8d} "
               f"{1000 * r['ate_m']:6.1f} {1000 * r['ate_m'] / r['alley_m']:5.2f} {100 * r['volume_error']:+6.1f}% "
