@@ -113,6 +113,11 @@ def _nearest(dataset: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.n
     return nearest[:, 0].astype(np.int64), np.sqrt(squared[:, 0])
 
 
+def camera_positions(result) -> np.ndarray:
+    """K×3 positions of the result's cameras (lost frames left out) in recording order, model frame."""
+    return np.array([pose[:3, 3] for pose in frame_poses(result).values()]).reshape(-1, 3)
+
+
 def up_direction(result) -> np.ndarray:
     """Mean up axis (-y of the camera frames) of the result's poses, in the model frame."""
     poses = np.array(list(frame_poses(result).values()))

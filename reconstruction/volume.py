@@ -19,12 +19,31 @@ RANSAC_ITERATIONS, RANSAC_SUBSET = 2000, 5000  # floor fit: random planes tried,
 
 
 @dataclass
+class AlleyGrid:
+    """The height map's place in the model: row ``r`` spans along-alley coordinates ``start + [r, r + 1) * cell``.
+
+    ``floor_rows`` are the rows (any integer: the floor reaches beyond the windrow) in which bare floor
+    covers at least half of the windrow's band across the alley: seen, and holding no feed there.
+    """
+
+    origin: np.ndarray  # a point on the floor, model frame
+    along: np.ndarray  # unit vector along the alley (the silage footprint's principal axis), model frame
+    start: float  # along-alley coordinate of row 0's first edge, metres from ``origin``
+    floor_rows: np.ndarray  # int64 row indices
+
+    def coordinates(self, points: np.ndarray) -> np.ndarray:
+        """Along-alley coordinate (metres from ``origin``) of each of ``points`` (N×3, model frame)."""
+        return (np.asarray(points, dtype=np.float64) - self.origin) @ self.along
+
+
+@dataclass
 class VolumeResult:
     volume_m3: float
     length_m: float
     cell_size: float
     floor_plane: tuple[float, float, float, float]  # a, b, c, d with a x + b y + c z + d = 0, normal up
     height_map: np.ndarray  # rows along the alley, metres above the floor, 0 outside the windrow
+    grid: AlleyGrid | None = None  # where the rows lie (None for results that carry no geometry)
 
     @property
     def volume_per_m(self) -> float:
@@ -123,7 +142,8 @@ def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
     silage = points[is_silage]
     if len(silage) < 10:
         raise BarnlabError("the reconstruction has no silage surface (no points labeled silage)")
-    plane = fit_floor(points[~is_silage], floor_distance or 2.0 * cell_size, up=up)
+    floor_distance = floor_distance or 2.0 * cell_size
+    plane = fit_floor(points[~is_silage], floor_distance, up=up)
     if up is None and np.median(silage @ plane[:3] + plane[3]) < 0:
         plane = -plane
     normal = plane[:3]
@@ -150,14 +170,26 @@ def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
         height_map[gaps] = mean[gaps]
     height_map[footprint == 0] = 0
     others = points[~is_silage]
-    wall_low = _wall_heights(np.floor(((others - origin) @ frame.T - low) / cell_size).astype(np.int64),
-                             others @ normal + plane[3], shape, wall_min_height)
+    other_cells = np.floor(((others - origin) @ frame.T - low) / cell_size).astype(np.int64)
+    other_heights = others @ normal + plane[3]
+    wall_low = _wall_heights(other_cells, other_heights, shape, wall_min_height)
     footprint |= _fill_to_walls(height_map, footprint > 0, wall_low, margin).astype(np.uint8)
     columns = np.flatnonzero(footprint.any(axis=0))
     height_map = height_map[:, columns[0]:columns[-1] + 1]
     length = float(np.count_nonzero(footprint.any(axis=1)) * cell_size)
     volume = float(height_map.sum() * cell_size * cell_size)
-    return VolumeResult(volume, length, cell_size, tuple(float(v) for v in plane), height_map)
+    floor = other_cells[np.abs(other_heights) < floor_distance]
+    grid = AlleyGrid(origin, frame[0], float(low[0]), _floor_rows(floor, columns[0], columns[-1]))
+    return VolumeResult(volume, length, cell_size, tuple(float(v) for v in plane), height_map, grid)
+
+
+def _floor_rows(cells: np.ndarray, first: int, last: int) -> np.ndarray:
+    """Rows in which the floor ``cells`` (row, column) cover at least half of the columns ``first`` to ``last``."""
+    band = cells[(cells[:, 1] >= first) & (cells[:, 1] <= last)]
+    if not len(band):
+        return np.zeros(0, np.int64)
+    rows, counts = np.unique(np.unique(band, axis=0)[:, 0], return_counts=True)
+    return rows[counts >= 0.5 * (last - first + 1)].astype(np.int64)
 
 
 def _wall_heights(cells: np.ndarray, heights: np.ndarray, shape: tuple[int, int], min_height: float) -> np.ndarray:

@@ -17,6 +17,10 @@ def register(sub) -> None:
     p.add_argument("--classes", default="silage", help="comma list of classes that count as feed (default silage)")
     p.add_argument("--voxel", type=float, metavar="M", help="grid cell in metres (default: the reconstruction's voxel)")
     p.add_argument("--height-map", metavar="OUT.png", help="also save the height map as a colour image")
+    p.add_argument("--profile", metavar="OUT",
+                   help="also write the volume per metre along the alley: OUT.csv (one row per bin) and OUT.png")
+    p.add_argument("--bin", type=float, default=0.25, metavar="M",
+                   help="the profile's bin length along the alley in metres (default 0.25)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(run=_volume)
 
@@ -27,7 +31,8 @@ def _volume(args) -> int:
     from reconstruction.cache import latest_result
     from reconstruction.pipeline import reconstruct
     from reconstruction.results import load_result
-    from reconstruction.silage import measure_silage, write_height_map
+    from reconstruction.silage import camera_positions, measure_silage, write_height_map
+    from reconstruction.volume_profile import volume_profile, write_profile
 
     classes = [c.strip() for c in args.classes.split(",") if c.strip()]
     with Project.open(args.dir, write=False) as project:
@@ -42,17 +47,23 @@ def _volume(args) -> int:
                                    progress=ProgressBar(f"reconstruct {args.run_name}"))
                 result = load_result(done.folder)
         volume = measure_silage(project, args.run_name, result, classes, args.voxel)
+    profile = volume_profile(volume, camera_positions(result), args.run_name, args.bin) if args.profile else None
     if args.height_map:
         write_height_map(volume, args.height_map)
+    written = write_profile(profile, args.profile) if profile is not None else ()
     share = result.share()
     if share.low:
         print(share.warning(), file=sys.stderr)
     if args.json:
         print(json.dumps({"run": args.run_name, "reconstruction": str(result.folder), "classes": classes,
-                          "tracking": share.as_dict(), **volume.summary()}, indent=2))
+                          "tracking": share.as_dict(), **volume.summary(),
+                          **({"profile": list(written), "profile_bin_m": profile.bin_width} if profile else {})},
+                         indent=2))
         return 0
     print(f"{'+'.join(classes)} volume: {volume.describe()}")
     print(f"reconstruction: {result.folder} ({share.text()})")
     if args.height_map:
         print(f"height map: {args.height_map}")
+    if profile is not None:
+        print(f"profile: {profile.describe()}: {' and '.join(written)}")
     return 0
