@@ -19,6 +19,7 @@ from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayo
                                QPushButton, QVBoxLayout, QWidget)
 
 from app.canvas import to_qimage
+from app.profile_chart import ProfileChart
 from app.workers import Task, TaskRunner
 from labeling.errors import BarnlabError, Cancelled
 from reconstruction.choices import ODOMETRY_METHODS
@@ -91,6 +92,10 @@ class ReconstructionPanel(QWidget):
         self.status.setWordWrap(True)
         self.volume_label = QLabel()
         self.volume_label.setWordWrap(True)
+        self.profile_label = QLabel()
+        self.profile_label.setWordWrap(True)
+        self.profile_chart = ProfileChart()
+        self.height_caption = QLabel()
         self.height_map = QLabel()
         self.height_map.setAlignment(Qt.AlignmentFlag.AlignCenter)
         self.placeholder = QLabel("The masked (left) and unmasked (right) models appear here.")
@@ -124,6 +129,9 @@ class ReconstructionPanel(QWidget):
         heading.setStyleSheet("font-weight: bold; padding-top: 8px;")
         side.addWidget(heading)
         side.addWidget(self.volume_label)
+        side.addWidget(self.profile_label)
+        side.addWidget(self.profile_chart)
+        side.addWidget(self.height_caption)
         side.addWidget(self.height_map)
         side.addStretch(1)
         controls = QWidget()
@@ -258,12 +266,19 @@ class ReconstructionPanel(QWidget):
             self.view.set_colors(side, colors, self.current.legends[side] if by_class else None)
 
     def _show_volume(self) -> None:
-        volume = self.current.volume
+        volume, profile = self.current.volume, self.current.profile
+        self.profile_chart.set_profile(profile)
+        self.profile_chart.setVisible(profile is not None)
+        self.profile_label.setText(f"m³ per metre along the alley, {profile.bin_width:g} m bins (hatched: not seen):"
+                                   if profile is not None else "")
         if volume is None:
             self.volume_label.setText(self.current.volume_problem)
+            self.height_caption.clear()
             self.height_map.clear()
             return
-        self.volume_label.setText(f"{volume.describe()}<br>height map (alley left to right):")
+        self.volume_label.setText(volume.describe() if profile is not None else
+                                  f"{volume.describe()}<br>{self.current.volume_problem}")
+        self.height_caption.setText("height map (alley left to right):")
         pixmap = QPixmap.fromImage(to_qimage(volume.height_image())).transformed(QTransform().rotate(-90))
         self.height_map.setPixmap(pixmap.scaled(280, 120, Qt.AspectRatioMode.KeepAspectRatio,
                                                 Qt.TransformationMode.SmoothTransformation))

@@ -17,16 +17,18 @@ from reconstruction.cache import cached_result
 from reconstruction.pipeline import reconstruct
 from reconstruction.preview import Preview, class_colors, load_preview
 from reconstruction.results import load_result
-from reconstruction.silage import measure_silage
+from reconstruction.silage import camera_positions, measure_silage
 from reconstruction.tracker import TrackerConfig
 from reconstruction.volume import VolumeResult
+from reconstruction.volume_profile import VolumeProfile, volume_profile
 
 SIDES = ("masked", "unmasked")
 
 
 @dataclass
 class Comparison:
-    """Both previews (masked first), their class colours and legends, and the masked model's volume (or why none).
+    """Both previews (masked first), their class colours and legends, the masked model's volume and its
+    profile along the alley (or why none).
 
     ``class_colors[i]`` is None and ``legends[i]`` empty where the run's annotations cannot colour that model.
     """
@@ -36,6 +38,7 @@ class Comparison:
     legends: list[list[tuple[str, str]]]
     volume: VolumeResult | None
     volume_problem: str
+    profile: VolumeProfile | None = None
 
 
 def masked_vs_unmasked(project, run: str, config: TrackerConfig = TrackerConfig(),
@@ -69,8 +72,10 @@ def masked_vs_unmasked(project, run: str, config: TrackerConfig = TrackerConfig(
             c, legend = None, []
         colors.append(c)
         legends.append(legend)
+    volume, profile, problem = None, None, ""
     try:
-        volume, problem = measure_silage(project, run, stored[0]), ""
+        volume = measure_silage(project, run, stored[0])
+        profile = volume_profile(volume, camera_positions(stored[0]), run)
     except BarnlabError as exc:
-        volume, problem = None, str(exc)
-    return Comparison(previews, colors, legends, volume, problem)
+        problem = str(exc)
+    return Comparison(previews, colors, legends, volume, problem, profile)

@@ -1,22 +1,34 @@
 """What the 3D preview shows, as plain arrays: mesh, camera path with per-frame status, ground truth, class colours.
 
 The app turns these into VTK objects; every pose and colour computation lives here.
+A mesh over :data:`PREVIEW_TRIANGLES` (a long run) is shown decimated by
+Open3D's vertex clustering, which takes seconds on millions of triangles where
+quadric decimation takes minutes (``tests/benchmarks/preview_decimation.py``).
+The decimated mesh is kept beside the full one in the result folder
+(``preview-<target>.ply``), so reopening a result does not decimate again; the
+full ``mesh.ply`` stays as it is, for exports.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pathlib import Path
+
 import numpy as np
 
+from labeling.atomic import atomic_file
 from labeling.compositing import palette
+from labeling.errors import InputError, WriteError
 from labeling.projection import transform_points
 from reconstruction.evaluation import associate
+from reconstruction.ply import check_ply, write_ply
 from reconstruction.silage import model_classes
 from reconstruction.tracking_result import TrackedShare
 from labeling.trajectory import read_tum
 
 UNLABELED_RGB = (150, 150, 150)
+PREVIEW_TRIANGLES = 2_000_000  # the 3D tab stays interactive up to about this many triangles
 
 
 @dataclass
@@ -33,6 +45,15 @@ class Preview:
     mask_sources: list[str]
     folder: str
     share: TrackedShare  # how many frames were tracked
+    full_triangles: int = 0  # triangles of the full mesh when ``faces`` is a decimated preview of it, else 0
+
+    def describe(self) -> str:
+        """What is shown: ``preview: 1.9 M of 6.3 M triangles; full mesh: PATH`` (or the full mesh's size)."""
+        path = Path(self.folder) / "mesh.ply"
+        if self.full_triangles:
+            return (f"preview: {len(self.faces) / 1e6:.1f} M of {self.full_triangles / 1e6:.1f} M triangles; "
+                    f"full mesh: {path}")
+        return f"full mesh: {len(self.faces) / 1e6:.2f} M triangles, {path}"
 
     @property
     def positions(self) -> np.ndarray:
@@ -49,9 +70,12 @@ class Preview:
         return self.poses[int(np.argmin(np.abs(self.frame_indices - frame_index)))]
 
 
-def load_preview(stored, groundtruth_path=None) -> Preview:
-    """A stored result (:class:`reconstruction.results.StoredResult`) as a :class:`Preview`."""
-    mesh = stored.mesh()
+def load_preview(stored, groundtruth_path=None, max_triangles: int = PREVIEW_TRIANGLES) -> Preview:
+    """A stored result (:class:`reconstruction.results.StoredResult`) as a :class:`Preview`.
+
+    A mesh of more than ``max_triangles`` triangles is shown as its decimated preview (:func:`preview_mesh`).
+    """
+    mesh, full = preview_mesh(stored, max_triangles)
     vertices = np.asarray(mesh.vertices, dtype=np.float32)
     colors = (np.clip(np.asarray(mesh.vertex_colors), 0, 1) * 255).astype(np.uint8) if mesh.has_vertex_colors() \
         else np.full((len(vertices), 3), 200, np.uint8)
@@ -62,7 +86,52 @@ def load_preview(stored, groundtruth_path=None) -> Preview:
         truth = groundtruth_in_model_frame(read_tum(groundtruth_path), stored.trajectory.timestamps, poses)
     return Preview(vertices, np.asarray(mesh.triangles, dtype=np.int64), colors,
                    np.array([f["index"] for f in frames], dtype=np.int64), poses, [f["status"] for f in frames],
-                   truth, list(stored.status.get("mask_sources", [])), str(stored.folder), stored.share())
+                   truth, list(stored.status.get("mask_sources", [])), str(stored.folder), stored.share(),
+                   full if len(mesh.triangles) < full else 0)
+
+
+def preview_mesh(stored, max_triangles: int = PREVIEW_TRIANGLES):
+    """The stored result's mesh, decimated to at most ``max_triangles`` where it has more; and its full count.
+
+    The decimated mesh is read from ``preview-<max_triangles>.ply`` when an earlier call
+    left it there, else made and stored there (atomically; on a read-only project it is
+    just not kept).
+    """
+    import open3d as o3d
+
+    full = check_ply(stored.folder / "mesh.ply").get("face", 0)
+    if full <= max_triangles:
+        return stored.mesh(), full
+    cached = stored.folder / f"preview-{max_triangles}.ply"
+    try:
+        if check_ply(cached).get("face", max_triangles + 1) <= max_triangles:
+            return o3d.io.read_triangle_mesh(str(cached)), full
+    except InputError:
+        pass  # not made yet, or cut off: make it again
+    small = decimate(stored.mesh(), max_triangles)
+    try:
+        with atomic_file(cached) as temporary:
+            write_ply(temporary, small)
+    except WriteError:
+        pass  # a read-only project: decimated again next time
+    return small, full
+
+
+def decimate(mesh, max_triangles: int):
+    """``mesh`` (Open3D legacy) by vertex clustering at the finest voxel found that leaves at most ``max_triangles``.
+
+    The first voxel is the one at which a surface of the mesh's area has ``max_triangles``
+    triangles (two per voxel face); while that leaves too many, it grows by their square
+    root. Vertex colours are averaged per voxel.
+    """
+    import open3d as o3d
+
+    voxel = float(np.sqrt(2.0 * mesh.get_surface_area() / max_triangles))
+    while True:
+        small = mesh.simplify_vertex_clustering(voxel, o3d.geometry.SimplificationContraction.Average)
+        if len(small.triangles) <= max_triangles:
+            return small
+        voxel *= 1.02 * float(np.sqrt(len(small.triangles) / max_triangles))
 
 
 def groundtruth_in_model_frame(groundtruth, timestamps: np.ndarray, poses: np.ndarray) -> np.ndarray | None:

@@ -7,7 +7,10 @@ box of its exact mask (each cow, each connected silage region; objects under
 (frame-to-model P2P, 1 cm voxels, CPU) with the cows masked by those labels
 (frames between labeled ones: no mask, ``skip``, or the nearest labeled frame's
 mask grown, ``nearest``) or unmasked, and measures the silage volume from the
-same labels. Target: error <= 5 % with exact masks.
+same labels, and its profile along the alley (0.25 m bins) against the
+windrow's exact volume per metre: the largest and RMS error over the interior
+bins (0.5 m or more from the windrow's ends), and the largest over all bins.
+Target: error <= 5 % with exact masks.
 
 Run: ``.venv/bin/python tests/benchmarks/volume.py [--size small] [--work DIR]``.
 """
@@ -31,10 +34,15 @@ from labeling.project import Project  # noqa: E402
 from labeling.segmenters.base import Prompts  # noqa: E402
 from labeling.segmenters.builtin import BuiltinSegmenter  # noqa: E402
 from labeling.segmenters.evaluation import box_of, iou  # noqa: E402
+from labeling.demo.scene import DemoScene  # noqa: E402
+from labeling.trajectory import read_tum  # noqa: E402
+from reconstruction.evaluation import associate  # noqa: E402
 from reconstruction.pipeline import reconstruct  # noqa: E402
 from reconstruction.results import load_result  # noqa: E402
-from reconstruction.silage import measure_silage  # noqa: E402
+from reconstruction.silage import camera_positions, measure_silage  # noqa: E402
 from reconstruction.tracker import TrackerConfig  # noqa: E402
+from reconstruction.volume_profile import volume_profile  # noqa: E402
+from tests.support.profile_truth import exact_per_metre  # noqa: E402
 
 TARGET_ERROR = 0.05
 TARGET_ROW = ("exact", "annotations", "nearest")
@@ -78,6 +86,19 @@ def label(project: Project, source: str) -> dict[str, list[float]]:
     return ious
 
 
+def profile_errors(project: Project, stored, volume) -> tuple[float, float, float]:
+    """(largest, RMS) |error| in m³/m over the profile's interior bins, and the largest over all observed bins."""
+    run = project.run(RUN_NAME)
+    truth = read_tum(run.groundtruth)
+    gt_index, est_index = associate(truth.timestamps, stored.trajectory.timestamps)
+    world_from_model = truth.poses[gt_index[0]] @ np.linalg.inv(stored.trajectory.poses[est_index[0]])
+    profile = volume_profile(volume, camera_positions(stored), RUN_NAME, 0.25)
+    windrow = DemoScene.build(run.meta["seed"], len(run.frames)).windrow
+    exact, interior = exact_per_metre(profile, world_from_model, windrow)
+    error = np.abs(profile.per_metre - exact)
+    return float(error[interior].max()), float(np.sqrt(np.mean(error[interior] ** 2))), float(np.nanmax(error))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="small", choices=("small", "large"))
@@ -100,18 +121,21 @@ def main() -> int:
         print(f"  {source} labels: " + ", ".join(f"{name} IoU {np.mean(v):.3f} over {len(v)} objects"
                                                  for name, v in by_class.items() if v))
     print(f"{'labels':8} {'cow masks':22} {'volume m^3':>10} {'error':>8} {'m^3/m':>7} {'length m':>8} "
-          f"{'ms/frame':>8} {'lost':>4}")
+          f"{'ms/frame':>8} {'lost':>4} {'profile err m^3/m: interior max':>31} {'rms':>6} {'all max':>7}")
     failed = False
     for source, mask_source, missing in ROWS:
         project = projects[source]
         start = time.perf_counter()
         done = reconstruct(project, RUN_NAME, config, mask_source, ("cow",), missing)
-        volume = measure_silage(project, RUN_NAME, load_result(done.folder))
+        stored = load_result(done.folder)
+        volume = measure_silage(project, RUN_NAME, stored)
+        interior_max, interior_rms, all_max = profile_errors(project, stored, volume)
         error = volume.volume_m3 / truth - 1.0
         masking = f"{mask_source} ({missing})" if mask_source != "none" else "none (unmasked)"
         ms = 1000 * (time.perf_counter() - start) / len(done.result.frames)
         print(f"{source:8} {masking:22} {volume.volume_m3:10.4f} {100 * error:+7.2f}% {volume.volume_per_m:7.4f} "
-              f"{volume.length_m:8.2f} {ms:8.0f} {done.result.status_counts()['lost']:4d}")
+              f"{volume.length_m:8.2f} {ms:8.0f} {done.result.status_counts()['lost']:4d} {interior_max:31.4f} "
+              f"{interior_rms:6.4f} {all_max:7.4f}")
         failed |= (source, mask_source, missing) == TARGET_ROW and abs(error) > TARGET_ERROR
     print(f"target: |error| <= {100 * TARGET_ERROR:.0f} % with exact masks, every frame masked (nearest; what the "
           f"app and `barnlab volume` use): {'missed' if failed else 'met'}")

@@ -1,12 +1,18 @@
-"""Preview geometry: ground truth moved into the model frame, camera views, picking the nearest frame."""
+"""Preview geometry: ground truth in the model frame, camera views, picking the nearest frame, decimated meshes."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from reconstruction.preview import Preview, camera_view, groundtruth_in_model_frame, nearest_frame
-from reconstruction.tracking_result import TrackedShare
 from labeling.trajectory import Trajectory
+from reconstruction.ply import check_ply, write_ply
+from reconstruction.preview import (Preview, camera_view, decimate, groundtruth_in_model_frame, nearest_frame,
+                                    preview_mesh)
+from reconstruction.results import StoredResult
+from reconstruction.tracking_result import TrackedShare
+from tests.support.dense_mesh import alley_mesh
 
 
 def _pose(yaw: float, position) -> np.ndarray:
@@ -48,3 +54,48 @@ def test_nearest_frame_searches_every_path():
     assert nearest_frame([a, b], (2.1, 0.1, 0)) == 4
     assert nearest_frame([a, b], (3.0, 0.9, 0)) == 7
     assert nearest_frame([], (0, 0, 0)) is None
+
+
+def _stored(folder: Path, mesh) -> StoredResult:
+    """A result folder holding only ``mesh.ply`` (all the preview reads)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_ply(folder / "mesh.ply", mesh)
+    return StoredResult(folder, Trajectory(np.zeros(0), np.zeros((0, 4, 4))), {})
+
+
+def test_a_mesh_over_the_limit_is_previewed_decimated_and_the_preview_is_kept(tmp_path):
+    import open3d as o3d
+
+    mesh = alley_mesh(4.0, 1.0)  # 79,002 triangles at 1 cm
+    stored = _stored(tmp_path / "result", mesh)
+    full_file = (stored.folder / "mesh.ply").read_bytes()
+    small, full = preview_mesh(stored, 20_000)
+    assert full == len(mesh.triangles) == 79_002
+    assert 12_000 < len(small.triangles) <= 20_000 and small.has_vertex_colors()
+    cached = stored.folder / "preview-20000.ply"
+    assert check_ply(cached)["face"] == len(small.triangles)
+    assert (stored.folder / "mesh.ply").read_bytes() == full_file  # the full mesh stays for exports
+    box = o3d.geometry.TriangleMesh.create_box()
+    write_ply(cached, box)  # reopening reads the kept preview, not the full mesh
+    assert len(preview_mesh(stored, 20_000)[0].triangles) == len(box.triangles)
+    cached.write_bytes(cached.read_bytes()[:300])  # a cut-off preview is made again
+    assert len(preview_mesh(stored, 20_000)[0].triangles) == len(small.triangles)
+    assert sorted(p.name for p in stored.folder.iterdir()) == ["mesh.ply", "preview-20000.ply"]
+
+
+def test_a_mesh_within_the_limit_is_shown_whole_and_says_so(tmp_path):
+    stored = _stored(tmp_path / "result", alley_mesh(1.0, 0.5))
+    shown, full = preview_mesh(stored, 20_000)
+    assert len(shown.triangles) == full and not any(p.name.startswith("preview") for p in stored.folder.iterdir())
+    preview = _preview(np.array([_pose(0, (0, 0, 0))]), [0])
+    preview.faces, preview.folder = np.zeros((1_900_000, 3), np.int64), str(stored.folder)
+    assert preview.describe() == f"full mesh: 1.90 M triangles, {stored.folder / 'mesh.ply'}"
+    preview.full_triangles = 6_300_000
+    assert preview.describe() == f"preview: 1.9 M of 6.3 M triangles; full mesh: {stored.folder / 'mesh.ply'}"
+
+
+def test_decimation_stays_under_the_target_at_the_finest_voxel_it_finds():
+    mesh = alley_mesh(3.0, 1.0, spacing=0.005)  # 238,402 triangles
+    for target in (5_000, 50_000):
+        small = decimate(mesh, target)
+        assert 0.5 * target < len(small.triangles) <= target

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import pytest
 
@@ -14,8 +16,10 @@ from labeling.demo.scene import FRAME_COUNT, LABEL_STRIDE, DemoScene
 from labeling.errors import BarnlabError
 from reconstruction.cache import cached_result, latest_result
 from reconstruction.pipeline import reconstruct
-from reconstruction.silage import measure_silage, model_classes, model_points
+from reconstruction.silage import camera_positions, measure_silage, model_classes, model_points
 from reconstruction.tracker import TrackerConfig
+from reconstruction.volume_profile import volume_profile
+from tests.support.profile_truth import exact_per_metre
 
 STRIDE = 3  # 0.09 m between frames; the tracker loses frames at stride 4
 CONFIG = TrackerConfig(device="cpu")
@@ -87,3 +91,34 @@ def test_volume_of_an_unknown_class_names_the_classes(demo):
     project, result = demo.project, demo.result
     with pytest.raises(BarnlabError, match="no class named hay"):
         measure_silage(project, "demo", result, classes=("hay",))
+
+
+def test_profile_along_the_alley_integrates_to_the_volume_and_follows_the_windrow(demo):
+    volume = measure_silage(demo.project, "demo", demo.result)
+    profile = volume_profile(volume, camera_positions(demo.result), "demo", bin_width=0.25)
+    assert profile.total_m3 == pytest.approx(volume.volume_m3, rel=1e-6)  # the height map is float32
+    assert float((demo.first_pose[:3, :3] @ profile.direction)[0]) > 0.999  # the robot drives towards +x
+    exact, interior = exact_per_metre(profile, demo.first_pose, DemoScene.build(0).windrow)
+    error = np.abs(profile.per_metre - exact)
+    # Measured 0.0046 m³/m largest and 0.0028 RMS in the interior bins (4 % and 2.4 % of their mean 0.116),
+    # 0.021 at the windrow's ends, where the model ends; Open3D's CPU tracking varies, so twice that and more.
+    assert interior.sum() >= 16
+    assert error[interior].max() < 0.012 and np.sqrt(np.mean(error[interior] ** 2)) < 0.006
+    assert np.nanmax(error) < 0.04
+    assert profile.statuses().count("unobserved") == 0
+
+
+def test_volume_cli_writes_the_profile_as_csv_and_png(demo, tmp_path, capsys):
+    out = tmp_path / "profile"
+    assert main(["volume", str(demo.project.folder), "--run", "demo", "--profile", str(out), "--bin", "0.5"]) == 0
+    printed = capsys.readouterr().out
+    assert f"{out}.csv and {out}.png" in printed and "bins of 0.5 m" in printed
+    with open(f"{out}.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    volume = measure_silage(demo.project, "demo", demo.result)
+    assert sum(float(r["volume_m3"]) for r in rows) == pytest.approx(volume.volume_m3, abs=1e-4)
+    assert all(float(r["end_m"]) - float(r["start_m"]) == pytest.approx(0.5) for r in rows)
+    assert {r["status"] for r in rows} <= {"observed", "partly observed"}
+    image = cv2.imread(f"{out}.png")
+    assert image is not None and image.shape[1] > 800
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["profile.csv", "profile.png"]  # no staging left
