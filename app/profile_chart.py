@@ -23,14 +23,14 @@ def ticks(low: float, high: float, count: int) -> list[float]:
 class ProfileChart(QWidget):
     """Bars of m³ per metre against position along the alley; unobserved bins hatched grey, hover for numbers."""
 
-    LEFT, BOTTOM, TOP, RIGHT = 40, 30, 6, 8
+    LEFT, BOTTOM, TOP, RIGHT = 40, 30, 16, 8
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
         self.profile: VolumeProfile | None = None
         self._bars: list[tuple[QRectF, str]] = []
         self.setMouseTracking(True)
-        self.setMinimumSize(240, 130)
+        self.setMinimumSize(240, 160)
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
 
     def set_profile(self, profile: VolumeProfile | None) -> None:
@@ -38,7 +38,7 @@ class ProfileChart(QWidget):
         self.update()
 
     def sizeHint(self) -> QSize:
-        return QSize(290, 150)
+        return QSize(290, 160)
 
     def paintEvent(self, event: QPaintEvent) -> None:
         painter = QPainter(self)
@@ -91,7 +91,8 @@ class ProfileChart(QWidget):
             painter.drawText(QRectF(to_x(x) - 20, plot.bottom() + 3, 40, 14), Qt.AlignmentFlag.AlignHCenter,
                              f"{x:g}")
         painter.drawText(QRectF(0, self.height() - 14, self.width(), 14), Qt.AlignmentFlag.AlignHCenter,
-                         "m along the alley (from the first camera) — m³ per metre")
+                         "metres along the alley from the first camera")
+        painter.drawText(QRectF(0, 0, self.width(), self.TOP), Qt.AlignmentFlag.AlignLeft, "m³ per metre")
 
     def mouseMoveEvent(self, event) -> None:
         pos = event.position()

@@ -224,7 +224,8 @@ class ReconstructionPanel(QWidget):
             self.status.setText(f"{settings.run}: not reconstructed with these settings yet; press Reconstruct.")
             return
         self.current, self.current_settings = shown, settings
-        lines = [f"{side}: {preview.share.text()}" for side, preview in zip(("masked", "unmasked"), shown.previews)]
+        lines = [f"{side}: {preview.share.text()}; {preview.describe(self.folder)}"
+                 for side, preview in zip(("masked", "unmasked"), shown.previews)]
         lines += [f"{side}: {preview.share.warning()}" for side, preview in zip(("masked", "unmasked"), shown.previews)
                   if preview.share.low]
         self.status.setText("\n".join(lines + ["Click a point of a camera path to open that frame."]))
@@ -269,7 +270,7 @@ class ReconstructionPanel(QWidget):
         volume, profile = self.current.volume, self.current.profile
         self.profile_chart.set_profile(profile)
         self.profile_chart.setVisible(profile is not None)
-        self.profile_label.setText(f"m³ per metre along the alley, {profile.bin_width:g} m bins (hatched: not seen):"
+        self.profile_label.setText(f"Along the alley, {profile.bin_width:g} m bins (hatched: not seen):"
                                    if profile is not None else "")
         if volume is None:
             self.volume_label.setText(self.current.volume_problem)

@@ -47,13 +47,18 @@ class Preview:
     share: TrackedShare  # how many frames were tracked
     full_triangles: int = 0  # triangles of the full mesh when ``faces`` is a decimated preview of it, else 0
 
-    def describe(self) -> str:
-        """What is shown: ``preview: 1.9 M of 6.3 M triangles; full mesh: PATH`` (or the full mesh's size)."""
+    def describe(self, root: Path | None = None) -> str:
+        """What is shown: ``preview: 1.91 M of 6.3 M triangles; full mesh: PATH`` (or the full mesh's size).
+
+        PATH is relative to ``root`` (the project folder, say) when it lies in it.
+        """
         path = Path(self.folder) / "mesh.ply"
+        if root is not None and path.is_relative_to(root):
+            path = path.relative_to(root)
         if self.full_triangles:
-            return (f"preview: {len(self.faces) / 1e6:.1f} M of {self.full_triangles / 1e6:.1f} M triangles; "
+            return (f"preview: {len(self.faces) / 1e6:.3g} M of {self.full_triangles / 1e6:.3g} M triangles; "
                     f"full mesh: {path}")
-        return f"full mesh: {len(self.faces) / 1e6:.2f} M triangles, {path}"
+        return f"full mesh: {len(self.faces) / 1e6:.3g} M triangles, {path}"
 
     @property
     def positions(self) -> np.ndarray:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import REPO
-from tests.support.reconstruction_gui import SCREENSHOT
+from tests.support.reconstruction_gui import PROFILE_SCREENSHOT, SCREENSHOT
 
 
 def test_panel_under_xvfb_and_side_by_side_screenshot(artifacts):
@@ -23,6 +23,7 @@ def test_panel_under_xvfb_and_side_by_side_screenshot(artifacts):
 
     shot = artifacts / SCREENSHOT
     shot.unlink(missing_ok=True)
+    (artifacts / PROFILE_SCREENSHOT).unlink(missing_ok=True)
     env = {**os.environ, "QT_QPA_PLATFORM": "xcb", "BARNLAB_ARTIFACTS": str(artifacts)}
     command = ["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24", sys.executable, "-m", "pytest", "-q", "-x",
                "-p", "no:cacheprovider", "-o", "faulthandler_timeout=100", "tests/support/reconstruction_gui.py"]
@@ -40,3 +41,6 @@ def test_panel_under_xvfb_and_side_by_side_screenshot(artifacts):
         r, g, b = (half[..., k].astype(int) for k in range(3))
         reds.append(((r > 120) & (r > 2 * g) & (r > 1.5 * b)).mean())
     assert reds[1] > 0.008 and reds[0] < reds[1] / 10  # cows in the unmasked model only
+    chart = cv2.imread(str(artifacts / PROFILE_SCREENSHOT))[..., ::-1].astype(int)
+    bars = (np.abs(chart - [0x6a, 0xa8, 0x4f]).sum(axis=2) < 30).mean()  # the profile's observed bins
+    assert 0.1 < bars < 0.8

@@ -8,8 +8,8 @@ import numpy as np
 
 from labeling.trajectory import Trajectory
 from reconstruction.ply import check_ply, write_ply
-from reconstruction.preview import (Preview, camera_view, decimate, groundtruth_in_model_frame, nearest_frame,
-                                    preview_mesh)
+from reconstruction.preview import (Preview, camera_view, decimate, groundtruth_in_model_frame, load_preview,
+                                    nearest_frame, preview_mesh)
 from reconstruction.results import StoredResult
 from reconstruction.tracking_result import TrackedShare
 from tests.support.dense_mesh import alley_mesh
@@ -88,10 +88,20 @@ def test_a_mesh_within_the_limit_is_shown_whole_and_says_so(tmp_path):
     shown, full = preview_mesh(stored, 20_000)
     assert len(shown.triangles) == full and not any(p.name.startswith("preview") for p in stored.folder.iterdir())
     preview = _preview(np.array([_pose(0, (0, 0, 0))]), [0])
-    preview.faces, preview.folder = np.zeros((1_900_000, 3), np.int64), str(stored.folder)
-    assert preview.describe() == f"full mesh: 1.90 M triangles, {stored.folder / 'mesh.ply'}"
+    preview.faces, preview.folder = np.zeros((1_912_000, 3), np.int64), str(stored.folder)
+    assert preview.describe() == f"full mesh: 1.91 M triangles, {stored.folder / 'mesh.ply'}"
     preview.full_triangles = 6_300_000
-    assert preview.describe() == f"preview: 1.9 M of 6.3 M triangles; full mesh: {stored.folder / 'mesh.ply'}"
+    assert preview.describe() == f"preview: 1.91 M of 6.3 M triangles; full mesh: {stored.folder / 'mesh.ply'}"
+    assert preview.describe(tmp_path) == "preview: 1.91 M of 6.3 M triangles; full mesh: result/mesh.ply"
+
+
+def test_load_preview_shows_a_long_runs_mesh_decimated(tmp_path):
+    stored = _stored(tmp_path / "result", alley_mesh(4.0, 1.0))
+    stored.status = {"frames": []}
+    preview = load_preview(stored, max_triangles=20_000)
+    assert preview.full_triangles == 79_002 and len(preview.faces) <= 20_000
+    assert len(preview.colors) == len(preview.vertices) and preview.faces.max() < len(preview.vertices)
+    assert preview.describe().startswith(f"preview: {len(preview.faces) / 1e6:.3g} M of 0.079 M triangles")
 
 
 def test_decimation_stays_under_the_target_at_the_finest_voxel_it_finds():

@@ -22,6 +22,7 @@ from tests.support.demo_subset import demo_subset_project
 
 TEST_FRAMES = list(range(0, 36, 3))  # cows eat in front of the camera in these frames
 SCREENSHOT = "reconstruction_side_by_side.png"
+PROFILE_SCREENSHOT = "volume_profile_chart.png"
 
 
 def open_window(folder: Path, settings_dir: str):
@@ -74,10 +75,16 @@ def test_panel_reconstructs_shows_side_by_side_and_navigates(qtbot, tmp_path, de
     assert len(masked.vertices) > 1000 and len(unmasked.vertices) > len(masked.vertices)
     assert panel.view.previews == [masked, unmasked]
     assert "m³" in panel.volume_label.text() and panel.height_map.pixmap() is not None
+    profile = panel.profile_chart.profile
+    assert panel.profile_chart.isVisible() and profile.total_m3 == pytest.approx(panel.current.volume.volume_m3,
+                                                                                  rel=1e-6)
+    mesh = Path(masked.folder).relative_to(demo_project) / "mesh.ply"  # a short run: shown whole
+    assert f"full mesh: {len(masked.faces) / 1e6:.3g} M triangles, {mesh}" in panel.status.text()
 
     panel.colour_box.setCurrentText("classes")
     artifacts = Path(os.environ.get("BARNLAB_ARTIFACTS", tmp_path))
     save_view(panel, artifacts / SCREENSHOT)
+    panel.profile_chart.grab().save(str(artifacts / PROFILE_SCREENSHOT))
 
     panel.view.frameClicked.emit(6)  # what a click on the camera path's 7th point emits
     assert window.editor.index == 6 and window.tabs.currentIndex() == 0
