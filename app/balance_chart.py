@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from PySide6.QtCore import QPointF, QRectF, QSize, Qt
 from PySide6.QtGui import QColor, QFont, QPainter, QPaintEvent, QPen
-from PySide6.QtWidgets import QSizePolicy, QToolTip, QWidget
+from PySide6.QtWidgets import QSizePolicy, QWidget
 
+from app.painted_chart import PaintedChart
 from app.split_timeline import ROLE_COLORS
 from labeling.split_balance import BalanceRow
 
 
-class BalanceChart(QWidget):
+class BalanceChart(PaintedChart):
     """Bars for ``rows`` (one fold's train/val/buffer rows and the test row), one bar per class in its colour."""
 
     LEFT, BOTTOM, TOP, RIGHT = 44, 40, 26, 10
@@ -20,8 +21,6 @@ class BalanceChart(QWidget):
         self.rows: list[BalanceRow] = []
         self.classes: list[tuple[str, str]] = []
         self.title = ""
-        self._bars: list[tuple[QRectF, str]] = []
-        self.setMouseTracking(True)
         self.setMinimumSize(360, 190)
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Preferred)
 
@@ -33,16 +32,8 @@ class BalanceChart(QWidget):
     def sizeHint(self) -> QSize:
         return QSize(480, 210)
 
-    def _plot_rect(self) -> QRectF:
-        return QRectF(self.LEFT, self.TOP, self.width() - self.LEFT - self.RIGHT,
-                      self.height() - self.TOP - self.BOTTOM)
-
     def paintEvent(self, event: QPaintEvent) -> None:
-        painter = QPainter(self)
-        text = self.palette().windowText().color()
-        dim = QColor(text)
-        dim.setAlpha(140)
-        self._bars = []
+        painter, text, dim = self._start_paint()
         if not self.rows or not self.classes:
             painter.setPen(dim)
             painter.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, "No balance to show")
@@ -94,11 +85,3 @@ class BalanceChart(QWidget):
             x -= 15
             painter.fillRect(QRectF(x, 2 + (metrics.height() - 10) / 2, 10, 10), QColor(color))
             x -= 12
-
-    def mouseMoveEvent(self, event) -> None:
-        pos = event.position()
-        text = next((t for rect, t in self._bars if rect.contains(pos)), None)
-        if text is None:
-            QToolTip.hideText()
-        else:
-            QToolTip.showText(event.globalPosition().toPoint(), text, self)

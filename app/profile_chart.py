@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, QSize, Qt
 from PySide6.QtGui import QBrush, QColor, QFont, QPainter, QPaintEvent, QPen
-from PySide6.QtWidgets import QSizePolicy, QToolTip, QWidget
+from PySide6.QtWidgets import QSizePolicy, QWidget
 
+from app.painted_chart import PaintedChart
 from reconstruction.volume_profile import VolumeProfile
 
 COLOURS = {"observed": "#6aa84f", "partly observed": "#b6d7a8"}
@@ -20,16 +21,12 @@ def ticks(low: float, high: float, count: int) -> list[float]:
     return [float(v) for v in values if low - 1e-9 <= v <= high + 1e-9]
 
 
-class ProfileChart(QWidget):
+class ProfileChart(PaintedChart):
     """Bars of m³ per metre against position along the alley; unobserved bins hatched grey, hover for numbers."""
-
-    LEFT, BOTTOM, TOP, RIGHT = 40, 30, 16, 8
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
         self.profile: VolumeProfile | None = None
-        self._bars: list[tuple[QRectF, str]] = []
-        self.setMouseTracking(True)
         self.setMinimumSize(240, 160)
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
 
@@ -41,11 +38,7 @@ class ProfileChart(QWidget):
         return QSize(290, 160)
 
     def paintEvent(self, event: QPaintEvent) -> None:
-        painter = QPainter(self)
-        text = self.palette().windowText().color()
-        dim = QColor(text)
-        dim.setAlpha(140)
-        self._bars = []
+        painter, text, dim = self._start_paint()
         small = QFont(self.font())
         small.setPointSizeF(self.font().pointSizeF() * 0.8)
         painter.setFont(small)
@@ -54,8 +47,7 @@ class ProfileChart(QWidget):
             painter.setPen(dim)
             painter.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, "No profile to show")
             return
-        plot = QRectF(self.LEFT, self.TOP, self.width() - self.LEFT - self.RIGHT,
-                      self.height() - self.TOP - self.BOTTOM)
+        plot = self._plot_rect()
         x0, x1 = float(profile.starts[0]), float(profile.starts[-1] + profile.bin_width)
         per_metre = np.nan_to_num(profile.per_metre)
         top = max(float(per_metre.max(initial=0.0)), 1e-3) * 1.1
@@ -93,11 +85,3 @@ class ProfileChart(QWidget):
         painter.drawText(QRectF(0, self.height() - 14, self.width(), 14), Qt.AlignmentFlag.AlignHCenter,
                          "metres along the alley from the first camera")
         painter.drawText(QRectF(0, 0, self.width(), self.TOP), Qt.AlignmentFlag.AlignLeft, "m³ per metre")
-
-    def mouseMoveEvent(self, event) -> None:
-        pos = event.position()
-        tip = next((t for rect, t in self._bars if rect.contains(pos)), None)
-        if tip is None:
-            QToolTip.hideText()
-        else:
-            QToolTip.showText(event.globalPosition().toPoint(), tip, self)
