@@ -43,7 +43,7 @@ class VolumeResult:
     cell_size: float
     floor_plane: tuple[float, float, float, float]  # a, b, c, d with a x + b y + c z + d = 0, normal up
     height_map: np.ndarray  # rows along the alley, metres above the floor, 0 outside the windrow
-    grid: AlleyGrid | None = None  # where the rows lie (None for results that carry no geometry)
+    grid: AlleyGrid  # where the rows lie in the model
 
     @property
     def volume_per_m(self) -> float:

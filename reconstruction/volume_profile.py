@@ -80,8 +80,6 @@ def volume_profile(volume: VolumeResult, camera_positions: np.ndarray, run: str,
     and give position 0 (see the module docstring).
     """
     grid, cell = volume.grid, volume.cell_size
-    if grid is None:
-        raise BarnlabError("this volume result carries no alley grid; measure it again")
     if not bin_width > 0:
         raise BarnlabError(f"the profile's bin width must be positive, not {bin_width:g} m")
     if not len(camera_positions):
