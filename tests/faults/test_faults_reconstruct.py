@@ -15,11 +15,17 @@ import numpy as np
 import pytest
 
 from app.cli import main
+from fault_mounts import read_only
 from labeling.project import Project
+from labeling.trajectory import Trajectory
+from reconstruction.ply import write_ply
+from reconstruction.preview import preview_mesh
+from reconstruction.results import StoredResult
 from reconstruction.pipeline import reconstruct
 from reconstruction.tracker_config import SettingError, TrackerConfig, check_device
 from reconstruction.tracking_result import EmptyModelError
 from tests.support import synthetic_room as room
+from tests.support.dense_mesh import alley_mesh
 
 
 def _project(folder: Path, count: int = 6, blank_depth: bool = False) -> Path:
@@ -161,3 +167,13 @@ def test_the_tracked_share_is_in_status_json_and_on_the_cli(tmp_path, capsys):
     assert tracking["text"] == "tracked 5 of 8 frames (62 %); 3 lost" and tracking["warning"]
     statuses = [f["status"] for f in json.loads((out / "status.json").read_text())["frames"]]
     assert [i for i, s in enumerate(statuses) if s == "lost"] == [3, 5, 6]
+
+
+def test_a_read_only_result_is_still_previewed_decimated_without_keeping_the_preview(tmp_path):
+    folder = tmp_path / "result"
+    folder.mkdir()
+    write_ply(folder / "mesh.ply", alley_mesh(4.0, 1.0))
+    with read_only(folder) as view:
+        small, full = preview_mesh(StoredResult(view, Trajectory(np.zeros(0), np.zeros((0, 4, 4))), {}), 20_000)
+        assert len(small.triangles) <= 20_000 < full
+        assert [p.name for p in view.iterdir()] == ["mesh.ply"]
