@@ -17,7 +17,7 @@ from labeling.errors import BarnlabError
 # The option that sets each setting a core error names (``BarnlabError.setting``).
 SETTING_OPTIONS = {"run name": "--name", "stride": "--stride", "frames": "--frames", "prompts": "--box/--point",
                    "source and target frames": "--from/--to", "replace": "--force", "test runs": "--test-run",
-                   "start and duration": "--start/--duration"}
+                   "start and duration": "--start/--duration", "bin width": "--bin"}
 
 # Modules in app/commands, each with ``register(subparsers)``; listed in help order.
 COMMAND_MODULES = (

@@ -72,6 +72,12 @@ class VolumeProfile:
                 + (f", {unseen} unobserved" if unseen else ""))
 
 
+def check_bin_width(bin_width: float) -> None:
+    """BarnlabError unless ``bin_width`` (metres) is positive."""
+    if not bin_width > 0:
+        raise BarnlabError(f"the profile's bin width must be positive, not {bin_width:g} m", setting="bin width")
+
+
 def volume_profile(volume: VolumeResult, camera_positions: np.ndarray, run: str,
                    bin_width: float = 0.25) -> VolumeProfile:
     """The profile of ``volume`` in bins of ``bin_width`` metres (rounded to whole grid cells).
@@ -80,8 +86,7 @@ def volume_profile(volume: VolumeResult, camera_positions: np.ndarray, run: str,
     and give position 0 (see the module docstring).
     """
     grid, cell = volume.grid, volume.cell_size
-    if not bin_width > 0:
-        raise BarnlabError(f"the profile's bin width must be positive, not {bin_width:g} m")
+    check_bin_width(bin_width)
     if not len(camera_positions):
         raise BarnlabError("the reconstruction has no camera pose to place the profile along the alley")
     bin_width = max(1, round(bin_width / cell)) * cell

@@ -32,8 +32,10 @@ def _volume(args) -> int:
     from reconstruction.pipeline import reconstruct
     from reconstruction.results import load_result
     from reconstruction.silage import camera_positions, measure_silage, write_height_map
-    from reconstruction.volume_profile import volume_profile, write_profile
+    from reconstruction.volume_profile import check_bin_width, volume_profile, write_profile
 
+    if args.profile:
+        check_bin_width(args.bin)
     classes = [c.strip() for c in args.classes.split(",") if c.strip()]
     with Project.open(args.dir, write=False) as project:
         project.run_info(args.run_name)

@@ -122,3 +122,7 @@ def test_volume_cli_writes_the_profile_as_csv_and_png(demo, tmp_path, capsys):
     image = cv2.imread(f"{out}.png")
     assert image is not None and image.shape[1] > 800
     assert sorted(p.name for p in tmp_path.iterdir()) == ["profile.csv", "profile.png"]  # no staging left
+    assert main(["volume", str(demo.project.folder), "--run", "demo", "--profile", str(tmp_path / "p"),
+                 "--bin", "0"]) != 0
+    assert "the profile's bin width must be positive, not 0 m (--bin)" in capsys.readouterr().err
+    assert not (tmp_path / "p.csv").exists()
