@@ -156,7 +156,7 @@ def profile_png(profile: VolumeProfile, size: tuple[float, float] = (9.0, 3.6)) 
               Patch(color=colours["partly observed"], label="partly observed")]
     if "unobserved" in statuses:
         legend.append(Patch(facecolor="none", edgecolor="#999999", hatch="//", label="not observed"))
-    axes.legend(handles=legend, loc="upper right", fontsize="small")
+    figure.legend(handles=legend, loc="outside upper right", ncols=len(legend), fontsize="small", frameon=False)
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png")
     return buffer.getvalue()
