@@ -38,7 +38,7 @@ class Comparison:
     legends: list[list[tuple[str, str]]]
     volume: VolumeResult | None
     volume_problem: str
-    profile: VolumeProfile | None = None
+    profile: VolumeProfile | None
 
 
 def masked_vs_unmasked(project, run: str, config: TrackerConfig = TrackerConfig(),

@@ -2,8 +2,8 @@
 
 The app turns these into VTK objects; every pose and colour computation lives here.
 A mesh over :data:`PREVIEW_TRIANGLES` (a long run) is shown decimated by
-Open3D's vertex clustering, which takes seconds on millions of triangles where
-quadric decimation takes minutes (``tests/benchmarks/preview_decimation.py``).
+Open3D's vertex clustering, which takes under a minute on 6 M triangles where
+quadric decimation takes ten (``tests/benchmarks/preview_decimation.py``).
 The decimated mesh is kept beside the full one in the result folder
 (``preview-<target>.ply``), so reopening a result does not decimate again; the
 full ``mesh.ply`` stays as it is, for exports.
@@ -12,7 +12,6 @@ full ``mesh.ply`` stays as it is, for exports.
 from __future__ import annotations
 
 from dataclasses import dataclass
-
 from pathlib import Path
 
 import numpy as np
@@ -131,7 +130,7 @@ def decimate(mesh, max_triangles: int):
     """
     import open3d as o3d
 
-    voxel = float(np.sqrt(2.0 * mesh.get_surface_area() / max_triangles))
+    voxel = max(float(np.sqrt(2.0 * mesh.get_surface_area() / max_triangles)), 1e-6)
     while True:
         small = mesh.simplify_vertex_clustering(voxel, o3d.geometry.SimplificationContraction.Average)
         if len(small.triangles) <= max_triangles:
