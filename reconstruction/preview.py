@@ -22,6 +22,7 @@ from labeling.errors import InputError, WriteError
 from labeling.projection import transform_points
 from reconstruction.evaluation import associate
 from reconstruction.ply import check_ply, write_ply
+from reconstruction.results import Reconstruction
 from reconstruction.silage import model_classes
 from reconstruction.tracking_result import TrackedShare
 from labeling.trajectory import read_tum
@@ -74,8 +75,8 @@ class Preview:
         return self.poses[int(np.argmin(np.abs(self.frame_indices - frame_index)))]
 
 
-def load_preview(stored, groundtruth_path=None, max_triangles: int = PREVIEW_TRIANGLES) -> Preview:
-    """A stored result (:class:`reconstruction.results.StoredResult`) as a :class:`Preview`.
+def load_preview(stored: Reconstruction, groundtruth_path=None, max_triangles: int = PREVIEW_TRIANGLES) -> Preview:
+    """A result in its folder as a :class:`Preview`.
 
     A mesh of more than ``max_triangles`` triangles is shown as its decimated preview (:func:`preview_mesh`).
     """
@@ -83,18 +84,18 @@ def load_preview(stored, groundtruth_path=None, max_triangles: int = PREVIEW_TRI
     vertices = np.asarray(mesh.vertices, dtype=np.float32)
     colors = (np.clip(np.asarray(mesh.vertex_colors), 0, 1) * 255).astype(np.uint8) if mesh.has_vertex_colors() \
         else np.full((len(vertices), 3), 200, np.uint8)
-    frames = stored.status["frames"]
+    frames = stored.frames
     poses = stored.trajectory.poses
     truth = None
     if groundtruth_path is not None:
         truth = groundtruth_in_model_frame(read_tum(groundtruth_path), stored.trajectory.timestamps, poses)
     return Preview(vertices, np.asarray(mesh.triangles, dtype=np.int64), colors,
-                   np.array([f["index"] for f in frames], dtype=np.int64), poses, [f["status"] for f in frames],
-                   truth, list(stored.status.get("mask_sources", [])), str(stored.folder), stored.share(),
+                   np.array([f.index for f in frames], dtype=np.int64), poses, stored.status,
+                   truth, list(stored.mask_sources), str(stored.folder), stored.share(),
                    full if len(mesh.triangles) < full else 0)
 
 
-def preview_mesh(stored, max_triangles: int = PREVIEW_TRIANGLES):
+def preview_mesh(stored: Reconstruction, max_triangles: int = PREVIEW_TRIANGLES):
     """The stored result's mesh, decimated to at most ``max_triangles`` where it has more; and its full count.
 
     The decimated mesh is read from ``preview-<max_triangles>.ply`` when an earlier call
@@ -103,7 +104,7 @@ def preview_mesh(stored, max_triangles: int = PREVIEW_TRIANGLES):
     """
     import open3d as o3d
 
-    full = check_ply(stored.folder / "mesh.ply").get("face", 0)
+    full = check_ply(stored.mesh_path).get("face", 0)
     if full <= max_triangles:
         return stored.mesh(), full
     cached = stored.folder / f"preview-{max_triangles}.ply"
@@ -152,7 +153,8 @@ def groundtruth_in_model_frame(groundtruth, timestamps: np.ndarray, poses: np.nd
     return transform_points(model_from_truth, positions)
 
 
-def class_colors(project, run_name: str, stored, vertices: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str]]]:
+def class_colors(project, run_name: str, stored: Reconstruction,
+                 vertices: np.ndarray) -> tuple[np.ndarray, list[tuple[str, str]]]:
     """Per-vertex RGB by projected annotation class (grey where none), and the legend ``[(name, "#rrggbb")]``."""
     classes = project.classes()
     table = palette(classes)

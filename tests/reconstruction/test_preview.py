@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from labeling.trajectory import Trajectory
 from reconstruction.ply import check_ply, write_ply
 from reconstruction.preview import (Preview, camera_view, decimate, groundtruth_in_model_frame, load_preview,
                                     nearest_frame, preview_mesh)
-from reconstruction.results import StoredResult
 from reconstruction.tracking_result import TrackedShare
-from tests.support.dense_mesh import alley_mesh
+from tests.support.dense_mesh import alley_mesh, mesh_only_result
 
 
 def _pose(yaw: float, position) -> np.ndarray:
@@ -56,18 +53,11 @@ def test_nearest_frame_searches_every_path():
     assert nearest_frame([], (0, 0, 0)) is None
 
 
-def _stored(folder: Path, mesh) -> StoredResult:
-    """A result folder holding only ``mesh.ply`` (all the preview reads)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    write_ply(folder / "mesh.ply", mesh)
-    return StoredResult(folder, Trajectory(np.zeros(0), np.zeros((0, 4, 4))), {})
-
-
 def test_a_mesh_over_the_limit_is_previewed_decimated_and_the_preview_is_kept(tmp_path):
     import open3d as o3d
 
     mesh = alley_mesh(4.0, 1.0)  # 79,002 triangles at 1 cm
-    stored = _stored(tmp_path / "result", mesh)
+    stored = mesh_only_result(tmp_path / "result", mesh)
     full_file = (stored.folder / "mesh.ply").read_bytes()
     small, full = preview_mesh(stored, 20_000)
     assert full == len(mesh.triangles) == 79_002
@@ -84,7 +74,7 @@ def test_a_mesh_over_the_limit_is_previewed_decimated_and_the_preview_is_kept(tm
 
 
 def test_a_mesh_within_the_limit_is_shown_whole_and_says_so(tmp_path):
-    stored = _stored(tmp_path / "result", alley_mesh(1.0, 0.5))
+    stored = mesh_only_result(tmp_path / "result", alley_mesh(1.0, 0.5))
     shown, full = preview_mesh(stored, 20_000)
     assert len(shown.triangles) == full and not any(p.name.startswith("preview") for p in stored.folder.iterdir())
     preview = _preview(np.array([_pose(0, (0, 0, 0))]), [0])
@@ -96,8 +86,7 @@ def test_a_mesh_within_the_limit_is_shown_whole_and_says_so(tmp_path):
 
 
 def test_load_preview_shows_a_long_runs_mesh_decimated(tmp_path):
-    stored = _stored(tmp_path / "result", alley_mesh(4.0, 1.0))
-    stored.status = {"frames": []}
+    stored = mesh_only_result(tmp_path / "result", alley_mesh(4.0, 1.0))
     preview = load_preview(stored, max_triangles=20_000)
     assert preview.full_triangles == 79_002 and len(preview.faces) <= 20_000
     assert len(preview.colors) == len(preview.vertices) and preview.faces.max() < len(preview.vertices)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 
@@ -25,3 +27,17 @@ def alley_mesh(length: float, width: float = 3.0, spacing: float = 0.01, seed: i
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(faces))
     mesh.vertex_colors = o3d.utility.Vector3dVector(np.clip(0.4 + z.ravel()[:, None] * [1.5, 1.2, 0.2], 0, 1))
     return mesh
+
+
+def mesh_only_result(folder: Path, mesh):
+    """A :class:`reconstruction.results.Reconstruction` whose folder holds only ``mesh`` as ``mesh.ply``
+    (all that the preview reads), with no frames."""
+    from labeling.trajectory import Trajectory
+    from reconstruction.ply import write_ply
+    from reconstruction.results import Reconstruction
+    from reconstruction.tracker_config import TrackerConfig
+
+    folder.mkdir(parents=True, exist_ok=True)
+    write_ply(folder / "mesh.ply", mesh)
+    return Reconstruction(folder, "alley", Trajectory(np.zeros(0), np.zeros((0, 4, 4))), [], "CPU:0",
+                          TrackerConfig(), [], 0.0)
