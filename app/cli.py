@@ -17,7 +17,10 @@ from labeling.errors import BarnlabError
 # The option that sets each setting a core error names (``BarnlabError.setting``).
 SETTING_OPTIONS = {"run name": "--name", "stride": "--stride", "frames": "--frames", "prompts": "--box/--point",
                    "source and target frames": "--from/--to", "replace": "--force", "test runs": "--test-run",
-                   "start and duration": "--start/--duration"}
+                   "start and duration": "--start/--duration", "start": "--start", "duration": "--duration",
+                   "intrinsics": "--intrinsics", "depth scale": "--depth-scale", "frame rate": "--fps",
+                   "path mode": "--paths", "root folder": "--root", "models folder": "--models",
+                   "model file": "--model-file", "folds": "--folds"}
 
 # Modules in app/commands, each with ``register(subparsers)``; listed in help order.
 COMMAND_MODULES = (
@@ -69,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         return args.run(args) or 0
     except BarnlabError as exc:
         option = SETTING_OPTIONS.get(exc.setting)
-        return _fail(f"{exc} ({option})" if option else str(exc))
+        return _fail(exc.naming(option) if option else str(exc))
     except OSError as exc:  # last resort: a failed file operation that no core function turned into an error
         from labeling.atomic import os_error_message
 

@@ -20,13 +20,24 @@ def shorten(name: str | Path, limit: int = MAX_NAME) -> str:
 class BarnlabError(Exception):
     """Base class: the CLI prints it as one line, the GUI shows it in a dialog.
 
-    The text names settings as the user knows them ("the run name"), never a CLI option; ``setting`` names the
-    one to change, so the CLI can add its option (``app.cli.SETTING_OPTIONS``).
+    The text names settings as the user knows them ("frame rate"), never a CLI option; ``setting`` names the
+    one to change, so the CLI can say its option instead (``app.cli.SETTING_OPTIONS``, :meth:`naming`).
     """
 
     def __init__(self, *args, setting: str | None = None):
         super().__init__(*args)
         self.setting = setting
+
+    def naming(self, name: str) -> str:
+        """The message with its setting called ``name`` (a CLI option): "--fps must be positive, got 0"."""
+        return _named(str(self), self.setting, name)
+
+
+def _named(text: str, setting: str | None, name: str) -> str:
+    """``text`` with the ``setting`` it starts with replaced by ``name``, else with ``name`` added in brackets."""
+    if setting and text.startswith(f"{setting} "):
+        return name + text[len(setting):]
+    return f"{text} ({name})"
 
 
 class RunExists(BarnlabError):
@@ -44,6 +55,9 @@ class InputError(BarnlabError):
         self.path = Path(path)
         self.problem = problem
         super().__init__(f"{shorten(path)}: {problem}", setting=setting)
+
+    def naming(self, name: str) -> str:
+        return f"{shorten(self.path)}: {_named(self.problem, self.setting, name)}"
 
 
 class WriteError(BarnlabError):

@@ -160,7 +160,7 @@ def _block_roles(project, run: str, frames: list[int], plan: SplitPlan) -> list[
     k = plan.folds
     if len(frames) < k:
         raise BarnlabError(f"run {run!r} has {len(frames)} annotated frames, fewer than the {k} folds; "
-                           f"use --folds {max(2, len(frames))} or fewer, or make {run!r} a test run")
+                           f"use {max(2, len(frames))} folds or fewer, or make {run!r} a test run", setting="folds")
     if plan.buffer_seconds is not None:
         stamps = {f.index: f.timestamp for f in project.run(run).frames}
         positions, reach = np.array([stamps[i] for i in frames], dtype=float), plan.buffer_seconds

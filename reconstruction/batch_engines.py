@@ -137,7 +137,7 @@ class RayEngine:
         try:
             import ray
         except ImportError:
-            raise BarnlabError("--engine ray needs Ray: install barnlab's cluster extra "
+            raise BarnlabError("the ray engine needs Ray: install barnlab's cluster extra "
                                "(pip install 'barnlab[cluster]')") from None
         self._ray = ray
         self._started = not ray.is_initialized()

@@ -155,7 +155,7 @@ def _prelabel(project, run: str, options: dict, progress: Progress) -> str:
     from labeling.prelabel import prelabel
 
     if not options.get("model_file"):
-        raise BarnlabError("batch prelabel needs --model-file (a semantic ONNX model)")
+        raise BarnlabError("batch prelabel needs a model file (a semantic ONNX model)", setting="model file")
     frames = options.get("frames")  # None: the labeling frames; "all": every frame
     if frames == "all":
         frames = list(range(len(project.run(run).frames)))

@@ -178,7 +178,8 @@ def build_mask_sources(spec: str, project=None, run: str | None = None, classes:
             sources.append(AnnotationMasks(project, run, classes, missing))
         elif name == "model":
             if model_file is None:
-                raise BarnlabError("the model mask source needs --model-file (a semantic ONNX model)")
+                raise BarnlabError("the model mask source needs a model file (a semantic ONNX model)",
+                                   setting="model file")
             sources.append(ModelMasks(model_file, classes))
         elif name == "residual":
             sources.append(ResidualMasks())

@@ -43,7 +43,7 @@ def export(project, out_dir: str | Path, format: str = "coco", split: str | None
     if format not in FORMATS:
         raise BarnlabError(f"unknown export format {format!r}; use one of {', '.join(FORMATS)}")
     if paths is not None and format != "semantic":
-        raise BarnlabError(f"--paths applies to the semantic format only, not to {format}")
+        raise BarnlabError(f"path mode applies to the semantic format only, not to {format}", setting="path mode")
     if paths is not None and paths not in PATH_MODES:
         raise BarnlabError(f"unknown path mode {paths!r}; use one of {', '.join(PATH_MODES)}")
     out = check_target(out_dir, protected_paths(project), force, progress)

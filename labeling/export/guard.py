@@ -17,7 +17,7 @@ from labeling.export.folder import MANIFEST, content_hash, read_manifest
 from labeling.progress import Progress, silent
 
 RELATIONS = ("is", "holds", "lies inside")
-REPLACEABLE = "--force replaces only an unchanged earlier barnlab export or an empty folder"
+REPLACEABLE = "only an unchanged earlier barnlab export or an empty folder is replaced"
 
 
 def protected_paths(project) -> list[tuple[Path, str]]:
@@ -47,7 +47,7 @@ def check_target(out: str | Path, protected: list[tuple[Path, str]], force: bool
         raise InputError(out, f"{relation} {what}{where}; export to a folder outside projects and recordings")
     if out.is_dir() and any(out.iterdir()):
         if not force:
-            raise InputError(out, "exists and is not empty; pass --force to replace it")
+            raise InputError(out, "exists and is not empty; choose another folder or replace it", setting="replace")
         _check_replaceable(out, progress)
     return out
 

@@ -31,7 +31,7 @@ def rebase_export(out: str | Path, root: str | Path | None = None, paths: str | 
     if mode not in PATH_MODES:
         raise BarnlabError(f"unknown path mode {mode!r}; use one of {', '.join(PATH_MODES)}")
     if root is not None and mode == "relative":
-        raise BarnlabError("--root applies to absolute paths only")
+        raise BarnlabError("root folder applies to absolute paths only", setting="root folder")
     base = (Path(root).expanduser().absolute() if root is not None else out) if mode == "absolute" else None
     lists = sorted(n for n in (p.relative_to(out).as_posix() for p in out.rglob("*.txt")) if is_list(n))
     if not lists:

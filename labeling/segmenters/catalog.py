@@ -92,8 +92,9 @@ def load_segmenter(name: str = BUILTIN, models_dir: str | Path | None = None) ->
             raise InputError(decoder if encoder.is_file() else encoder,
                              f"is missing: segmenter {name!r} needs both {encoder.name} and {decoder.name}")
     found = [s.name for s in find_models(folder) if s.contract] if folder else []
-    where = f"in {folder}" if folder else f"(no models folder: pass --models DIR or set {ENV_VAR})"
-    raise BarnlabError(f"no segmenter named {name!r} {where}; available: {', '.join([BUILTIN, *found])}")
+    where = f"in {folder}" if folder else f"(no models folder: choose one or set {ENV_VAR})"
+    raise BarnlabError(f"no segmenter named {name!r} {where}; available: {', '.join([BUILTIN, *found])}",
+                       setting=None if folder else "models folder")
 
 
 def execution_provider(segmenter: Segmenter) -> str:

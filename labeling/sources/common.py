@@ -32,19 +32,20 @@ class ImportOptions:
     duration: float | None = None
 
     def check(self, source: Path) -> None:
-        """Refuse values no source can use (none may silently become a default); InputError names ``source``."""
-        problems = []
-        if self.stride < 1:
-            problems.append(f"--stride must be at least 1, got {self.stride}")
+        """Refuse values no source can use (none may silently become a default): InputError naming ``source``, the
+        first unusable setting (``setting``, as the import dialog calls it) and its value."""
+        problems = [("stride", f"stride must be at least 1, got {self.stride}")] if self.stride < 1 else []
         if self.intrinsics is not None:
-            problems += _focal_problems(*self.intrinsics[:2], "--intrinsics")
-        for flag, value in (("--depth-scale", self.depth_scale), ("--fps", self.fps), ("--duration", self.duration)):
+            problems += [("intrinsics", p) for p in _focal_problems(*self.intrinsics[:2], "intrinsics")]
+        for setting, value in (("depth scale", self.depth_scale), ("frame rate", self.fps),
+                               ("duration", self.duration)):
             if value is not None and not value > 0:
-                problems.append(f"{flag} must be positive, got {value:g}")
+                problems.append((setting, f"{setting} must be positive, got {value:g}"))
         if not self.start >= 0:
-            problems.append(f"--start must be 0 or more seconds, got {self.start:g}")
+            problems.append(("start", f"start must be 0 or more seconds, got {self.start:g}"))
         if problems:
-            raise InputError(source, "; ".join(problems))
+            setting, problem = problems[0]
+            raise InputError(source, problem, setting=setting)
 
 
 @dataclass(frozen=True)

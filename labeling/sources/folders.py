@@ -59,7 +59,8 @@ def read(folder: Path, options: ImportOptions, progress: Progress = silent) -> R
         intrinsics, source = guessed_intrinsics(width, height), "guessed"
     else:
         raise InputError(folder / "camera.json", "is missing: an RGB-D folder needs intrinsics from camera.json "
-                         "(width, height, fx, fy, cx, cy, depth_scale) or --intrinsics fx,fy,cx,cy")
+                         "(width, height, fx, fy, cx, cy, depth_scale) or given as fx, fy, cx, cy",
+                         setting="intrinsics")
     if camera and (camera["width"], camera["height"]) != (width, height):
         raise InputError(folder / "camera.json", f"says {camera['width']}x{camera['height']} but "
                          f"{colors[0].name} is {width}x{height}")
@@ -92,9 +93,7 @@ def _timestamps(folder: Path, colors: list[Path], fps: float | None) -> tuple[li
         return _listed_timestamps(listing, colors), "timestamps.txt"
     if all(_DECIMAL.match(p.stem) for p in colors):
         return [float(p.stem) for p in colors], "file names"
-    rate = fps or FPS
-    if rate <= 0:
-        raise InputError(folder, f"--fps must be positive, got {rate}")
+    rate = fps or FPS  # ImportOptions.check refused a rate that is not positive
     return [i / rate for i in range(len(colors))], f"index / {rate:g} fps"
 
 

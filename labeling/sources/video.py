@@ -36,8 +36,8 @@ def extract(path: Path, options: ImportOptions, folder: Path, progress: Progress
     try:
         fps = capture.get(cv2.CAP_PROP_FPS)
         if not fps or math.isnan(fps) or fps <= 0:
-            if not options.fps or options.fps <= 0:
-                raise InputError(path, "video does not state its frame rate; pass --fps")
+            if not options.fps:
+                raise InputError(path, "video does not state its frame rate; give one", setting="frame rate")
             fps = options.fps
         total = max(int(capture.get(cv2.CAP_PROP_FRAME_COUNT)), 0)
         color_dir = folder / "color"

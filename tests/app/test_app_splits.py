@@ -144,7 +144,8 @@ def test_balance_chart_and_warnings_show_a_class_missing_from_validation(qtbot, 
 def test_errors_in_the_new_split_dialog_go_to_a_message_box(qtbot, project, warnings_shown):
     dialog = create_split(project, folds=80)
     assert dialog.created is None and dialog.result() != dialog.DialogCode.Accepted
-    assert len(warnings_shown) == 1 and "fewer than the 80 folds" in warnings_shown[0]
+    assert len(warnings_shown) == 1 and "fewer than the 80 folds; use " in warnings_shown[0]
+    assert "folds or fewer" in warnings_shown[0] and "--" not in warnings_shown[0]  # no CLI option in a dialog
     assert project.splits() == []
 
 

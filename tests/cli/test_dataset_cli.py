@@ -18,6 +18,9 @@ def test_split_export_import_commands(tmp_path, capsys):
     assert "   - test          6" in out
     assert main(["split", project_dir, "--name", "cv"]) == 1
     assert "a split named 'cv' exists; replace it or choose another name (--force)" in capsys.readouterr().err
+    assert main(["split", project_dir, "--name", "many", "--folds", "10"]) == 1
+    assert "'c' has 6 annotated frames, fewer than the 10 folds; use 6 folds or fewer, or make 'c' a test run " \
+           "(--folds)" in capsys.readouterr().err
     assert main(["split", project_dir, "--name", "runs", "--mode", "leave-one-run-out", "--buffer-seconds", "0.5",
                  "--json"]) == 0
     planned = json.loads(capsys.readouterr().out)
@@ -37,7 +40,7 @@ def test_split_export_import_commands(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "exported 42 frames" in captured.out and "export [" in captured.err
     assert main(["export", project_dir, str(out_dir), "--format", "semantic"]) == 1
-    assert "pass --force" in capsys.readouterr().err
+    assert "exists and is not empty; choose another folder or replace it (--force)" in capsys.readouterr().err
 
     with Project.open(project_dir) as project:
         expected = len(project.annotations(run="c"))

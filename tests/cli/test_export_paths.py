@@ -147,10 +147,14 @@ def test_export_paths_refuses_what_it_cannot_rewrite_and_writes_nothing(project,
                                          f"runs/{missing.parts[-3]}/images/{missing.name}"):
         rebase_export(out, "/mnt/elsewhere")
     assert {name: (out / name).read_text() for name in LISTS} == lists
-    with pytest.raises(BarnlabError, match="--root applies to absolute paths only"):
+    with pytest.raises(BarnlabError, match="^root folder applies to absolute paths only$"):
         rebase_export(out, "/mnt/elsewhere", "relative")
+    assert main(["export-paths", str(out), "--paths", "relative", "--root", "/mnt/elsewhere"]) == 1
+    assert "barnlab: error: --root applies to absolute paths only" in capsys.readouterr().err
     assert main(["export-paths", str(tmp_path)]) == 1
     assert f"{tmp_path}: is not a barnlab export (it has no manifest.json)" in capsys.readouterr().err
     assert main(["export", str(project.folder), str(tmp_path / "c2"), "--format", "coco", "--paths", "relative"]) == 1
-    assert "--paths applies to the semantic format only" in capsys.readouterr().err
+    assert "barnlab: error: --paths applies to the semantic format only, not to coco" in capsys.readouterr().err
+    with pytest.raises(BarnlabError, match="^path mode applies to the semantic format only, not to coco$"):
+        export(project, tmp_path / "c2", "coco", paths="relative")
     assert not (tmp_path / "c2").exists()

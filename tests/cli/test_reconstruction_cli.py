@@ -46,6 +46,9 @@ def test_reconstruct_without_out_goes_to_the_project_cache(tmp_path, capsys):
     assert len(folders) == 1
     assert str(folders[0]) in capsys.readouterr().out
     assert load_result(folders[0]).status["config"]["voxel_size"] == 0.02
+    assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--mask-source", "model"]) == 1
+    assert capsys.readouterr().err.endswith(
+        "barnlab: error: the model mask source needs a model file (a semantic ONNX model) (--model-file)\n")
 
 
 def test_reconstruct_only_the_annotated_frames(tmp_path, capsys):

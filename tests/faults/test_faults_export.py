@@ -126,8 +126,8 @@ def test_force_replaces_no_folder_that_is_not_an_unchanged_export(world, tmp_pat
     mine.mkdir()
     (mine / "notes.txt").write_text("field notes")
     message = _export_via(via, world["project"], mine, capsys)
-    assert message is not None and f"{mine}: is not a barnlab export (it has no manifest.json); --force replaces " \
-                                      f"only an unchanged earlier barnlab export or an empty folder" in message
+    assert message is not None and f"{mine}: is not a barnlab export (it has no manifest.json); only an unchanged " \
+                                      f"earlier barnlab export or an empty folder is replaced" in message
     (mine / "manifest.json").write_text(json.dumps({"format": "coco", "note": "my own manifest"}))
     assert "manifest.json is not one barnlab wrote" in _export_via(via, world["project"], mine, capsys)
     (mine / "manifest.json").write_text("{not json")
@@ -171,5 +171,8 @@ def test_without_force_a_non_empty_folder_stays_refused(world, tmp_path, capsys)
     assert _export_via("core", world["project"], out, capsys) is None
     before = _files(out)
     assert main(["export", str(world["project"]), str(out), "--format", "coco"]) == 1
-    assert f"{out}: exists and is not empty; pass --force to replace it" in capsys.readouterr().err
+    assert f"{out}: exists and is not empty; choose another folder or replace it (--force)" in capsys.readouterr().err
+    with Project.open(world["project"]) as project, pytest.raises(InputError) as err:
+        export(project, out, "coco")
+    assert str(err.value) == f"{out}: exists and is not empty; choose another folder or replace it"  # the dialog's
     assert _files(out) == before

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from app.cli import main
+from app.cli import SETTING_OPTIONS, main
 from labeling.errors import BarnlabError, InputError
 from labeling.project import Project
 from labeling.sources import import_run
@@ -18,15 +18,28 @@ from labeling.sources import import_run
 from tests.support.import_project import assert_unchanged, project  # noqa: E402, F401 (fixture)
 
 RECORDING = Path(__file__).parents[1] / "data" / "realsense" / "with_imu.bag"
+# (import_run's options, the CLI's arguments (None: argparse refuses them), the core's message as the import dialog
+# shows it, the CLI's message)
 BAD_OPTIONS = [
-    ({"depth_scale": 0.0}, "--depth-scale must be positive, got 0"),
-    ({"depth_scale": -5000.0}, "--depth-scale must be positive, got -5000"),
-    ({"intrinsics": (0.0, 525.0, 319.5, 239.5)}, "--intrinsics gives fx = 0; focal lengths must be positive"),
-    ({"intrinsics": (525.0, -1.0, 319.5, 239.5)}, "--intrinsics gives fy = -1"),
-    ({"fps": 0.0}, "--fps must be positive, got 0"),
-    ({"fps": -30.0}, "--fps must be positive, got -30"),
-    ({"stride": 0}, "--stride must be at least 1, got 0"),
+    ({"depth_scale": 0.0}, ["--depth-scale", "0"], "depth scale must be positive, got 0",
+     "--depth-scale must be positive, got 0"),
+    ({"depth_scale": -5000.0}, ["--depth-scale=-5000"], "depth scale must be positive, got -5000",
+     "--depth-scale must be positive, got -5000"),
+    ({"intrinsics": (0.0, 525.0, 319.5, 239.5)}, ["--intrinsics", "0,525,319.5,239.5"],
+     "intrinsics gives fx = 0; focal lengths must be positive",
+     "--intrinsics gives fx = 0; focal lengths must be positive"),
+    ({"intrinsics": (525.0, -1.0, 319.5, 239.5)}, ["--intrinsics=525,-1,319.5,239.5"],
+     "intrinsics gives fy = -1; focal lengths must be positive",
+     "--intrinsics gives fy = -1; focal lengths must be positive"),
+    ({"fps": 0.0}, ["--fps", "0"], "frame rate must be positive, got 0", "--fps must be positive, got 0"),
+    ({"fps": -30.0}, ["--fps=-30"], "frame rate must be positive, got -30", "--fps must be positive, got -30"),
+    ({"stride": 0}, None, "stride must be at least 1, got 0", "--stride must be at least 1, got 0"),
+    ({"duration": 0.0}, ["--duration", "0"], "duration must be positive, got 0", "--duration must be positive, got 0"),
+    ({"start": -1.0}, ["--start=-1"], "start must be 0 or more seconds, got -1",
+     "--start must be 0 or more seconds, got -1"),
 ]
+IDS = [core.split(",")[0] for _, _, core, _ in BAD_OPTIONS]
+CLI_OPTIONS = [case for case in BAD_OPTIONS if case[1] is not None]
 
 
 def rgbd_pairs(color_dir: Path, depth_dir: Path, names: list[str], seed: int) -> None:
@@ -74,13 +87,15 @@ SOURCES = {"tum": tum_folder, "folders": image_folder, "video": video, "realsens
 
 
 @pytest.mark.parametrize("kind", SOURCES)
-@pytest.mark.parametrize("options, message", BAD_OPTIONS, ids=[m.split(",")[0] for _, m in BAD_OPTIONS])
+@pytest.mark.parametrize("options, arguments, message, cli_message", BAD_OPTIONS, ids=IDS)
 def test_unusable_option_refused_for_every_source(tmp_path: Path, project: Project, kind: str, options: dict,
-                                                  message: str) -> None:
+                                                  arguments: list, message: str, cli_message: str) -> None:
     source = SOURCES[kind](tmp_path)
     calls = []
-    with pytest.raises(InputError, match=message.replace("(", r"\(")) as err:
+    with pytest.raises(InputError) as err:
         import_run(project, source, progress=lambda *a: calls.append(a), **options)
+    assert str(err.value) == f"{source.resolve()}: {message}"  # the words the import dialog shows
+    assert err.value.naming(SETTING_OPTIONS[err.value.setting]) == f"{source.resolve()}: {cli_message}"
     assert err.value.path == source.resolve()
     assert calls == []  # refused before any work
     assert_unchanged(project)
@@ -98,11 +113,14 @@ def test_camera_json_with_unusable_values(tmp_path: Path, project: Project, key:
     assert_unchanged(project)
 
 
-def test_cli_refuses_negative_depth_scale_in_one_line(tmp_path: Path, project: Project, capsys) -> None:
+@pytest.mark.parametrize("options, arguments, message, cli_message", CLI_OPTIONS,
+                         ids=[core.split(",")[0] for _, _, core, _ in CLI_OPTIONS])
+def test_cli_names_the_option_in_one_line(tmp_path: Path, project: Project, capsys, options: dict, arguments: list,
+                                          message: str, cli_message: str) -> None:
     source = tum_folder(tmp_path)
-    assert main(["import", str(project.folder), str(source), "--depth-scale", "-5000"]) == 1
+    assert main(["import", str(project.folder), str(source), *arguments]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1] == f"barnlab: error: {source}: --depth-scale must be positive, got -5000"
+    assert err[-1] == f"barnlab: error: {source}: {cli_message}"
     assert_unchanged(project)
 
 

@@ -73,6 +73,10 @@ def test_unknown_contract_lists_the_inputs_found(tmp_path):
     assert "odd" in catalog.find_models(tmp_path)[0].name and catalog.find_models(tmp_path)[0].problem
     with pytest.raises(BarnlabError, match="available: builtin"):
         catalog.load_segmenter("absent", tmp_path)
+    with pytest.raises(BarnlabError) as error:  # the app without a models folder
+        catalog.load_segmenter("absent")
+    assert str(error.value) == ("no segmenter named 'absent' (no models folder: choose one or set BARNLAB_MODELS); "
+                                "available: builtin") and error.value.setting == "models folder"
 
 
 @pytest.mark.parametrize("contract", CONTRACTS)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -295,11 +296,15 @@ def test_colour_only_folder_without_subfolder(tmp_path: Path, project: Project) 
     assert info.frame_count == 3 and not run.has_depth and run.intrinsics.width == 64
 
 
-def test_folder_errors(tmp_path: Path, project: Project) -> None:
+def test_folder_errors(tmp_path: Path, project: Project, capsys) -> None:
     folder = tmp_path / "pairs"
     write_pairs(folder, 3)
-    with pytest.raises(InputError, match="camera.json: is missing: an RGB-D folder needs intrinsics"):
+    needs = "camera.json: is missing: an RGB-D folder needs intrinsics from camera.json (width, height, fx, fy, " \
+            "cx, cy, depth_scale) or given as fx, fy, cx, cy"
+    with pytest.raises(InputError, match=re.escape(needs) + "$"):
         import_run(project, folder)
+    assert main(["import", str(project.folder), str(folder)]) == 1
+    assert capsys.readouterr().err.endswith(f"{needs} (--intrinsics)\n")
     (folder / "depth" / "frame1.png").unlink()
     with pytest.raises(InputError, match=r"frame1.png: depth image is missing for colour frame1.png \(1 of 3"):
         import_run(project, folder, intrinsics=(60, 60, 32, 24))

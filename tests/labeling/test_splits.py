@@ -123,8 +123,10 @@ def test_store_list_delete_and_replace(tmp_path):
 
 def test_errors_name_the_problem(tmp_path):
     with make_project(tmp_path / "p", {"a": 4, "b": 10}, size=(16, 16), images=False) as project:
-        with pytest.raises(BarnlabError, match="'a' has 4 annotated frames, fewer than the 5 folds"):
+        with pytest.raises(BarnlabError, match="'a' has 4 annotated frames, fewer than the 5 folds; use 4 folds "
+                                               "or fewer, or make 'a' a test run$") as error:
             plan_split(project, SplitPlan(folds=5))
+        assert error.value.setting == "folds"
         with pytest.raises(BarnlabError, match="no run named 'nope'"):
             plan_split(project, SplitPlan(test_runs=("nope",)))
         with pytest.raises(BarnlabError, match="at least 2"):

@@ -60,8 +60,9 @@ def test_build_mask_sources_parses_a_comma_list(project):
     assert build_mask_sources("none", project, "room") == []
     with pytest.raises(BarnlabError, match="unknown mask source 'cows'"):
         build_mask_sources("cows", project, "room")
-    with pytest.raises(BarnlabError, match="--model-file"):
+    with pytest.raises(BarnlabError, match="^the model mask source needs a model file ") as error:
         build_mask_sources("model", project, "room")
+    assert error.value.setting == "model file"
     with pytest.raises(BarnlabError, match="no class named horse"):
         build_mask_sources("annotations", project, "room", ["horse"])
 
