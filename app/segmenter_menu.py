@@ -12,10 +12,12 @@ from labeling.segmenters.catalog import BUILTIN, model_names
 
 class SegmenterMenu:
     """Fills ``menu`` from :func:`labeling.segmenters.catalog.model_names` each time it opens; choosing an entry
-    asks ``window.load_segmenter`` (a pair is checked when loaded, not here)."""
+    asks ``window.load_segmenter`` (a pair is checked when loaded, not here). The loaded one says where it runs,
+    its tooltip what it is."""
 
     def __init__(self, menu: QMenu, window):
         self.menu, self.window = menu, window
+        menu.setToolTipsVisible(True)
         menu.aboutToShow.connect(self.fill)
 
     def fill(self) -> None:
@@ -24,9 +26,13 @@ class SegmenterMenu:
         group = QActionGroup(menu)
         for name in [BUILTIN, *model_names(editor.models_dir)]:
             text = "Built-in (colour + depth GrabCut, no model file)" if name == BUILTIN else f"SAM model {name}"
-            action = menu.addAction(text, lambda n=name: self.window.load_segmenter(n))
+            loaded = editor.segmenter if name == editor.segmenter_name else None
+            action = menu.addAction(f"{text} · {loaded.provider}" if loaded else text,
+                                    lambda n=name: self.window.load_segmenter(n))
             action.setCheckable(True)
-            action.setChecked(name == editor.segmenter_name and editor.segmenter is not None)
+            action.setChecked(loaded is not None)
+            if loaded:
+                action.setToolTip(loaded.describe())
             group.addAction(action)
         menu.addSeparator()
         where = menu.addAction(f"Models folder: {editor.models_dir or 'none'}…", self.choose_models_dir)

@@ -59,14 +59,8 @@ class StatusWidgets:
             self.busy_bar.setValue(done)
 
     def show_segmenter(self, segmenter: Segmenter | None) -> None:
-        from labeling.segmenters.catalog import execution_provider
-
         if segmenter is None:
             self.segmenter_label.setText("Segmenter: none")
             return
-        model = getattr(segmenter, "encoder_path", None)
-        provider = execution_provider(segmenter).removeprefix(f"{segmenter.name} ")
-        self.segmenter_label.setText(f"Segmenter: {segmenter.name} · {model.name if model else 'no model file'}"
-                                     f" · {provider}")
-        self.segmenter_label.setToolTip(f"model files: {model}, {segmenter.decoder_path}" if model
-                                        else "the built-in segmenter needs no model file")
+        self.segmenter_label.setText(f"Segmenter: {segmenter.name} · {segmenter.provider}")
+        self.segmenter_label.setToolTip(segmenter.describe())

@@ -36,7 +36,6 @@ from labeling.segmenters.evaluation import box_of
 
 BOX_MARGIN = 0.1  # share of the box side added on each side (the object moved a little)
 INTERIOR_POINTS = 3
-MASK_LOGIT = 4.0  # magnitude of the logits a mask becomes when fed back as the previous proposal
 FUSE_RADIUS = 0.01  # share of the image side: how far a moving object's proposal may leave its prior
 
 
@@ -80,28 +79,6 @@ def prompts_from_mask(mask: np.ndarray, margin: float = BOX_MARGIN, points: int 
     return Prompts(positive=tuple(chosen), box=box)
 
 
-def previous_from_mask(segmenter: Segmenter, mask: np.ndarray) -> Proposal:
-    """A mask as the segmenter's previous proposal, its logits ±MASK_LOGIT in the backend's low-res frame.
-
-    The builtin segmenter resizes any logits to its working size; SAM decoders take
-    256×256 ``mask_input``: the longest side scaled to 256 and zero-padded
-    bottom/right (SAM 1), or the whole image stretched (SAM 2).
-    """
-    import cv2
-
-    contract = getattr(segmenter, "contract", None)
-    if contract is None:
-        return Proposal(mask, 1.0, np.where(mask, MASK_LOGIT, -MASK_LOGIT).astype(np.float32))
-    from labeling.segmenters.sam_contract import LOW_RES
-
-    h, w = mask.shape
-    scale = LOW_RES / max(h, w)
-    size = (LOW_RES, LOW_RES) if contract == "sam2" else (round(w * scale), round(h * scale))
-    canvas = np.zeros((LOW_RES, LOW_RES), np.float32)
-    canvas[:size[1], :size[0]] = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA)
-    return Proposal(mask, 1.0, np.where(canvas > 0.5, MASK_LOGIT, -MASK_LOGIT).astype(np.float32))
-
-
 class FlowWarp:
     """Dense optical flow (OpenCV DIS) from the target frame back to the source frame, for warping masks."""
 
@@ -136,7 +113,7 @@ def track_instance(segmenter: Segmenter, target_embedding, prior: np.ndarray) ->
     prompts = prompts_from_mask(prior)
     if not prior.any():
         return prior, prompts
-    proposal = segmenter.propose(target_embedding, prompts, previous_from_mask(segmenter, prior))
+    proposal = segmenter.propose(target_embedding, prompts, segmenter.as_previous(prior))
     radius = max(2, round(FUSE_RADIUS * max(prior.shape)))
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
     near = cv2.dilate(prior.astype(np.uint8), kernel).astype(bool)
@@ -216,7 +193,7 @@ def extend_into_unseen(segmenter: Segmenter, target_embedding, warped: np.ndarra
     if not reach.any() or not warped.any():
         return warped
     proposal = segmenter.propose(target_embedding, Prompts(box=box_of(warped | reach)),
-                                 previous_from_mask(segmenter, warped))
+                                 segmenter.as_previous(warped))
     return warped | (proposal.mask & reach)
 
 

@@ -65,13 +65,13 @@ def _point(text: str) -> tuple[float, float, bool]:
 
 def _models(args) -> int:
     from app.paths import models_dir_for
-    from labeling.segmenters.catalog import execution_provider, existing_models_dir, find_models, load_segmenter
+    from labeling.segmenters.catalog import existing_models_dir, find_models, load_segmenter
     from labeling.segmenters.sam_contract import CONTRACTS, providers
 
     folder = existing_models_dir(models_dir_for(args.models))
     print(f"models folder: {folder}")
     print(f"{'name':28} {'contract':18} runs on")
-    print(f"{'builtin':28} {'colour+depth':18} {execution_provider(load_segmenter('builtin'))}")
+    print(f"{'builtin':28} {'colour+depth':18} {load_segmenter('builtin').provider}")
     onnx_provider = "CUDA" if "CUDAExecutionProvider" in providers() else "CPU"
     specs = find_models(folder)
     for spec in specs:
@@ -91,14 +91,14 @@ def _embed(args) -> int:
     from app.progress_bar import ProgressBar
     from labeling.segmenting import embed_run
     from labeling.project import Project
-    from labeling.segmenters.catalog import execution_provider, load_segmenter
+    from labeling.segmenters.catalog import load_segmenter
 
     with Project.open(args.dir) as project:
         names = [args.run_name] if args.run_name else [r.name for r in project.runs()]
         if not names:
             raise BarnlabError(f"{project.folder}: the project has no runs to embed")
         segmenter = load_segmenter(args.model, models_dir_for(args.models) if args.model != "builtin" else None)
-        print(f"embedding with {segmenter.name} on {execution_provider(segmenter)}")
+        print(f"embedding with {segmenter.name} on {segmenter.provider}")
         for name in names:
             try:
                 computed, skipped = embed_run(project, name, segmenter, ProgressBar(f"embed {name}"))

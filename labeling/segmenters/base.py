@@ -10,6 +10,7 @@ import numpy as np
 from labeling.run import Frame
 
 Point = tuple[float, float]
+MASK_LOGIT = 4.0  # magnitude of the logits a mask becomes when fed back as the previous proposal
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,25 @@ class Proposal:
 
 
 class Segmenter(Protocol):
+    """What the editor, propagation, the cache and the CLI ask of a segmenter; a class may subclass it for the
+    defaults: runs on the CPU, its embeddings named by ``name``, a mask fed back as full-size logits."""
+
     name: str
+    provider: str = "CPU"  # where it runs: "CPU" or "CUDA"
+
+    @property
+    def cache_key(self) -> str:
+        """Names the embeddings ``embed`` computes (their cache folder): it changes whenever they would."""
+        return self.name
+
+    def describe(self) -> str:
+        """What it is, in one line (the status bar's tooltip, the Segmenter menu)."""
+        return f"segmenter {self.name}"
+
+    def as_previous(self, mask: np.ndarray) -> Proposal:
+        """``mask`` (the user's, or one warped from another frame) as the previous proposal to refine: its logits
+        ±MASK_LOGIT in the frame ``propose`` takes them in (the full-size frame, by default)."""
+        return Proposal(mask, 1.0, np.where(mask, MASK_LOGIT, -MASK_LOGIT).astype(np.float32))
 
     def embed(self, frame: Frame) -> Embedding: ...
 

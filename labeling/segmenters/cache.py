@@ -20,7 +20,7 @@ class EmbeddingCache:
     """``get`` returns a frame's embedding from memory, else from disk, else computes and stores it.
 
     Files live at ``cache_dir/embeddings/<model>/<run>/<frame>.npz`` (``<model>`` is the
-    segmenter's ``cache_key`` where it has one, so a changed model gets fresh files) and are written
+    segmenter's ``cache_key``, so a changed model gets fresh files) and are written
     atomically (temporary file, then rename), so a cancelled or crashed process
     never leaves a half-written embedding. One lock guards memory and disk, so a
     background worker may fill the cache while another thread reads it, and a frame asked for by
@@ -34,7 +34,7 @@ class EmbeddingCache:
     def __init__(self, cache_dir: Path, segmenter: Segmenter, memory_items: int = 8,
                  on_write_error: Callable[[str], None] | None = None):
         self.on_write_error = on_write_error
-        self.folder = Path(cache_dir) / "embeddings" / _safe(getattr(segmenter, "cache_key", segmenter.name))
+        self.folder = Path(cache_dir) / "embeddings" / _safe(segmenter.cache_key)
         self.segmenter = segmenter
         self.memory_items = memory_items
         self._memory: OrderedDict[tuple[str, int], Embedding] = OrderedDict()

@@ -95,9 +95,3 @@ def load_segmenter(name: str = BUILTIN, models_dir: str | Path | None = None) ->
     where = f"in {folder}" if folder else f"(no models folder: choose one or set {ENV_VAR})"
     raise BarnlabError(f"no segmenter named {name!r} {where}; available: {', '.join([BUILTIN, *found])}",
                        setting=None if folder else "models folder")
-
-
-def execution_provider(segmenter: Segmenter) -> str:
-    """Where a segmenter runs: "CUDA" or "CPU" for ONNX models, "builtin CPU" for the built-in one."""
-    provider = getattr(segmenter, "provider", None)
-    return provider if provider else f"{segmenter.name} CPU"

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 
 from labeling.run import Frame
-from labeling.segmenters.base import Embedding, Prompts, Proposal
+from labeling.segmenters.base import MASK_LOGIT, Embedding, Prompts, Proposal
 from labeling.segmenters.model_hash import file_sha256
 from labeling.segmenters.sam_contract import (LOW_RES, ONNX_TYPES, SAM2_FEATURES, detect_contract, offered_masks,
                                                open_session, pads_points_inside, providers)
-from labeling.segmenters.sam_transforms import encoder_input, full_size_logits, prompt_arrays
+from labeling.segmenters.sam_transforms import encoder_input, full_size_logits, low_res_mask, prompt_arrays
 
 PREPROCESSING = "meta-resize-1"  # bump when ``sam_transforms.encoder_input`` changes what the encoder sees
 # Embeddings are kept (in memory and in the cache) as float16, half the disk: for each array of each
@@ -20,7 +20,8 @@ STORED_DTYPE = np.float16
 
 
 class OnnxSamSegmenter:
-    """A SAM-family encoder/decoder pair. ``provider`` says where it runs ("CUDA" or "CPU").
+    """A SAM-family encoder/decoder pair (a :class:`~labeling.segmenters.base.Segmenter`). ``provider`` says where
+    it runs ("CUDA" or "CPU").
 
     ``cache_key`` names the embeddings this pair computes: the encoder's content hash, the contract
     and the preprocessing, so no other model's (or another preprocessing's) embeddings are served.
@@ -37,6 +38,14 @@ class OnnxSamSegmenter:
         self.cache_key = f"{name}-{self.contract}-{PREPROCESSING}-{file_sha256(self.encoder_path)[:16]}"
         used = self._encoder.get_providers()
         self.provider = "CUDA" if used and used[0] == "CUDAExecutionProvider" else "CPU"
+
+    def describe(self) -> str:
+        return f"SAM model {self.name} ({self.contract}): {self.encoder_path}, {self.decoder_path.name}"
+
+    def as_previous(self, mask: np.ndarray) -> Proposal:
+        """``mask`` as SAM's ``mask_input`` logits (256×256, in the decoder's low-res frame)."""
+        logits = np.where(low_res_mask(mask, self.contract) > 0.5, MASK_LOGIT, -MASK_LOGIT).astype(np.float32)
+        return Proposal(mask, 1.0, logits)
 
     # ----- embed ---------------------------------------------------------
 

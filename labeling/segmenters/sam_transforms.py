@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from labeling.segmenters.base import Prompts
-from labeling.segmenters.sam_contract import IMAGENET_MEAN, IMAGENET_STD, SAM1_MEAN, SAM1_STD, SIDE
+from labeling.segmenters.sam_contract import IMAGENET_MEAN, IMAGENET_STD, LOW_RES, SAM1_MEAN, SAM1_STD, SIDE
 
 PAD_POINT = ((0.0, 0.0), -1.0)  # SAM's "not a point": where there is no box, it stands in for one
 
@@ -82,6 +82,19 @@ def full_size_logits(low_res: np.ndarray, image_size: tuple[int, int], contract:
         return _bilinear(low_res, h, w)
     nh, nw = resized_size(h, w)
     return _bilinear(_bilinear(low_res, SIDE, SIDE)[:nh, :nw], h, w)
+
+
+def low_res_mask(mask: np.ndarray, contract: str) -> np.ndarray:
+    """An H×W bool mask in the decoder's 256×256 ``mask_input`` frame, as a share covered per cell: the longest
+    side scaled to 256 and zero-padded bottom/right (SAM 1), or the whole image stretched (SAM 2)."""
+    import cv2
+
+    h, w = mask.shape
+    scale = LOW_RES / max(h, w)
+    size = (LOW_RES, LOW_RES) if contract == "sam2" else (round(w * scale), round(h * scale))
+    canvas = np.zeros((LOW_RES, LOW_RES), np.float32)
+    canvas[:size[1], :size[0]] = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA)
+    return canvas
 
 
 def _bilinear(values: np.ndarray, h: int, w: int) -> np.ndarray:

@@ -10,7 +10,7 @@ from PySide6.QtCore import Qt
 
 from labeling.project import Project
 from labeling.run import Frame
-from labeling.segmenters.base import Embedding, Prompts, Proposal
+from labeling.segmenters.base import Embedding, Prompts, Proposal, Segmenter
 from tests.support.app_gui import isolated_settings  # noqa: F401 (autouse fixture)
 from tests.support.app_gui import click, double_loader, drag, key, make_window, settle
 from tests.support.demo_subset import demo_subset_template, fresh_copy
@@ -20,7 +20,7 @@ UNDO = Qt.KeyboardModifier.ControlModifier
 REDO = Qt.KeyboardModifier.ControlModifier | Qt.KeyboardModifier.ShiftModifier
 
 
-class ChoiceSegmenterDouble:
+class ChoiceSegmenterDouble(Segmenter):
     """Offers 3 masks for any prompts: a disc of radius 10, 20 or 30 (by ``choice``) around the last positive
     click, or the box's centre. Records the ``previous`` of every call."""
 

@@ -222,8 +222,16 @@ def test_segmenter_menu_switches_to_an_onnx_model(qtbot, labeled, tmp_path):
     [tiny] = [a for a in menu.actions() if "tiny" in a.text()]
     tiny.trigger()
     qtbot.waitUntil(lambda: window.editor.segmenter.name == "tiny", timeout=20000)
-    text = window.status.segmenter_label.text()
-    assert "tiny.encoder.onnx" in text and text.endswith("CPU")
+    provider = window.editor.segmenter.provider
+    assert window.status.segmenter_label.text() == f"Segmenter: tiny · {provider}"
+    assert window.status.segmenter_label.toolTip().startswith("SAM model tiny (sam2): ")
+    assert window.status.segmenter_label.toolTip().endswith("tiny.encoder.onnx, tiny.decoder.onnx")
+    menu.aboutToShow.emit()
+    [tiny] = [a for a in menu.actions() if "tiny" in a.text()]
+    assert tiny.isChecked() and tiny.text() == f"SAM model tiny · {provider}"
+    assert tiny.toolTip() == window.status.segmenter_label.toolTip()
+    [builtin] = [a for a in menu.actions() if a.text().startswith("Built-in")]
+    assert not builtin.isChecked() and builtin.text() == "Built-in (colour + depth GrabCut, no model file)"
     window.editor.add_point(160, 120, True)
     qtbot.waitUntil(lambda: window.editor.proposal is not None, timeout=20000)
     assert window.editor.proposal.mask[120, 160]  # the double's disk around the click

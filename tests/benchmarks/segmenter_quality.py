@@ -34,7 +34,7 @@ from labeling.errors import BarnlabError  # noqa: E402
 from labeling.run import Frame, read_color, read_depth  # noqa: E402
 from labeling.segmenters.base import Prompts  # noqa: E402
 from labeling.segmenters.builtin import BuiltinParams, BuiltinSegmenter  # noqa: E402
-from labeling.segmenters.catalog import execution_provider, load_segmenter  # noqa: E402
+from labeling.segmenters.catalog import load_segmenter  # noqa: E402
 from labeling.segmenters.evaluation import box_of, click_ious, clicks_needed, iou  # noqa: E402
 
 MIN_FRACTION = 0.005  # objects smaller than this share of the frame are not scored
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         frame, people = fr3_objects(args.fr3)
         measure(segmenter, frame, people, True, rows, "fr3")
 
-    print(f"segmenter {segmenter.name} on {execution_provider(segmenter)}")
+    print(f"segmenter {segmenter.name} on {segmenter.provider}")
     print(f"{'measure':46} {'n':>4} {'value':>12}")
     for key, label in (("demo cow", "demo cows"), ("demo silage", "demo silage"), ("fr3", "fr3 persons (real)")):
         if f"{key} iou" in rows:

@@ -142,7 +142,7 @@ def test_models_lists_builtin_and_onnx_pairs(tmp_path, capsys, monkeypatch):
     assert main(["models"]) == 0
     out = capsys.readouterr().out
     assert f"models folder: {tmp_path}" in out
-    assert "builtin" in out and "builtin CPU" in out
+    assert next(l for l in out.splitlines() if l.startswith("builtin")).split() == ["builtin", "colour+depth", "CPU"]
     line = next(l for l in out.splitlines() if l.startswith("tiny-sam2"))
     assert "sam2" in line and ("CPU" in line or "CUDA" in line)
     assert "half.encoder.onnx is missing" in out

@@ -3,11 +3,11 @@ import threading
 import numpy as np
 
 from labeling.run import Frame
-from labeling.segmenters.base import Embedding
+from labeling.segmenters.base import Embedding, Segmenter
 from labeling.segmenters.cache import EmbeddingCache
 
 
-class CountingSegmenter:
+class CountingSegmenter(Segmenter):
     """Test double: an 'embedding' that is the frame's mean colour, counting how often it is computed."""
 
     name = "counting/double"

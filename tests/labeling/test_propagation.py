@@ -13,7 +13,7 @@ from tests.support.demo_subset import demo_subset_project, relative
 from labeling.demo.demo_run import exact_masks
 from labeling.demo.scene import LABEL_STRIDE
 from labeling.errors import BarnlabError
-from labeling.propagation import (WarpConfig, previous_from_mask, prompts_from_mask, propagate, unseen_in_source,
+from labeling.propagation import (WarpConfig, prompts_from_mask, propagate, unseen_in_source,
                                   warp_static_mask)
 from labeling.run import Intrinsics
 from reconstruction.odometry import relative_pose
@@ -152,18 +152,6 @@ def test_prompts_from_mask_box_and_interior_points():
     assert 2 <= len(prompts.positive) <= 3
     assert all(mask[int(y), int(x)] for x, y in prompts.positive)
     assert len({(round(x), round(y)) for x, y in prompts.positive}) == len(prompts.positive)
-
-
-def test_previous_from_mask_follows_sam_low_res_frames():
-    mask = np.zeros((60, 120), bool)
-    mask[:, :60] = True
-    builtin = previous_from_mask(SimpleNamespace(name="builtin"), mask)
-    assert builtin.low_res_logits.shape == (60, 120) and (builtin.low_res_logits > 0).sum() == mask.sum()
-    sam1 = previous_from_mask(SimpleNamespace(contract="sam1"), mask).low_res_logits
-    assert sam1.shape == (256, 256)
-    assert (sam1[:128, :128] > 0).all() and (sam1[:, 128:] < 0).all() and (sam1[128:] < 0).all()
-    sam2 = previous_from_mask(SimpleNamespace(contract="sam2"), mask).low_res_logits
-    assert (sam2[:, :128] > 0).all() and (sam2[:, 128:] < 0).all()
 
 
 def test_propagate_rejects_same_frame_and_empty_source(demo):

@@ -60,8 +60,21 @@ def test_contracts_are_detected_and_listed(models, tmp_path):
     finally:
         (models / "lonely.encoder.onnx").unlink()
     segmenter = _segmenter(models, "sam2")
-    assert segmenter.provider in ("CPU", "CUDA") and catalog.execution_provider(segmenter) == segmenter.provider
-    assert catalog.execution_provider(catalog.load_segmenter("builtin")) == "builtin CPU"
+    assert segmenter.provider in ("CPU", "CUDA") and catalog.load_segmenter("builtin").provider == "CPU"
+    assert segmenter.describe() == (f"SAM model double-sam2 (sam2): {models / 'double-sam2.encoder.onnx'}, "
+                                    f"double-sam2.decoder.onnx")
+
+
+def test_a_mask_fed_back_follows_each_backends_low_res_frame(models):
+    mask = np.zeros((60, 120), bool)
+    mask[:, :60] = True
+    builtin = catalog.load_segmenter("builtin").as_previous(mask)
+    assert builtin.low_res_logits.shape == (60, 120) and (builtin.low_res_logits > 0).sum() == mask.sum()
+    sam1 = _segmenter(models, "sam1").as_previous(mask).low_res_logits  # the long side scaled to 256, padded
+    assert sam1.shape == (256, 256)
+    assert (sam1[:128, :128] > 0).all() and (sam1[:, 128:] < 0).all() and (sam1[128:] < 0).all()
+    sam2 = _segmenter(models, "sam2").as_previous(mask).low_res_logits  # the whole image stretched
+    assert (sam2[:, :128] > 0).all() and (sam2[:, 128:] < 0).all()
 
 
 def test_unknown_contract_lists_the_inputs_found(tmp_path):

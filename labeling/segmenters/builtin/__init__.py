@@ -32,10 +32,10 @@ import numpy as np
 
 from labeling.depth_steps import nearest_fill
 from labeling.run import Frame
-from labeling.segmenters.base import Embedding, Prompts, Proposal
+from labeling.segmenters.base import Embedding, Prompts, Proposal, Segmenter
 from labeling.segmenters.builtin.embed import filled_depth, find_rails, unclicked
 from labeling.segmenters.builtin.grabcut import agreement, feature_image, grabcut_trimap, keep_prompted
-from labeling.segmenters.builtin.params import BuiltinParams, GMM_SIZE, cache_key
+from labeling.segmenters.builtin.params import BuiltinParams, GMM_SIZE, embed_key
 from labeling.segmenters.builtin.refine import edited_mask
 from labeling.segmenters.builtin.seeds import clip_box, roi, seed_region
 from labeling.segmenters.builtin.snap import to_proposal
@@ -43,14 +43,21 @@ from labeling.segmenters.builtin.snap import to_proposal
 __all__ = ["BuiltinParams", "BuiltinSegmenter"]
 
 
-class BuiltinSegmenter:
-    """Colour- and depth-aware GrabCut, tuned by ``params``."""
+class BuiltinSegmenter(Segmenter):
+    """Colour- and depth-aware GrabCut, tuned by ``params``; on the CPU, a mask fed back as full-size logits."""
 
     name = "builtin"
 
     def __init__(self, params: BuiltinParams = BuiltinParams()):
         self.params = params
-        self.cache_key = cache_key(params)  # changes with what ``embed`` stores
+        self._embed_key = embed_key(params)
+
+    @property
+    def cache_key(self) -> str:
+        return self._embed_key  # changes with what ``embed`` stores
+
+    def describe(self) -> str:
+        return "the built-in colour + depth GrabCut, no model file"
 
     def embed(self, frame: Frame) -> Embedding:
         import cv2

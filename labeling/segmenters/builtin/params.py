@@ -95,7 +95,7 @@ EMBED_FIELDS = ("work_side", "far", "rail_reach", "rail_step", "rail_length", "p
 """The parameters ``embed`` uses: the embedding cache key is derived from them."""
 
 
-def cache_key(params: BuiltinParams) -> str:
+def embed_key(params: BuiltinParams) -> str:
     """The embedding cache key: ``builtin-`` and a hash of the parameters that change what ``embed`` stores."""
     used = {name: getattr(params, name) for name in EMBED_FIELDS}
     return "builtin-" + hashlib.sha256(json.dumps(used, sort_keys=True).encode()).hexdigest()[:12]

@@ -7,10 +7,10 @@ import time
 import numpy as np
 
 from labeling.run import Frame
-from labeling.segmenters.base import Embedding, Prompts, Proposal
+from labeling.segmenters.base import Embedding, Prompts, Proposal, Segmenter
 
 
-class DiscSegmenterDouble:
+class DiscSegmenterDouble(Segmenter):
     """Proposes the union of discs of ``radius`` around the positive clicks minus discs around negative ones.
 
     ``embed`` sleeps ``embed_seconds`` (to imitate a heavy encoder); ``propose`` counts its calls and
