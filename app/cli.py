@@ -20,7 +20,7 @@ SETTING_OPTIONS = {"run name": "--name", "stride": "--stride", "frames": "--fram
                    "start and duration": "--start/--duration", "start": "--start", "duration": "--duration",
                    "intrinsics": "--intrinsics", "depth scale": "--depth-scale", "frame rate": "--fps",
                    "path mode": "--paths", "root folder": "--root", "models folder": "--models",
-                   "model file": "--model-file", "folds": "--folds"}
+                   "model file": "--model-file", "folds": "--folds", "mask choice": "--choice"}
 
 # Modules in app/commands, each with ``register(subparsers)``; listed in help order.
 COMMAND_MODULES = (

@@ -43,7 +43,8 @@ def label_frame(project: Project, run: str, frame_index: int, class_name: str, p
     proposal = segmenter.propose(embedding, prompts)
     if prompts.choice >= proposal.choices:
         raise BarnlabError(f"the {segmenter.name} segmenter offers {proposal.choices} mask(s) for these prompts on "
-                           f"frame {frame_index}, so there is no choice {prompts.choice + 1}; nothing was saved")
+                           f"frame {frame_index}, so there is no choice {prompts.choice + 1}; nothing was saved",
+                           setting="mask choice")
     if not proposal.mask.any():
         raise BarnlabError(f"the {segmenter.name} segmenter found nothing for these prompts on frame {frame_index}")
     if write_mask is not None:

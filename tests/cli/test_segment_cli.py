@@ -69,7 +69,7 @@ def test_label_keeps_the_chosen_mask(fr3_project, capsys):
         assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
                      "--box", box, "--choice", str(choice)]) == 1
         assert (f"segmenter offers 2 mask(s) for these prompts on frame 0, so there is no choice {choice}; "
-                "nothing was saved") in capsys.readouterr().err
+                "nothing was saved (--choice)\n") in capsys.readouterr().err
     assert main(["label", str(fr3_project), "--run", "fr3", "--frame", "0", "--class", "person",
                  "--box", box, "--choice", "0"]) != 0
     assert "--choice counts from 1" in capsys.readouterr().err
