@@ -14,11 +14,15 @@ import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from labeling.atomic import atomic_file
 from labeling.errors import BarnlabError
 from labeling.progress import Progress, silent
 from labeling.project import Project
+
+if TYPE_CHECKING:
+    from reconstruction.results import Reconstruction
 
 KINDS = ("reconstruct", "volume", "embed", "prelabel")
 
@@ -70,10 +74,7 @@ def _reconstruct_current(project, run: str, options: dict) -> bool:
 def _reconstruct(project, run: str, options: dict, progress: Progress) -> str:
     from reconstruction.pipeline import reconstruct
 
-    config, mask_source, classes, missing, model_file, frames = _tracker_options(options)
-    done = reconstruct(project, run, config, mask_source, classes, missing, model_file, frames, None, progress)
-    counts = ", ".join(f"{n} {s}" for s, n in done.result.status_counts().items())
-    return f"{len(done.result.frames)} frames ({counts}), {done.result.stage_ms()['total']:.0f} ms/frame"
+    return reconstruct(project, run, *_tracker_options(options), None, progress).describe()
 
 
 def _volume_options(options: dict) -> dict:
@@ -81,8 +82,8 @@ def _volume_options(options: dict) -> dict:
     return {"missing": "nearest", **options}
 
 
-def volume_file(project, run: str, options: dict, reconstruction) -> Path:
-    """Where the volume of ``reconstruction`` (a stored result) for these options is kept."""
+def volume_file(project, run: str, options: dict, reconstruction: Reconstruction) -> Path:
+    """Where the volume of ``reconstruction`` for these options is kept."""
     text = json.dumps({"classes": list(options.get("volume_classes", ("silage",))),
                        "voxel": options.get("volume_voxel")}, sort_keys=True)
     key = hashlib.sha1(text.encode()).hexdigest()[:8]
@@ -96,16 +97,15 @@ def _volume_current(project, run: str, options: dict) -> bool:
 
 
 def _volume(project, run: str, options: dict, progress: Progress) -> str:
-    from reconstruction.results import load_result
+    from reconstruction.pipeline import reconstruct
     from reconstruction.silage import measure_silage
 
     options = _volume_options(options)
     found = _reconstruction(project, run, options)
     if found is None:
-        _reconstruct(project, run, options, progress)
-        found = _reconstruction(project, run, options)
+        found = reconstruct(project, run, *_tracker_options(options), None, progress)
     classes = list(options.get("volume_classes", ("silage",)))
-    volume = measure_silage(project, run, load_result(found.folder), classes, options.get("volume_voxel"))
+    volume = measure_silage(project, run, found, classes, options.get("volume_voxel"))
     summary = {"run": run, "reconstruction": str(found.folder), "classes": classes, **volume.summary()}
     with atomic_file(volume_file(project, run, options, found)) as temporary:
         temporary.write_text(json.dumps(summary, indent=1))
