@@ -39,3 +39,6 @@ def fr3_walking() -> Path:
 def artifacts() -> Path:
     ARTIFACTS.mkdir(exist_ok=True)
     return ARTIFACTS
+
+
+from tests.support.postgres_server import postgres_server, postgres_url  # noqa: E402,F401 (fixtures)
