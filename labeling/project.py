@@ -1,12 +1,14 @@
-"""The project store: one SQLite file (WAL mode) plus a cache folder.
+"""The project store: runs, frames, classes and annotations, in a folder's SQLite file or on PostgreSQL.
 
 Every user edit is one transaction, so a crash loses nothing that was reported
 as saved. Several processes may open one project at once: SQLite's WAL mode
-gives them safe shared access (readers never block, writers wait their turn).
-Frames are referenced by path; paths inside the project folder are stored
-relative to it so a project folder can be moved. Finding, creating and
-migrating the database is :mod:`labeling.project_schema`; every statement goes
-through :mod:`labeling.project_database`, which turns sqlite failures into
+gives them safe shared access (readers never block, writers wait their turn);
+on PostgreSQL writers take turns the same way. Frames are referenced by path;
+paths inside the project folder (a shared project: its frames root) are stored
+relative to it so a project can be moved. Opening, paths and the cache are
+:mod:`labeling.project_access`; the schema and its migrations
+:mod:`labeling.project_schema`; every statement goes through a backend
+(:mod:`labeling.project_backend`), which turns the database's failures into
 clear errors.
 """
 
@@ -14,22 +16,19 @@ from __future__ import annotations
 
 import json
 import time
-from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
 
-from labeling import masks
 from labeling.errors import BarnlabError, InputError, RunExists
 from labeling.mask_check import frame_mask
-from labeling.project_database import Database, ReadOnlyProject
+from labeling.project_access import ProjectAccess
+from labeling.project_backend import Backend
 from labeling.project_records import Annotation, ClassInfo, RunInfo, annotation_from_row
-from labeling.project_schema import DB_NAME, create_database, open_database
+from labeling.project_schema import DB_NAME  # noqa: F401 (the project file's name: part of the store's API)
 from labeling.project_splits import SplitStore
 from labeling.run import FrameRef, Intrinsics, Run
-from labeling.staging import sweep_project
 
-CACHE_NAME = "cache"
 SOURCES = ("prompt", "manual", "propagated", "model", "groundtruth", "imported")
 HUMAN_SOURCES = ("prompt", "manual")  # made by a person in the editor: automatic runs never replace them
 FRAME_STATUSES = ("todo", "in_progress", "done", "skipped")
@@ -40,86 +39,14 @@ MOTIONS = ("moving", "static")
 STATIC_DEFAULT_CLASSES = ("silage",)
 
 
-class Project(SplitStore):
-    """A barnlab project folder. Use :meth:`create` or :meth:`open`."""
-
-    def __init__(self, folder: Path, database: Database):
-        self.folder = folder
-        self._db = database
-
-    # ----- opening -------------------------------------------------------
+class Project(ProjectAccess, SplitStore):
+    """A barnlab project: a folder, or a shared one on PostgreSQL. Use :meth:`create` or :meth:`open`."""
 
     @classmethod
-    def create(cls, folder: str | Path) -> "Project":
-        """Create a new project in ``folder`` (which may exist but must not hold a project)."""
-        folder = Path(folder).expanduser().resolve()
-        if (folder / DB_NAME).exists():
-            raise InputError(folder / DB_NAME, "already exists; a new project never replaces a project database")
-        if folder.exists() and not folder.is_dir():
-            raise InputError(folder, "is a file, not a folder")
-        create_database(folder, _add_default_classes)
-        return cls.open(folder)
-
-    @classmethod
-    def open(cls, folder: str | Path, write: bool = True) -> "Project":
-        """Open an existing project, migrating its schema if it is older than this version.
-
-        A project that cannot be written is refused (:class:`ReadOnlyProject`), or,
-        with ``write=False`` (commands that only read), opened read-only.
-        """
-        folder = Path(folder).expanduser().resolve()
-        project = cls(folder, open_database(folder, write))
-        if not project.readonly:
-            sweep_project(folder)
-            project.cache_dir.mkdir(exist_ok=True)
-        return project
-
-    @property
-    def readonly(self) -> bool:
-        """Whether the project was opened read-only: every change raises :class:`ReadOnlyProject`."""
-        return self._db.readonly
-
-    def require_writable(self, why: str) -> None:
-        """Raise :class:`ReadOnlyProject`, saying ``why`` the work needs to write, on a read-only project."""
-        if self.readonly:
-            raise ReadOnlyProject(self._db.path, f"{why}, so nothing was done")
-
-    def close(self) -> None:
-        self._db.close()
-
-    def __enter__(self) -> "Project":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    @property
-    def cache_dir(self) -> Path:
-        return self.folder / CACHE_NAME
-
-    def _transaction(self):
-        """A ``with`` block that is one transaction (see :meth:`Database.transaction`)."""
-        return self._db.transaction()
-
-    def integrity_check(self) -> str:
-        return self._db.execute("PRAGMA integrity_check").fetchone()[0]
-
-    # ----- paths ---------------------------------------------------------
-
-    def _store_path(self, path: Path | None) -> str | None:
-        if path is None:
-            return None
-        path = Path(path).resolve()
-        try:
-            return path.relative_to(self.folder).as_posix()
-        except ValueError:
-            return str(path)
-
-    def _load_path(self, stored: str | None) -> Path | None:
-        if stored is None:
-            return None
-        path = Path(stored)
-        return path if path.is_absolute() else self.folder / path
+    def _fill_new(cls, db: Backend) -> None:
+        db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
+        db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?",
+                       [(name,) for name in STATIC_DEFAULT_CLASSES])
 
     # ----- runs ----------------------------------------------------------
 
@@ -130,14 +57,13 @@ class Project(SplitStore):
         k = run.intrinsics
         with self._transaction() as db:
             if db.execute("SELECT 1 FROM runs WHERE name = ?", (run.name,)).fetchone():
-                raise RunExists(run.name, self.folder)
-            cursor = db.execute(
+                raise RunExists(run.name, self.label)
+            run_id = db.insert(
                 "INSERT INTO runs (name, source, source_format, width, height, fx, fy, cx, cy, distortion,"
                 " depth_scale, groundtruth, meta, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (run.name, run.source, run.source_format, k.width, k.height, k.fx, k.fy, k.cx, k.cy,
                  json.dumps(list(k.distortion)), run.depth_scale, self._store_path(run.groundtruth),
                  json.dumps(run.meta), time.time()))
-            run_id = cursor.lastrowid
             db.executemany(
                 "INSERT INTO frames (run_id, idx, timestamp, color_path, depth_path, depth_timestamp, labeling)"
                 " VALUES (?, ?, ?, ?, ?, ?, ?)",
@@ -159,7 +85,7 @@ class Project(SplitStore):
 
     def _no_run(self, name: str) -> BarnlabError:
         names = ", ".join(r.name for r in self.runs()) or "none"
-        return BarnlabError(f"{self.folder}: no run named {name!r} (runs: {names})")
+        return BarnlabError(f"{self.label}: no run named {name!r} (runs: {names})")
 
     def _run_id(self, name: str) -> int:
         row = self._db.execute("SELECT id FROM runs WHERE name = ?", (name,)).fetchone()
@@ -215,7 +141,7 @@ class Project(SplitStore):
             if info.name == name:
                 return info
         known = ", ".join(c.name for c in self.classes())
-        raise BarnlabError(f"{self.folder}: no class named {name!r} (classes: {known})")
+        raise BarnlabError(f"{self.label}: no class named {name!r} (classes: {known})")
 
     def add_class(self, name: str, color: str, priority: int, motion: str = "moving") -> ClassInfo:
         _check_motion(motion)
@@ -371,7 +297,7 @@ class Project(SplitStore):
         areas: dict[tuple[str, int], dict[str, int]] = {}
         for run, index, class_name, area in self._db.execute(
                 "SELECT r.name, f.idx, c.name, SUM(a.area) FROM annotations a JOIN frames f ON f.id = a.frame_id"
-                " JOIN runs r ON r.id = f.run_id JOIN classes c ON c.id = a.class_id GROUP BY a.frame_id, a.class_id"):
+                " JOIN runs r ON r.id = f.run_id JOIN classes c ON c.id = a.class_id GROUP BY r.id, f.id, c.id"):
             areas.setdefault((run, index), {})[class_name] = area
         return areas
 
@@ -383,17 +309,12 @@ class Project(SplitStore):
         return [r[0] for r in rows]
 
 
-def _add_default_classes(db: Database) -> None:
-    db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
-    db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?", [(name,) for name in STATIC_DEFAULT_CLASSES])
-
-
 def _check_motion(motion: str) -> None:
     if motion not in MOTIONS:
         raise BarnlabError(f"unknown class motion {motion!r}; use one of {', '.join(MOTIONS)}")
 
 
-def _insert_annotations(db: Database, rows: list[tuple]) -> list[int]:
+def _insert_annotations(db: Backend, rows: list[tuple]) -> list[int]:
     """Insert rows from :meth:`Project._annotation_rows` inside an open transaction; returns the new ids."""
-    return [db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
-                       " VALUES (?, ?, ?, ?, ?, ?, ?, ?)", row).lastrowid for row in rows]
+    return [db.insert("INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
+                      " VALUES (?, ?, ?, ?, ?, ?, ?, ?)", row) for row in rows]

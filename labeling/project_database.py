@@ -16,6 +16,7 @@ from typing import Iterator
 
 from labeling.atomic import free_space
 from labeling.errors import InputError
+from labeling.project_dialect import statements
 
 # sqlite's primary result codes (https://www.sqlite.org/rescode.html) that a user's situation causes.
 SQLITE_BUSY, SQLITE_READONLY, SQLITE_IOERR, SQLITE_CORRUPT = 5, 8, 10, 11
@@ -78,9 +79,12 @@ def sqlite_errors(path: Path) -> Iterator[None]:
 class Database:
     """A sqlite connection whose statements and transactions report failures through :func:`translate`."""
 
+    Error = sqlite3.Error  # what a failed statement that :func:`translate` does not know raises
+
     def __init__(self, connection: sqlite3.Connection, path: Path, readonly: bool = False):
         self.connection = connection
         self.path = path
+        self.label = str(path)
         self.readonly = readonly
 
     def execute(self, sql: str, args=()) -> "Cursor":
@@ -105,6 +109,25 @@ class Database:
                 if self.connection.in_transaction:  # sqlite rolls back by itself after some errors (a full disk)
                     self.connection.execute("ROLLBACK")
                 raise
+
+    def insert(self, sql: str, args=()) -> int:
+        """Run one INSERT and return the new row's id."""
+        return self.execute(sql, args).lastrowid
+
+    def table_names(self) -> set[str]:
+        return {row[0] for row in self.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+
+    def schema_version(self) -> int:
+        return self.execute("PRAGMA user_version").fetchone()[0]
+
+    def apply_migration(self, script: str, version: int) -> None:
+        """Run one migration script inside the open transaction and record ``version``."""
+        for statement in statements(script):
+            self.execute(statement)
+        self.execute(f"PRAGMA user_version = {int(version)}")
+
+    def integrity_check(self) -> str:
+        return self.execute("PRAGMA integrity_check").fetchone()[0]
 
     def close(self) -> None:
         self.connection.close()

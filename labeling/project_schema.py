@@ -1,9 +1,12 @@
 """The project database's schema, and finding, creating and opening it.
 
-The schema has a version number (``PRAGMA user_version``); each entry of
-:data:`MIGRATIONS` upgrades it by one, in one transaction, when a project is opened.
-Only :func:`create_database` makes a database; opening requires an existing
-barnlab database and opens it read-only where the project cannot be written.
+The schema has a version number (``PRAGMA user_version``; a ``schema_version``
+table on PostgreSQL); each entry of :data:`MIGRATIONS` upgrades it by one, in one
+transaction, when a project is opened. Both backends run the same list: the
+statements are SQLite's, rewritten for PostgreSQL by :mod:`labeling.project_dialect`.
+Only :func:`create_database` (a folder) and :func:`create_server_database` (a
+shared project) make a database; opening requires an existing barnlab database
+and opens a local one read-only where the project cannot be written.
 """
 
 from __future__ import annotations
@@ -14,7 +17,10 @@ from pathlib import Path
 from typing import Callable
 
 from labeling.errors import InputError
+from labeling.project_backend import Backend
 from labeling.project_database import Database, ReadOnlyProject, sqlite_errors
+from labeling.project_location import server_label
+from labeling.project_postgres import ServerDatabase
 from labeling.staging import staging_name
 
 DB_NAME = "barnlab.sqlite"
@@ -135,19 +141,24 @@ def check_database_file(folder: Path) -> Path:
     return path
 
 
-def check_schema(db: Database) -> int:
+def check_schema(db: Backend) -> int:
     """The schema version of a barnlab database; InputError where it is none or a newer one."""
-    version = db.execute("PRAGMA user_version").fetchone()[0]
-    tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    version = db.schema_version()
+    tables = db.table_names()
     if version > SCHEMA_VERSION:
         raise InputError(db.path, f"was written by a newer barnlab (schema {version}, "
                                   f"this one knows {SCHEMA_VERSION})")
+    shared = isinstance(db.path, str)
     if version == 0 or not tables & set(TABLES):
         kind = f"tables: {', '.join(sorted(tables))}" if tables else "no tables"
+        if shared:
+            raise InputError(db.path, f"holds no barnlab project ({kind}); `barnlab new URL` makes one in an "
+                                      "empty database, `barnlab share PROJECT URL` copies a local one there")
         raise InputError(db.path, f"is an SQLite database but not a barnlab project ({kind})")
     missing = [name for name in TABLES if name not in tables]
     if missing:
-        raise InputError(db.path, f"lacks the tables {', '.join(missing)}; run `barnlab check {db.path.parent}`")
+        hint = "" if shared else f"; run `barnlab check {db.path.parent}`"
+        raise InputError(db.path, f"lacks the tables {', '.join(missing)}{hint}")
     return version
 
 
@@ -221,18 +232,55 @@ def create_database(folder: Path, fill: Callable[[Database], None]) -> None:
             leftover.unlink(missing_ok=True)
 
 
-def migrate(db: Database, version: int) -> None:
-    """Apply the migrations from ``version`` on, each in its own transaction."""
+def migrate(db: Backend, version: int) -> None:
+    """Apply the migrations from ``version`` on, each in its own transaction.
+
+    Each transaction reads the version again, so of two clients opening an old
+    shared project at once, one migrates and the other finds it done.
+    """
     for target in range(version, SCHEMA_VERSION):
         try:
             with db.transaction():
-                for statement in MIGRATIONS[target].split(";"):
-                    if statement.strip():
-                        db.execute(statement)
-                db.execute(f"PRAGMA user_version = {target + 1}")
-        except sqlite3.Error as exc:
-            raise InputError(db.path, f"cannot migrate schema {target} to {target + 1} ({exc}); "
-                                      "the file is unchanged") from None
+                if db.schema_version() == target:
+                    db.apply_migration(MIGRATIONS[target], target + 1)
+        except db.Error as exc:
+            what = "database" if isinstance(db.path, str) else "file"
+            raise InputError(db.path, f"cannot migrate schema {target} to {target + 1} ({_one_line(exc)}); "
+                                      f"the {what} is unchanged") from None
+
+
+def open_server_database(url: str) -> ServerDatabase:
+    """Connect to the shared project at ``url`` and migrate it to this version."""
+    db = ServerDatabase(url, server_label(url))
+    try:
+        migrate(db, check_schema(db))
+    except BaseException:
+        db.close()
+        raise
+    return db
+
+
+def create_server_database(url: str, fill: Callable[[Backend], None]) -> None:
+    """Make a new shared project in the empty database at ``url``: the schema and what ``fill`` inserts.
+
+    It is one transaction (PostgreSQL's DDL is transactional), so a failure leaves the database empty.
+    """
+    db = ServerDatabase(url, server_label(url))
+    try:
+        with db.transaction():
+            tables = db.table_names()
+            if tables:
+                raise InputError(db.label, f"is not empty (tables: {', '.join(sorted(tables))}); a new project "
+                                           "needs an empty database and never replaces one")
+            for target, script in enumerate(MIGRATIONS):
+                db.apply_migration(script, target + 1)
+            fill(db)
+    finally:
+        db.close()
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())
 
 
 def _connect(path: Path, mode: str, immutable: bool = False) -> sqlite3.Connection:

@@ -11,8 +11,8 @@ from labeling.project_records import SplitInfo
 
 
 class SplitStore:
-    """The split-plan part of :class:`labeling.project.Project` (which provides ``_db``, ``_transaction``
-    and ``_frame_id``)."""
+    """The split-plan part of :class:`labeling.project.Project` (which provides ``_db``, ``_transaction``,
+    ``_frame_id`` and ``label``)."""
 
     def save_split(self, name: str, params: dict, roles: Iterable[tuple[int, str, int, str]],
                    replace: bool = False) -> None:
@@ -30,11 +30,11 @@ class SplitStore:
         with self._transaction() as db:
             if db.execute("SELECT 1 FROM splits WHERE name = ?", (name,)).fetchone():
                 if not replace:
-                    raise BarnlabError(f"{self.folder}: a split named {name!r} exists; replace it or choose "
+                    raise BarnlabError(f"{self.label}: a split named {name!r} exists; replace it or choose "
                                        "another name", setting="replace")
                 db.execute("DELETE FROM splits WHERE name = ?", (name,))
-            split_id = db.execute("INSERT INTO splits (name, params, created) VALUES (?, ?, ?)",
-                                  (name, json.dumps(params), time.time())).lastrowid
+            split_id = db.insert("INSERT INTO splits (name, params, created) VALUES (?, ?, ?)",
+                                 (name, json.dumps(params), time.time()))
             db.executemany(f"INSERT INTO split_roles (split_id, fold, frame_id, role) VALUES ({split_id}, ?, ?, ?)",
                            rows)
 
@@ -47,7 +47,7 @@ class SplitStore:
         row = self._db.execute("SELECT id FROM splits WHERE name = ?", (name,)).fetchone()
         if row is None:
             known = ", ".join(s.name for s in self.splits()) or "none"
-            raise BarnlabError(f"{self.folder}: no split named {name!r} (splits: {known})")
+            raise BarnlabError(f"{self.label}: no split named {name!r} (splits: {known})")
         return self._db.execute(
             "SELECT s.fold, r.name, f.idx, s.role FROM split_roles s JOIN frames f ON f.id = s.frame_id"
             " JOIN runs r ON r.id = f.run_id WHERE s.split_id = ? ORDER BY s.fold, r.id, f.idx",
