@@ -42,3 +42,4 @@ def artifacts() -> Path:
 
 
 from tests.support.postgres_server import postgres_server, postgres_url  # noqa: E402,F401 (fixtures)
+from tests.support.store_backends import store_location  # noqa: E402,F401 (fixture: each backend in turn)

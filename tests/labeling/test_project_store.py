@@ -1,4 +1,5 @@
-"""Project store robustness: SIGKILL mid-write, two writing processes, stable ids, schema migration."""
+"""Project store robustness on both backends (SQLite, PostgreSQL): SIGKILL mid-write, two writing processes,
+stable ids, schema migration; SQLite's file-level checks (WAL replay, the rebuilt table) on SQLite alone."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from labeling import project_schema as schema
 from labeling.errors import BarnlabError, InputError
 from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
+from tests.support.store_backends import raw_rows, set_schema_version
 
 FRAMES = 20
 # Writes annotations one by one (one transaction each) and prints each id once add_annotation returned.
@@ -40,15 +42,21 @@ print("done", flush=True)
 """
 
 
-def make_project(folder: Path) -> Path:
-    frames = [FrameRef(i, 100.0 + i / 30, folder / f"c{i}.png", folder / f"d{i}.png", 100.0 + i / 30)
-              for i in range(FRAMES)]
-    with Project.create(folder) as project:
-        project.add_run(Run("run", Intrinsics(640, 480, 525, 525, 319.5, 239.5), 1000.0, frames))
-    return folder
+def make_project(location: str | Path, frames: Path | None = None) -> str | Path:
+    """A project at ``location`` with one run of FRAMES frames (paths in ``frames``, else the project folder)."""
+    frames = frames or Path(location)
+    refs = [FrameRef(i, 100.0 + i / 30, frames / f"c{i}.png", frames / f"d{i}.png", 100.0 + i / 30)
+            for i in range(FRAMES)]
+    with Project.create(location) as project:
+        project.add_run(Run("run", Intrinsics(640, 480, 525, 525, 319.5, 239.5), 1000.0, refs))
+    return location
 
 
-def writer(folder: Path, first: int, count: int, go: Path) -> subprocess.Popen:
+def new_project(store_location, tmp_path: Path) -> str | Path:
+    return make_project(store_location(), tmp_path)
+
+
+def writer(folder: str | Path, first: int, count: int, go: Path) -> subprocess.Popen:
     proc = subprocess.Popen([sys.executable, "-c", WRITER, str(folder), str(first), str(count), str(go)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "ready", proc.stderr.read()
@@ -61,8 +69,8 @@ def expected_mask(i: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("kill_after", [7, 23])
-def test_sigkill_mid_stream_loses_no_reported_annotation(tmp_path: Path, kill_after: int) -> None:
-    folder = make_project(tmp_path / "project")
+def test_sigkill_mid_stream_loses_no_reported_annotation(store_location, tmp_path: Path, kill_after: int) -> None:
+    folder = new_project(store_location, tmp_path)
     go = tmp_path / "go"
     go.touch()
     proc = writer(folder, 0, 100_000, go)
@@ -71,7 +79,8 @@ def test_sigkill_mid_stream_loses_no_reported_annotation(tmp_path: Path, kill_af
     proc.wait()
     reported += [int(line) for line in proc.stdout.read().split() if line.isdigit()]
     assert proc.returncode == -signal.SIGKILL
-    assert (folder / "barnlab.sqlite-wal").exists(), "killed before checkpointing: the WAL must be replayed"
+    if isinstance(folder, Path):
+        assert (folder / "barnlab.sqlite-wal").exists(), "killed before checkpointing: the WAL must be replayed"
 
     with Project.open(folder) as project:
         assert project.integrity_check() == "ok"
@@ -83,8 +92,8 @@ def test_sigkill_mid_stream_loses_no_reported_annotation(tmp_path: Path, kill_af
         assert stored[aid].prompts == {"points": [[i, 240]]}
 
 
-def test_two_processes_write_one_project(tmp_path: Path) -> None:
-    folder = make_project(tmp_path / "project")
+def test_two_processes_write_one_project(store_location, tmp_path: Path) -> None:
+    folder = new_project(store_location, tmp_path)
     go = tmp_path / "go"
     procs = [writer(folder, 0, 60, go), writer(folder, 1000, 60, go)]
     go.touch()
@@ -105,8 +114,8 @@ def test_two_processes_write_one_project(tmp_path: Path) -> None:
             assert stored[aid].prompts == {"points": [[i, 240]]}
 
 
-def test_migration_from_older_schema(tmp_path: Path, monkeypatch) -> None:
-    folder = make_project(tmp_path / "project")
+def test_migration_from_older_schema(store_location, tmp_path: Path, monkeypatch) -> None:
+    folder = new_project(store_location, tmp_path)
     with Project.open(folder) as project:
         project.add_annotation("run", 3, "silage", np.eye(480, 640, dtype=bool), "manual")
     migration = ("ALTER TABLE runs ADD COLUMN notes TEXT NOT NULL DEFAULT '';"
@@ -115,34 +124,35 @@ def test_migration_from_older_schema(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setattr(schema, "SCHEMA_VERSION", len(schema.MIGRATIONS))
 
     with Project.open(folder) as project:
-        assert project._db.execute("PRAGMA user_version").fetchone()[0] == schema.SCHEMA_VERSION
+        assert project._db.schema_version() == schema.SCHEMA_VERSION
         assert project._db.execute("SELECT notes FROM runs").fetchall() == [("",)]
         [annotation] = project.annotations("run", 3)
         assert annotation.area == 480 and annotation.class_name == "silage"
         assert project.integrity_check() == "ok"
-    db = sqlite3.connect(folder / "barnlab.sqlite")
-    assert db.execute("SELECT name FROM sqlite_master WHERE name = 'frames_time'").fetchone() == ("frames_time",)
-    db.close()
+    indexes = ("SELECT indexname FROM pg_indexes WHERE indexname = 'frames_time'" if isinstance(folder, str)
+               else "SELECT name FROM sqlite_master WHERE name = 'frames_time'")
+    assert raw_rows(folder, indexes) == [("frames_time",)]
 
 
-def test_failed_migration_keeps_old_version(tmp_path: Path, monkeypatch) -> None:
-    folder = make_project(tmp_path / "project")
+def test_failed_migration_keeps_old_version(store_location, tmp_path: Path, monkeypatch) -> None:
+    folder = new_project(store_location, tmp_path)
     monkeypatch.setattr(schema, "MIGRATIONS", (*schema.MIGRATIONS, "ALTER TABLE runs ADD COLUMN x INT; SELECT nope"))
     monkeypatch.setattr(schema, "SCHEMA_VERSION", len(schema.MIGRATIONS))
-    with pytest.raises(InputError, match="cannot migrate schema .* the file is unchanged"):
+    with pytest.raises(InputError, match="cannot migrate schema .* the (file|database) is unchanged"):
         Project.open(folder)
-    db = sqlite3.connect(folder / "barnlab.sqlite")
-    assert db.execute("PRAGMA user_version").fetchone()[0] == len(schema.MIGRATIONS) - 1
-    assert "x" not in [row[1] for row in db.execute("PRAGMA table_info(runs)")]
-    db.close()
+    monkeypatch.undo()
+    with Project.open(folder) as project:
+        assert project._db.schema_version() == len(schema.MIGRATIONS)
+        with pytest.raises(project._db.Error):
+            project._db.execute("SELECT x FROM runs")
 
 
-def make_v2_project(folder: Path, monkeypatch) -> list[int]:
+def make_v2_project(folder: str | Path, monkeypatch, frames: Path | None = None) -> list[int]:
     """A project written by the store at schema 2 (plain INTEGER PRIMARY KEY ids); one annotation deleted."""
     with monkeypatch.context() as patch:
         patch.setattr(schema, "MIGRATIONS", schema.MIGRATIONS[:2])
         patch.setattr(schema, "SCHEMA_VERSION", 2)
-        with Project.open(make_project(folder)) as project:
+        with Project.open(make_project(folder, frames)) as project:
             ids = [project.add_annotation("run", i % 5, ("cow", "silage")[i % 2], expected_mask(i),
                                           store.SOURCES[i % 4], {"points": [[i, 240]], "note": "kuh ü"}).id
                    for i in range(8)]
@@ -164,8 +174,8 @@ def snapshot(folder: Path) -> dict:
     return state
 
 
-def test_deleted_annotation_ids_are_never_reused(tmp_path: Path) -> None:
-    folder = make_project(tmp_path / "project")
+def test_deleted_annotation_ids_are_never_reused(store_location, tmp_path: Path) -> None:
+    folder = new_project(store_location, tmp_path)
     with Project.open(folder) as project:
         first = [project.add_annotation("run", i, "cow", expected_mask(i), "manual") for i in range(3)]
         project.delete_annotation(first[-1].id)
@@ -181,7 +191,7 @@ def test_deleted_annotation_ids_are_never_reused(tmp_path: Path) -> None:
         reopened = project.add_annotation("run", 5, "silage", expected_mask(5), "manual")
         assert reopened.id == added[0].id + 1
         assert [a.id for a in project.annotations("run")] == [a.id for a in first] + [reopened.id]
-    assert snapshot(folder)["version"] == schema.SCHEMA_VERSION == 3
+        assert project._db.schema_version() == schema.SCHEMA_VERSION
 
 
 def test_v2_project_migrates_to_stable_ids(tmp_path: Path, monkeypatch) -> None:
@@ -222,11 +232,22 @@ def test_failed_v3_migration_leaves_v2_file_unchanged(tmp_path: Path, monkeypatc
     assert snapshot(folder) == before
 
 
-def test_newer_schema_is_refused(tmp_path: Path) -> None:
-    folder = make_project(tmp_path / "project")
-    db = sqlite3.connect(folder / "barnlab.sqlite")
-    db.execute(f"PRAGMA user_version = {schema.SCHEMA_VERSION + 1}")
-    db.close()
+def test_v2_project_keeps_its_rows_and_ids_on_either_backend(store_location, tmp_path: Path, monkeypatch) -> None:
+    folder = store_location()
+    ids = make_v2_project(folder, monkeypatch, tmp_path)
+    before = raw_rows(folder, "SELECT * FROM annotations ORDER BY id")
+    with Project.open(folder) as project:
+        assert project._db.schema_version() == 3
+        assert sorted(a.id for a in project.annotations("run")) == ids
+        project.delete_annotation(max(ids))
+        assert project.add_annotation("run", 0, "cow", expected_mask(9), "manual").id == max(ids) + 1
+    after = raw_rows(folder, "SELECT * FROM annotations ORDER BY id")
+    assert after[:-1] == before[:-1] and after[-1][0] == max(ids) + 1  # same ids and bytes; the deleted id not reused
+
+
+def test_newer_schema_is_refused(store_location, tmp_path: Path) -> None:
+    folder = new_project(store_location, tmp_path)
+    set_schema_version(folder, schema.SCHEMA_VERSION + 1)
     with pytest.raises(InputError, match="written by a newer barnlab"):
         Project.open(folder)
 
@@ -237,8 +258,13 @@ def test_not_a_project(tmp_path: Path) -> None:
         Project.open(tmp_path)
 
 
-def test_renaming_a_class_to_a_taken_name_is_refused(tmp_path: Path) -> None:
-    with Project.open(make_project(tmp_path / "project")) as project:
+def test_empty_database_is_not_a_project(postgres_url) -> None:
+    with pytest.raises(InputError, match=r"/test_\d+_\d+: holds no barnlab project \(no tables\); `barnlab new URL`"):
+        Project.open(postgres_url)
+
+
+def test_renaming_a_class_to_a_taken_name_is_refused(store_location, tmp_path: Path) -> None:
+    with Project.open(new_project(store_location, tmp_path)) as project:
         with pytest.raises(BarnlabError, match="a class named 'cow' already exists"):
             project.update_class("silage", new_name="cow", color="#000000")
         assert [(c.name, c.color) for c in project.classes()] == [("cow", "#e6194b"), ("silage", "#3cb44b")]
