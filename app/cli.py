@@ -22,6 +22,7 @@ SETTING_OPTIONS = {"run name": "--name", "stride": "--stride", "frames": "--fram
 # Modules in app/commands, each with ``register(subparsers)``; listed in help order.
 COMMAND_MODULES = (
     "project",
+    "server",
     "demo",
     "importing",
     "segment",

@@ -248,7 +248,7 @@ class ExportDialog(TaskDialog):
 
     def __init__(self, project: Project, split: str | None = None, parent: QWidget | None = None):
         super().__init__("Export training set", "Export", parent)
-        self.folder = project.folder
+        self.folder = project.location
         self.format = QComboBox()
         for key in FORMATS:
             self.format.addItem(f"{key} — {FORMAT_TEXT.get(key, key)}", key)
@@ -309,7 +309,7 @@ class ImportCocoDialog(TaskDialog):
 
     def __init__(self, project: Project, parent: QWidget | None = None):
         super().__init__("Import COCO annotations", "Import", parent)
-        self.folder = project.folder
+        self.folder = project.location
         self.file = QLineEdit()
         self.file.setPlaceholderText("instances JSON from CVAT, Label Studio or barnlab")
         self.run = QComboBox()

@@ -260,7 +260,7 @@ class MainWindow(QMainWindow):
         project = self.editor.project
         self.stack.setCurrentIndex(1 if project is not None else 0)
         self.welcome.set_recent(self.projects.recent())
-        self.setWindowTitle(f"barnlab — {project.folder}" if project else "barnlab")
+        self.setWindowTitle(f"barnlab — {project.public_location}" if project else "barnlab")
         self._show_project_runs()
 
     def _show_project_runs(self) -> None:

@@ -31,11 +31,11 @@ class ProjectController:
         except BarnlabError as exc:
             show_error(self.window, exc)
             return False
-        self._remember(project.folder)
+        self._remember(project.public_location)
         self.editor.set_project(project)
         if project.readonly:
-            self.window.statusBar().showMessage(f"{project.folder} is read-only: you can look, but changes are not "
-                                                "saved")
+            self.window.statusBar().showMessage(f"{project.public_location} is read-only: you can look, but changes "
+                                                "are not saved")
         return True
 
     def choose(self) -> None:
@@ -52,7 +52,7 @@ class ProjectController:
         except BarnlabError as exc:
             show_error(self.window, exc)
             return
-        self._remember(project.folder)
+        self._remember(project.public_location)
         self.editor.set_project(project)
 
     def import_run(self) -> None:
@@ -70,7 +70,7 @@ class ProjectController:
                 show_error(self.window, exc)
         else:
             return
-        folder = self.editor.project.folder
+        folder = self.editor.project.location
 
         def job(progress):
             from labeling.sources import import_run

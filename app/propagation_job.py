@@ -19,7 +19,7 @@ def propagate_next(editor) -> None:
     if position + 1 >= len(editor.order):
         editor.message.emit("This is the last frame of the run")
         return
-    folder, run_name, start, target = editor.project.folder, editor.run.name, editor.index, editor.order[position + 1]
+    folder, run_name, start, target = editor.project.location, editor.run.name, editor.index, editor.order[position + 1]
     segmenter_name, models_dir = editor.segmenter_name, editor.models_dir
 
     def job(_progress):

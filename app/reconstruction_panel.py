@@ -139,7 +139,7 @@ class ReconstructionPanel(QWidget):
     def set_project(self, project) -> None:
         """Show ``project``'s runs that have depth (None: none)."""
         self.cancel()
-        self.folder = project.folder if project is not None else None
+        self.folder = project.location if project is not None else None
         self.run_box.blockSignals(True)
         self.run_box.clear()
         if project is not None:

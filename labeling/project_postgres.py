@@ -112,6 +112,16 @@ class ServerDatabase:
             largest = self.execute(f"SELECT COALESCE(MAX({column}), 0) FROM {table}").fetchone()[0]
             self.execute("SELECT setval(?, ?, false)", (sequence, max(largest + 1, last + 1 if called else last)))
 
+    def copy_rows(self, table: str, columns: list[str], rows) -> int:
+        """Write ``rows`` into ``table`` by COPY (the fast bulk path) in the open transaction; returns how many."""
+        count = 0
+        with server_errors(self.label), self._connection() as connection:
+            with connection.cursor().copy(f"COPY {table} ({', '.join(columns)}) FROM STDIN") as copy:
+                for row in rows:
+                    copy.write_row(row)
+                    count += 1
+        return count
+
     def integrity_check(self) -> str:
         """``ok``: the server keeps pages and foreign keys consistent itself; it has no check to run per database."""
         self.execute("SELECT 1")

@@ -126,12 +126,12 @@ def plan_split(project, plan: SplitPlan) -> SplitResult:
     run_names = [r.name for r in project.runs()]
     unknown = [r for r in plan.test_runs if r not in run_names]
     if unknown:
-        raise BarnlabError(f"{project.folder}: no run named {', '.join(map(repr, unknown))} for the test runs "
+        raise BarnlabError(f"{project.label}: no run named {', '.join(map(repr, unknown))} for the test runs "
                            f"(runs: {', '.join(run_names) or 'none'})", setting="test runs")
     labeled = {name: project.labeled_frames(name) for name in run_names}
     labeled = {name: frames for name, frames in labeled.items() if frames}
     if not labeled:
-        raise BarnlabError(f"{project.folder}: no annotated frames to split; label some frames first")
+        raise BarnlabError(f"{project.label}: no annotated frames to split; label some frames first")
     fold_runs = [name for name in labeled if name not in plan.test_runs]
     if not fold_runs:
         raise BarnlabError("every run with annotations is a test run; nothing is left for train and val")

@@ -67,7 +67,7 @@ class AnnotationMasks:
         known = {c.name for c in project.classes()}
         unknown = [c for c in classes if c not in known]
         if unknown:
-            raise BarnlabError(f"{project.folder}: no class named {', '.join(unknown)} "
+            raise BarnlabError(f"{project.label}: no class named {', '.join(unknown)} "
                                f"(classes: {', '.join(sorted(known))})")
         self.name = f"annotations({'+'.join(classes)},{missing})"
         self.missing, self.max_gap, self.growth = missing, max_gap, growth

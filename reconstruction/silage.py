@@ -130,7 +130,7 @@ def measure_silage(project, run_name: str, result, classes: Sequence[str] = ("si
     index = class_indices(project.classes())
     unknown = [c for c in classes if c not in index]
     if unknown:
-        raise BarnlabError(f"{project.folder}: no class named {', '.join(unknown)} (classes: {', '.join(index)})")
+        raise BarnlabError(f"{project.label}: no class named {', '.join(unknown)} (classes: {', '.join(index)})")
     if points is None:
         points = model_points(result)
     labels = model_classes(project, run_name, result, points)

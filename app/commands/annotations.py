@@ -8,7 +8,7 @@ import time
 
 def register(sub) -> None:
     p = sub.add_parser("annotations", help="list the annotations of one frame, or delete one of them by id")
-    p.add_argument("dir", help="project folder")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--run", dest="run_name", required=True, metavar="R")
     p.add_argument("--frame", type=int, required=True, metavar="I", help="frame index (0-based)")
     p.add_argument("--delete", type=int, metavar="ID", help="delete the annotation with this id from the frame")

@@ -25,7 +25,7 @@ def register(sub) -> None:
                       help="the frames selected for labeling (default) or every frame")
     made.add_argument("--overwrite", action="store_true", help="also label classes a person labeled on a frame")
     for made in kinds.choices.values():
-        made.add_argument("dir", help="project folder")
+        made.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
         which = made.add_mutually_exclusive_group()
         which.add_argument("--runs", metavar="A,B", help="comma list of runs")
         which.add_argument("--all", action="store_true", help="every run of the project (the default)")

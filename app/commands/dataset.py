@@ -10,7 +10,7 @@ from labeling.export.lists import PATH_MODES
 
 def register(sub) -> None:
     p = sub.add_parser("split", help="plan run-wise temporal train/val folds (with buffers) and store them")
-    p.add_argument("dir", help="project folder")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--name", required=True, help="name to store the split under")
     p.add_argument("--mode", choices=SPLIT_MODES, default="blocks",
                    help="blocks: K contiguous blocks per run (default); leave-one-run-out: one fold per run")
@@ -28,7 +28,7 @@ def register(sub) -> None:
     p.set_defaults(run=_split)
 
     p = sub.add_parser("splits", help="list, show or delete the stored splits")
-    p.add_argument("dir", help="project folder")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     action = p.add_mutually_exclusive_group()
     action.add_argument("--show", metavar="NAME", help="parameters, per-run timeline and balance of one split")
     action.add_argument("--delete", metavar="NAME", help="delete a stored split")
@@ -36,7 +36,7 @@ def register(sub) -> None:
     p.set_defaults(run=_splits)
 
     p = sub.add_parser("export", help="write a COCO or semantic-segmentation training set")
-    p.add_argument("dir", help="project folder")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("out", help="export folder (created; must be empty unless --force)")
     p.add_argument("--format", choices=EXPORT_FORMATS, required=True)
     p.add_argument("--split", metavar="NAME", help="stored split to write per fold and role")
@@ -54,7 +54,7 @@ def register(sub) -> None:
     p.set_defaults(run=_export_paths)
 
     p = sub.add_parser("import-coco", help="import masks from a COCO instances JSON (CVAT, other tools)")
-    p.add_argument("dir", help="project folder")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("file", help="COCO instances JSON")
     p.add_argument("--run", dest="run_name", metavar="RUN", help="match images only against this run")
     p.add_argument("--skip-invalid", action="store_true",

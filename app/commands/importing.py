@@ -10,7 +10,7 @@ from labeling.choices import SOURCE_FORMATS, TUM_CAMERAS
 def register(sub) -> None:
     p = sub.add_parser("import", help="import a recording as a run (frames in folders are referenced, "
                                       "RealSense and video frames are extracted into the project)")
-    p.add_argument("dir", help="project folder")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("source", help="TUM folder, folder of color/ (+ depth/) images, RealSense .bag/.db3 or video file")
     p.add_argument("--name", help="run name (default: the source's folder or file name)")
     p.add_argument("--format", choices=SOURCE_FORMATS, help="source format (default: detected)")

@@ -44,7 +44,7 @@ def _composite(args) -> int:
               f"of the image on average ({100 * max(coverage):.0f}% at most)")
         if project is not None:
             add_to_project(project, dataclasses.replace(run, name=name))
-            print(f"added run {name!r} to {project.folder} with its masks as cow annotations")
+            print(f"added run {name!r} to {project.public_location} with its masks as cow annotations")
     finally:
         if project is not None:
             project.close()

@@ -6,17 +6,17 @@ import json
 
 
 def register(sub) -> None:
-    p = sub.add_parser("new", help="create an empty project folder")
-    p.add_argument("dir")
+    p = sub.add_parser("new", help="create an empty project: a folder, or postgresql://HOST/DB (an empty database)")
+    p.add_argument("dir", metavar="PROJECT")
     p.set_defaults(run=_new)
 
     p = sub.add_parser("info", help="runs, frame counts and labeled counts per class")
-    p.add_argument("dir")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(run=_info)
 
     p = sub.add_parser("check", help="check the project database: integrity, schema, readable rows, masks")
-    p.add_argument("dir")
+    p.add_argument("dir", metavar="PROJECT", help="local project folder (a shared project's server checks itself)")
     p.add_argument("--masks", action="store_true",
                    help="decode every mask too (thorough; about 1 ms per 640x480 mask)")
     p.add_argument("--recover", metavar="OUT",
@@ -32,8 +32,8 @@ def register(sub) -> None:
 def _new(args) -> int:
     from labeling.project import Project
 
-    Project.create(args.dir).close()
-    print(f"created project {args.dir}")
+    with Project.create(args.dir) as project:
+        print(f"created project {project.public_location}")
     return 0
 
 
@@ -55,7 +55,7 @@ def project_summary(project) -> dict:
             "labeled": project.labeled_counts(info.name),
             "recording": realsense.notes(run.meta) if run.source_format == "realsense" else None,
         })
-    return {"project": str(project.folder),
+    return {"project": project.public_location,
             "classes": [{"name": c.name, "color": c.color, "priority": c.priority} for c in project.classes()],
             "runs": runs, "splits": [s.name for s in project.splits()]}
 
@@ -85,8 +85,13 @@ def _info(args) -> int:
 
 def _check(args) -> int:
     """Exit 0 when the project is healthy, 1 when it has problems (also when --recover copied what it could)."""
+    from labeling.errors import InputError
     from labeling.project_check import check_project, recover_project
+    from labeling.project_location import is_url, public_url
 
+    if is_url(args.dir):
+        raise InputError(public_url(args.dir), "`barnlab check` reads local project files (SQLite) only; a shared "
+                                               "project's server keeps its own pages consistent")
     if args.recover:
         report, copied = recover_project(args.dir, args.recover)
     else:

@@ -9,7 +9,7 @@ from labeling.errors import BarnlabError
 
 def register(sub) -> None:
     p = sub.add_parser("propagate", help="carry the masks of one frame over to another frame")
-    p.add_argument("dir")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--run", dest="run_name", required=True, metavar="R")
     p.add_argument("--from", dest="source", type=int, required=True, metavar="I", help="frame with the masks")
     p.add_argument("--to", dest="target", type=int, required=True, metavar="J", help="frame to label")
@@ -24,7 +24,7 @@ def register(sub) -> None:
     p.set_defaults(run=_propagate)
 
     p = sub.add_parser("prelabel", help="propose all masks of frames with a semantic segmentation ONNX model")
-    p.add_argument("dir")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--run", dest="run_name", required=True, metavar="R")
     p.add_argument("--model-file", required=True, metavar="M.onnx",
                    help="model with M.json beside it naming the classes")

@@ -7,7 +7,7 @@ from reconstruction.choices import DEVICES, FRAME_SELECTIONS, MISSING_POLICIES, 
 
 def register(sub) -> None:
     p = sub.add_parser("reconstruct", help="track a run with dynamic objects masked out and build its TSDF model")
-    p.add_argument("dir", help="project folder")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--run", dest="run_name", required=True, metavar="R", help="run to reconstruct")
     add_tracking_arguments(p)
     p.add_argument("--out", help="result folder (default: the project's cache, where the app finds it)")

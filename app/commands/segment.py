@@ -14,13 +14,13 @@ def register(sub) -> None:
     p.set_defaults(run=_models)
 
     p = sub.add_parser("embed", help="precompute segmenter embeddings of a run (resumable; Ctrl+C keeps what is done)")
-    p.add_argument("dir")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--run", dest="run_name", metavar="R", help="run to embed (default: every run)")
     _model_args(p)
     p.set_defaults(run=_embed)
 
     p = sub.add_parser("label", help="segment one object from a box and/or clicks and save it as an annotation")
-    p.add_argument("dir")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--run", dest="run_name", required=True, metavar="R")
     p.add_argument("--frame", type=int, required=True, metavar="I", help="frame index (0-based)")
     p.add_argument("--class", dest="class_name", required=True, metavar="C")
@@ -96,7 +96,7 @@ def _embed(args) -> int:
     with Project.open(args.dir) as project:
         names = [args.run_name] if args.run_name else [r.name for r in project.runs()]
         if not names:
-            raise BarnlabError(f"{project.folder}: the project has no runs to embed")
+            raise BarnlabError(f"{project.label}: the project has no runs to embed")
         segmenter = load_segmenter(args.model, models_dir_for(args.models) if args.model != "builtin" else None)
         print(f"embedding with {segmenter.name} on {execution_provider(segmenter)}")
         for name in names:

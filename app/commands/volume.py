@@ -8,7 +8,7 @@ import sys
 
 def register(sub) -> None:
     p = sub.add_parser("volume", help="silage volume (m^3 and m^3 per metre of feed alley) of a reconstructed run")
-    p.add_argument("dir", help="project folder")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
     p.add_argument("--run", dest="run_name", required=True, metavar="R", help="run to measure")
     p.add_argument("--reconstruction", metavar="OUT_DIR",
                    help="result folder of `barnlab reconstruct --out` (default: the newest masked one in the "

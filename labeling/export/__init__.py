@@ -50,7 +50,7 @@ def export(project, out_dir: str | Path, format: str = "coco", split: str | None
     progress(0, 1, "reading project")
     export_set = collect(project, split)
     if not export_set.frames:
-        raise BarnlabError(f"{project.folder}: nothing to export, no frame has an annotation")
+        raise BarnlabError(f"{project.label}: nothing to export, no frame has an annotation")
     root = out if format == "semantic" and paths != "relative" else None
     options = {"root": root} if format == "semantic" else {}
     lists = {"paths": "absolute" if root else "relative", "root": root.as_posix() if root else None} if options else {}
@@ -60,7 +60,7 @@ def export(project, out_dir: str | Path, format: str = "coco", split: str | None
         params = export_set.split_params
         manifest = write_manifest(folder, {
             "format": format, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "project": str(project.folder), **lists,
+            "project": project.public_location, **lists,
             "split": export_set.split_name, "split_params": params, "seed": params["seed"] if params else None,
             "classes": class_table(export_set.classes),
             "counts": {"frames": len(export_set.frames), "annotations": dict(per_class), "files": files,

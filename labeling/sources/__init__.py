@@ -139,4 +139,4 @@ def check_run_name(project, name: str) -> None:
     if not name or name.startswith(".") or "/" in name or "\\" in name:
         raise BarnlabError(f"run name {name!r} must be non-empty, hold no path separator and not start with '.'")
     if any(info.name == name for info in project.runs()):
-        raise RunExists(name, project.folder)
+        raise RunExists(name, project.label)
