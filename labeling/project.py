@@ -110,6 +110,11 @@ class Project(ProjectAccess, SplitStore):
         return Run(name, Intrinsics(w, h, fx, fy, cx, cy, tuple(json.loads(dist))), scale, frames,
                    self._load_path(gt), source, fmt, json.loads(meta))
 
+    def delete_run(self, name: str) -> None:
+        """Delete a run with its frames, annotations and their split roles, in one transaction."""
+        with self._transaction() as db:
+            db.execute("DELETE FROM runs WHERE id = ?", (self._run_id(name),))
+
     def set_frame_status(self, run: str, frame_index: int, status: str) -> None:
         if status not in FRAME_STATUSES:
             raise BarnlabError(f"unknown frame status {status!r}; use one of {', '.join(FRAME_STATUSES)}")

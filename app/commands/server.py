@@ -1,4 +1,4 @@
-"""`barnlab share` (a local project onto PostgreSQL) and `barnlab server init` (schema and roles)."""
+"""`barnlab share` (a local project onto PostgreSQL), `barnlab server init` (schema and roles), `delete-run`."""
 
 from __future__ import annotations
 
@@ -10,6 +10,39 @@ def register(sub) -> None:
     p.add_argument("url", metavar="URL", help="postgresql://HOST[:PORT]/DB; the password comes from PGPASSWORD, "
                                               "~/.pgpass or PGSERVICE")
     p.set_defaults(run=_share)
+
+    p = sub.add_parser("server", help="set up a PostgreSQL database for a shared project")
+    actions = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    init = actions.add_parser("init", help="create (or upgrade) the schema and grant the annotator and manager roles")
+    init.add_argument("url", metavar="URL", help="postgresql://HOST[:PORT]/DB, as a user that may create roles")
+    init.add_argument("--annotator", default="barnlab_annotator", help="annotator role (label, not delete runs)")
+    init.add_argument("--manager", default="barnlab_manager", help="manager role (also runs, classes, splits)")
+    init.set_defaults(run=_init)
+
+    p = sub.add_parser("delete-run", help="delete a run with its frames and annotations (not its files)")
+    p.add_argument("dir", metavar="PROJECT", help="project folder or postgresql://HOST/DB")
+    p.add_argument("run_name", metavar="RUN")
+    p.set_defaults(run=_delete_run)
+
+
+def _init(args) -> int:
+    from labeling.project import Project
+    from labeling.project_location import server_label
+    from labeling.project_server import init_server
+
+    for statement in init_server(args.url, Project._fill_new, args.annotator, args.manager):
+        print(statement)
+    print(f"{server_label(args.url)}: shared project ready for roles {args.annotator} and {args.manager}")
+    return 0
+
+
+def _delete_run(args) -> int:
+    from labeling.project import Project
+
+    with Project.open(args.dir) as project:
+        project.delete_run(args.run_name)
+        print(f"deleted run {args.run_name!r} from {project.public_location}")
+    return 0
 
 
 def _share(args) -> int:

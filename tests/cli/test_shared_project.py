@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import psycopg
 import pytest
 
@@ -163,3 +164,34 @@ def test_public_url_strips_the_password() -> None:
         "postgresql://db.barn/herd?sslmode=verify-full"
     assert public_url("postgresql://db.barn/herd?sslmode=require&password=s3cret") == \
         "postgresql://db.barn/herd?sslmode=require"
+
+
+def test_server_init_roles_annotator_labels_but_cannot_delete_a_run(capsys, postgres_server, postgres_url, tmp_path,
+                                                                     monkeypatch, shared_env) -> None:
+    monkeypatch.setenv(FRAMES_ROOT_ENV, str(tmp_path))
+    rc, out, err = barnlab(capsys, "server", "init", postgres_url)
+    assert rc == 0 and "GRANT INSERT, UPDATE, DELETE ON annotations TO barnlab_annotator" in out, err
+    assert barnlab(capsys, "server", "init", postgres_url)[0] == 0  # again: nothing to create, grants renewed
+    dbname = postgres_url.rsplit("/", 1)[1]
+    with Project.open(postgres_url) as project:
+        project.add_run(make_project(tmp_path / "local", {"a": 3}).run("a"))
+    with psycopg.connect(postgres_url, autocommit=True) as admin:
+        admin.execute("DO $$ BEGIN IF NOT EXISTS (SELECT FROM pg_roles WHERE rolname = 'ann') THEN"
+                      " CREATE ROLE ann LOGIN PASSWORD 'a' IN ROLE barnlab_annotator;"
+                      " CREATE ROLE boss LOGIN PASSWORD 'a' IN ROLE barnlab_manager; END IF; END $$")
+        admin.execute(f"GRANT CONNECT ON DATABASE {dbname} TO barnlab_annotator, barnlab_manager")
+    monkeypatch.setenv("PGPASSWORD", "a")
+    annotator = postgres_server.url(dbname, user="ann")
+    with Project.open(annotator) as project:
+        mask = np.zeros((48, 64), bool)
+        mask[5:20, 5:30] = True
+        added = project.add_annotation("a", 1, "cow", mask, "manual")
+        project.set_frame_status("a", 1, "done")
+    line = one_error_line(*barnlab(capsys, "delete-run", annotator, "a")[::2])
+    assert f"/{dbname}: permission denied (for table runs): your role may not do this; nothing was changed" in line
+    with Project.open(annotator) as project:
+        assert [r.name for r in project.runs()] == ["a"] and project.annotation(added.id).area == 15 * 25
+    rc, out, err = barnlab(capsys, "delete-run", postgres_server.url(dbname, user="boss"), "a")
+    assert rc == 0, err
+    with Project.open(annotator) as project:
+        assert project.runs() == [] and project.annotations() == []
