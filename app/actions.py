@@ -27,6 +27,8 @@ A = Action
 ACTIONS: tuple[Action, ...] = (
     A("project.new", "New project…", ("Ctrl+N",), "Project", "projects.new", menu=("Project", 0)),
     A("project.open", "Open project…", ("Ctrl+O",), "Project", "projects.choose", menu=("Project", 0)),
+    A("project.open_shared", "Open shared project…", ("Ctrl+Shift+O",), "Project", "projects.choose_shared",
+      menu=("Project", 0)),
     A("project.import", "Import run…", ("Ctrl+I",), "Project", "projects.import_run", menu=("Project", 1)),
     A("project.quit", "Quit", ("Ctrl+Q",), "Project", "close", menu=("Project", 2)),
     A("frame.prev", "Previous frame", ("A", "Left"), "Frames", "editor.step", (-1,), menu=("Frame", 0)),

@@ -107,6 +107,7 @@ class MainWindow(QMainWindow):
         self.strip.frameChosen.connect(self.editor.go_to)
         self.welcome.newRequested.connect(self.projects.new)
         self.welcome.openRequested.connect(self.projects.choose)
+        self.welcome.sharedRequested.connect(self.projects.choose_shared)
         self.welcome.demoRequested.connect(self.projects.open_demo)
         self.welcome.recentChosen.connect(self.open_project)
 

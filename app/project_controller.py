@@ -1,7 +1,9 @@
-"""Opening, creating and filling projects from the window: Open, New, Import run, the demo and the recent list."""
+"""Opening, creating and filling projects from the window: Open, Open shared, New, Import run, the demo and the
+recent list (which never holds a password)."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from PySide6.QtGui import QAction
@@ -10,8 +12,10 @@ from PySide6.QtWidgets import QFileDialog, QMenu
 from app.error_dialog import show_error
 from labeling.errors import BarnlabError
 from labeling.project import Project
+from labeling.project_location import FRAMES_ROOT_ENV, is_url, public_url, server_label
 
 RECENT_KEY, RECENT_MAX = "recentProjects", 8
+FRAMES_ROOTS_KEY = "sharedFramesRoots"  # server host:port/db -> this computer's mount of its frames root
 
 
 class ProjectController:
@@ -25,8 +29,16 @@ class ProjectController:
     def editor(self):
         return self.window.editor
 
-    def open(self, folder: str | Path) -> bool:
+    def open(self, folder: str | Path, frames_root: str | None = None) -> bool:
+        """Open a project folder or a shared project's URL; False (after a dialog) when it fails.
+
+        A shared project's frames root is ``frames_root``, else the one remembered for
+        its server; it becomes this process's ``BARNLAB_FRAMES_ROOT``, so the workers
+        that open the project again find the frames too.
+        """
         try:
+            if is_url(folder):
+                self._use_frames_root(folder, frames_root)
             project = Project.open(folder, write=False)
         except BarnlabError as exc:
             show_error(self.window, exc)
@@ -42,6 +54,30 @@ class ProjectController:
         folder = QFileDialog.getExistingDirectory(self.window, "Open project")
         if folder:
             self.open(folder)
+
+    def choose_shared(self) -> None:
+        from app.shared_project_dialog import SharedProjectDialog
+
+        dialog = SharedProjectDialog(self.window, self.window.settings.value("lastSharedUrl", ""))
+        while dialog.exec():
+            try:
+                url, frames_root = dialog.choice()
+            except BarnlabError as exc:
+                show_error(self.window, exc)
+                continue
+            self.window.settings.setValue("lastSharedUrl", public_url(url))
+            self.open(url, frames_root)
+            return
+
+    def _use_frames_root(self, url: str, frames_root: str | None) -> None:
+        roots = dict(self.window.settings.value(FRAMES_ROOTS_KEY, {}) or {})
+        label = server_label(url)
+        if frames_root:
+            roots[label] = frames_root
+            self.window.settings.setValue(FRAMES_ROOTS_KEY, roots)
+        chosen = frames_root or roots.get(label)
+        if chosen:
+            os.environ[FRAMES_ROOT_ENV] = chosen
 
     def new(self) -> None:
         folder = QFileDialog.getExistingDirectory(self.window, "New project: choose an empty folder")
@@ -105,7 +141,8 @@ class ProjectController:
         value = self.window.settings.value(RECENT_KEY, [])
         return [value] if isinstance(value, str) else list(value or [])
 
-    def _remember(self, folder: Path) -> None:
+    def _remember(self, folder: str) -> None:
+        """Put ``folder`` (a folder, or a URL already without its password) first in the recent list."""
         recent = [str(folder)] + [p for p in self.recent() if p != str(folder)]
         self.window.settings.setValue(RECENT_KEY, recent[:RECENT_MAX])
         self.window.welcome.set_recent(self.recent())

@@ -1,4 +1,4 @@
-"""The start page shown while no project is open: new, open, demo, recent projects."""
+"""The start page shown while no project is open: new, open, open shared, demo, recent projects."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from PySide6.QtWidgets import QHBoxLayout, QLabel, QListWidget, QPushButton, QVB
 class WelcomePage(QWidget):
     newRequested = Signal()
     openRequested = Signal()
+    sharedRequested = Signal()
     demoRequested = Signal()
     recentChosen = Signal(str)
 
@@ -20,6 +21,7 @@ class WelcomePage(QWidget):
         buttons = QHBoxLayout()
         for text, signal in (("New project…  (Ctrl+N)", self.newRequested),
                              ("Open project…  (Ctrl+O)", self.openRequested),
+                             ("Open shared project…", self.sharedRequested),
                              ("Open demo project", self.demoRequested)):
             button = QPushButton(text)
             button.setMinimumHeight(36)

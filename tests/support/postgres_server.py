@@ -45,8 +45,9 @@ def free_port() -> int:
 class PostgresServer:
     """A running cluster in ``root``; :meth:`database` hands out fresh databases."""
 
-    def __init__(self, bin_dir: Path, root: Path):
+    def __init__(self, bin_dir: Path, root: Path, fsync: bool = False):
         self.bin, self.root, self.data = bin_dir, root, root / "data"
+        self.fsync = fsync  # off for the tests (nothing crashes the machine); on for timings
         self.host, self.port = "127.0.0.1", free_port()
         self.passfile = root / "pgpass"
         self._names = itertools.count(1)
@@ -72,7 +73,7 @@ class PostgresServer:
             raise RuntimeError(f"{tool} failed ({done.returncode}): {done.stderr or done.stdout}")
 
     def start(self) -> None:
-        options = f"-p {self.port} -k {self.root} -c listen_addresses={self.host} -c fsync=off"
+        options = f"-p {self.port} -k {self.root} -c listen_addresses={self.host} -c fsync={'on' if self.fsync else 'off'}"
         self._run("pg_ctl", "-D", self.data, "-l", self.root / "server.log", "-o", options, "-w", "start")
 
     def stop(self, mode: str = "fast") -> None:
