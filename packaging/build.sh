@@ -31,6 +31,12 @@ step version "$bin" --version
 step help "$bin" --help >/dev/null
 step demo "$bin" demo "$smoke/demo" --no-open --with-labels
 step info "$bin" info "$smoke/demo"
+shared_driver() {  # the frozen psycopg and its libpq: a refused connection gives the one-line error
+  local out
+  out=$("$bin" info postgresql://127.0.0.1:9/none 2>&1) && return 1
+  grep -q "127.0.0.1:9/none: the server refused the connection" <<<"$out" || { echo "$out" >&2; return 1; }
+}
+step shared-driver shared_driver
 step reconstruct "$bin" reconstruct "$smoke/demo" --run demo --device cpu --mask-source annotations \
   --out "$smoke/recon"
 for file in mesh.ply points.ply trajectory.tum status.json; do
