@@ -118,10 +118,11 @@ def server_errors(postgres_server, postgres_url) -> dict[str, tuple[str, str]]:
         "password": (postgres_url.replace("barnlab_test@", "barnlab_test:wrong-secret@"),
                      "wrong password for user barnlab_test (barnlab reads it from PGPASSWORD, ~/.pgpass"),
         "database": (postgres_server.url("no_such_db"), f"{host}/no_such_db: no database no_such_db on the server"),
+        "sslmode": (postgres_url + "?sslmode=require", "server does not support SSL, but SSL was required"),
     }
 
 
-@pytest.mark.parametrize("case", ["refused", "password", "database"])
+@pytest.mark.parametrize("case", ["refused", "password", "database", "sslmode"])
 def test_connection_failures_are_one_line_naming_the_server(capsys, postgres_server, postgres_url, case) -> None:
     url, phrase = server_errors(postgres_server, postgres_url)[case]
     line = one_error_line(*barnlab(capsys, "info", url)[::2])
