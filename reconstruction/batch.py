@@ -45,16 +45,16 @@ def batch_tasks(project_folder: str | Path, kind: str, runs: Sequence[str] | Non
     """One task per run (``runs`` None: every run of the project), checked against the project."""
     if kind not in KINDS:
         raise BarnlabError(f"unknown batch task {kind!r}; use one of {', '.join(KINDS)}")
-    folder = str(Path(project_folder).expanduser().resolve())
-    with Project.open(folder) as project:
+    with Project.open(project_folder) as project:
+        location, label = str(project.location), project.label  # a folder, resolved, or a shared project's URL
         names = [r.name for r in project.runs()]
         chosen = list(runs) if runs is not None else names
         unknown = [r for r in chosen if r not in names]
         if unknown:
-            raise BarnlabError(f"{folder}: no run named {', '.join(unknown)} (runs: {', '.join(names) or 'none'})")
+            raise BarnlabError(f"{label}: no run named {', '.join(unknown)} (runs: {', '.join(names) or 'none'})")
     if not chosen:
-        raise BarnlabError(f"{folder}: the project has no runs")
-    return [BatchTask(kind, folder, run, dict(options)) for run in chosen]
+        raise BarnlabError(f"{label}: the project has no runs")
+    return [BatchTask(kind, location, run, dict(options)) for run in chosen]
 
 
 def make_engine(name: str = "local", address: str | None = None, workers: int | None = None):

@@ -73,7 +73,8 @@ class PostgresServer:
             raise RuntimeError(f"{tool} failed ({done.returncode}): {done.stderr or done.stdout}")
 
     def start(self) -> None:
-        options = f"-p {self.port} -k {self.root} -c listen_addresses={self.host} -c fsync={'on' if self.fsync else 'off'}"
+        fsync = "on" if self.fsync else "off"
+        options = f"-p {self.port} -k {self.root} -c listen_addresses={self.host} -c fsync={fsync}"
         self._run("pg_ctl", "-D", self.data, "-l", self.root / "server.log", "-o", options, "-w", "start")
 
     def stop(self, mode: str = "fast") -> None:
