@@ -12,7 +12,7 @@ import shutil
 import sqlite3
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 from labeling.atomic import free_space
 from labeling.errors import InputError
@@ -65,15 +65,21 @@ def translate(exc: sqlite3.Error, path: Path) -> InputError | None:
 
 
 @contextmanager
-def sqlite_errors(path: Path) -> Iterator[None]:
-    """Raise sqlite failures inside the block as the errors :func:`translate` gives."""
+def translated(errors: type[Exception], translation: Callable[[Exception, object], Exception | None],
+               where) -> Iterator[None]:
+    """Raise ``errors`` inside the block as ``translation(exc, where)`` gives them (unchanged where it gives None)."""
     try:
         yield
-    except sqlite3.Error as exc:
-        error = translate(exc, path)
+    except errors as exc:
+        error = translation(exc, where)
         if error is None:
             raise
         raise error from None
+
+
+def sqlite_errors(path: Path):
+    """Raise sqlite failures inside the block as the errors :func:`translate` gives."""
+    return translated(sqlite3.Error, translate, path)
 
 
 class Database:

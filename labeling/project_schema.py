@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import os
 import sqlite3
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 from labeling.errors import InputError
 from labeling.project_backend import Backend
@@ -260,23 +261,30 @@ def open_server_database(url: str) -> ServerDatabase:
     return db
 
 
-def create_server_database(url: str, fill: Callable[[Backend], None]) -> None:
-    """Make a new shared project in the empty database at ``url``: the schema and what ``fill`` inserts.
+@contextmanager
+def empty_server_schema(url: str, why: str, version: int = SCHEMA_VERSION) -> Iterator[ServerDatabase]:
+    """A transaction on the empty database at ``url`` holding the schema up to ``version``, committed when the
+    block ends; InputError (saying ``why`` it must be empty) where the database holds tables.
 
-    It is one transaction (PostgreSQL's DDL is transactional), so a failure leaves the database empty.
+    PostgreSQL's DDL is transactional, so a failure leaves the database empty.
     """
     db = ServerDatabase(url, server_label(url))
     try:
         with db.transaction():
             tables = db.table_names()
             if tables:
-                raise InputError(db.label, f"is not empty (tables: {', '.join(sorted(tables))}); a new project "
-                                           "needs an empty database and never replaces one")
-            for target, script in enumerate(MIGRATIONS):
+                raise InputError(db.label, f"is not empty (tables: {', '.join(sorted(tables))}); {why}")
+            for target, script in enumerate(MIGRATIONS[:version]):
                 db.apply_migration(script, target + 1)
-            fill(db)
+            yield db
     finally:
         db.close()
+
+
+def create_server_database(url: str, fill: Callable[[Backend], None]) -> None:
+    """Make a new shared project in the empty database at ``url``: the schema and what ``fill`` inserts."""
+    with empty_server_schema(url, "a new project needs an empty database and never replaces one") as db:
+        fill(db)
 
 
 def _one_line(exc: Exception) -> str:

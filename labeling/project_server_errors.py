@@ -9,10 +9,9 @@ rolled back by psycopg. Integrity and programming errors stay bugs (tracebacks).
 from __future__ import annotations
 
 import re
-from contextlib import contextmanager
-from typing import Iterator
 
 from labeling.errors import InputError
+from labeling.project_database import DiskFull, ReadOnlyProject, translated
 
 PASSWORD_SOURCES = "PGPASSWORD, ~/.pgpass or PGSERVICE; barnlab stores no password"
 RETRY = "nothing was changed, try again"
@@ -49,8 +48,6 @@ def translate(exc: Exception, label: str) -> InputError | None:
     from psycopg import errors
     from psycopg_pool import PoolTimeout
 
-    from labeling.project_database import DiskFull, ReadOnlyProject
-
     text = " ".join(str(exc).split())
     if isinstance(exc, errors.InsufficientPrivilege):
         detail = text.removeprefix("permission denied ").strip()
@@ -82,15 +79,8 @@ def _short(text: str) -> str:
     return re.sub(r"^(connection failed: )?(connection to server at [^:]*?failed: )?", "", text)[:200]
 
 
-@contextmanager
-def server_errors(label: str) -> Iterator[None]:
+def server_errors(label: str):
     """Raise psycopg failures inside the block as the errors :func:`translate` gives."""
     import psycopg
 
-    try:
-        yield
-    except psycopg.Error as exc:
-        error = translate(exc, label)
-        if error is None:
-            raise
-        raise error from None
+    return translated(psycopg.Error, translate, label)

@@ -16,9 +16,8 @@ from pathlib import Path
 
 from labeling.errors import BarnlabError, InputError
 from labeling.project import Project
-from labeling.project_location import FRAMES_ROOT_ENV, server_label
-from labeling.project_postgres import ServerDatabase
-from labeling.project_schema import MIGRATIONS
+from labeling.project_location import FRAMES_ROOT_ENV
+from labeling.project_schema import empty_server_schema
 
 
 @dataclass(frozen=True)
@@ -48,29 +47,20 @@ def share_project(folder: str | Path, url: str) -> Shared:
             raise InputError(source.label, "is already a shared project; `barnlab share` copies a local folder")
         local = source._db
         tables = _parents_first(local)
-        target = ServerDatabase(url, server_label(url))
-        try:
-            with target.transaction():
-                present = target.table_names()
-                if present:
-                    raise InputError(target.label, f"is not empty (tables: {', '.join(sorted(present))}); "
-                                                   "share copies a project into an empty database only")
-                for version, script in enumerate(MIGRATIONS[:local.schema_version()], start=1):
-                    target.apply_migration(script, version)
-                counts = {}
-                for table in tables:
-                    columns = [row[1] for row in local.execute(f"PRAGMA table_info({table})")]
-                    counts[table] = target.copy_rows(
-                        table, columns, local.execute(f"SELECT {', '.join(columns)} FROM {table}"))
-                target.sync_ids()
-                for table, count in counts.items():
-                    found = target.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
-                    if found != count:
-                        raise BarnlabError(f"{target.label}: {table} holds {found} rows after the copy, the "
-                                           f"project {count}; nothing was shared")
-            absolute = local.execute("SELECT COUNT(*) FROM frames WHERE color_path LIKE '/%'").fetchone()[0]
-        finally:
-            target.close()
+        with empty_server_schema(url, "share copies a project into an empty database only",
+                                 local.schema_version()) as target:
+            counts = {}
+            for table in tables:
+                columns = [row[1] for row in local.execute(f"PRAGMA table_info({table})")]
+                counts[table] = target.copy_rows(
+                    table, columns, local.execute(f"SELECT {', '.join(columns)} FROM {table}"))
+            target.sync_ids()
+            for table, count in counts.items():
+                found = target.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
+                if found != count:
+                    raise BarnlabError(f"{target.label}: {table} holds {found} rows after the copy, the "
+                                       f"project {count}; nothing was shared")
+        absolute = local.execute("SELECT COUNT(*) FROM frames WHERE color_path LIKE '/%'").fetchone()[0]
     return Shared(target.label, counts, counts.get("frames", 0) - absolute, absolute)
 
 

@@ -15,8 +15,8 @@ def register(sub) -> None:
     actions = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     init = actions.add_parser("init", help="create (or upgrade) the schema and grant the annotator and manager roles")
     init.add_argument("url", metavar="URL", help="postgresql://HOST[:PORT]/DB, as a user that may create roles")
-    init.add_argument("--annotator", default="barnlab_annotator", help="annotator role (label, not delete runs)")
-    init.add_argument("--manager", default="barnlab_manager", help="manager role (also runs, classes, splits)")
+    for role, may in (("annotator", "label, not delete runs"), ("manager", "also runs, classes, splits")):
+        init.add_argument(f"--{role}", default=f"barnlab_{role}", help=f"the {role} role's name ({may})")
     init.set_defaults(run=_init)
 
     p = sub.add_parser("delete-run", help="delete a run with its frames and annotations (not its files)")

@@ -56,7 +56,8 @@ def main() -> int:
         lines = [row("add_annotation, SQLite (synchronous=FULL)", insert_times(project, edited, args.saves))]
         project.close()
         with Project.open(url, frames_root=folder) as remote:
-            lines.append(row(f"add_annotation, PostgreSQL ({remote.label})", insert_times(remote, edited, args.saves)))
+            print(f"PostgreSQL server: {remote.label}{' (throwaway, fsync on)' if server else ''}")
+            lines.append(row("add_annotation, PostgreSQL", insert_times(remote, edited, args.saves)))
         print(f"| {'operation':<44} | {'median ms':>9} | {'p95 ms':>8} | {'max ms':>8} | {'n':>4} | {'target':<8} |")
         print(f"|{'-' * 46}|{'-' * 11}|{'-' * 10}|{'-' * 10}|{'-' * 6}|{'-' * 10}|")
         print("\n".join(lines))
