@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from typing import Iterator
 
 from labeling.project_dialect import statements, to_postgres
-from labeling.project_server_errors import server_errors
+from labeling.project_server_errors import ServerUnreachable, server_errors
 
 CONNECT_TIMEOUT = 10  # seconds to wait for the server (connecting, or a free pooled connection)
 POOL_SIZE = 4
@@ -54,13 +54,25 @@ class ServerDatabase:
         with self.pool.connection() as connection:
             yield connection
 
+    @contextmanager
+    def _errors(self) -> Iterator[None]:
+        """Translate failures (:func:`server_errors`); after a lost connection, drop the pool's broken ones,
+        so the next statement connects afresh instead of failing on the next stale connection."""
+        try:
+            with server_errors(self.label):
+                yield
+        except ServerUnreachable:
+            if getattr(self._local, "connection", None) is None:
+                self.pool.check()
+            raise
+
     def execute(self, sql: str, args=()) -> "Rows":
-        with server_errors(self.label), self._connection() as connection:
+        with self._errors(), self._connection() as connection:
             cursor = connection.execute(to_postgres(sql), tuple(args))
             return Rows(cursor.fetchall() if cursor.description else [], cursor.rowcount)
 
     def executemany(self, sql: str, rows) -> "Rows":
-        with server_errors(self.label), self._connection() as connection:
+        with self._errors(), self._connection() as connection:
             cursor = connection.cursor()
             cursor.executemany(to_postgres(sql), [tuple(row) for row in rows])
             return Rows([], cursor.rowcount)
@@ -72,7 +84,7 @@ class ServerDatabase:
     @contextmanager
     def transaction(self) -> Iterator["ServerDatabase"]:
         """One transaction on one connection: committed when the block ends, rolled back when it fails."""
-        with server_errors(self.label), self.pool.connection() as connection, connection.transaction():
+        with self._errors(), self.pool.connection() as connection, connection.transaction():
             connection.execute("SELECT pg_advisory_xact_lock(%s)", (WRITE_LOCK,))
             self._local.connection = connection
             try:
@@ -115,7 +127,7 @@ class ServerDatabase:
     def copy_rows(self, table: str, columns: list[str], rows) -> int:
         """Write ``rows`` into ``table`` by COPY (the fast bulk path) in the open transaction; returns how many."""
         count = 0
-        with server_errors(self.label), self._connection() as connection:
+        with self._errors(), self._connection() as connection:
             with connection.cursor().copy(f"COPY {table} ({', '.join(columns)}) FROM STDIN") as copy:
                 for row in rows:
                     copy.write_row(row)

@@ -196,3 +196,26 @@ def test_server_init_roles_annotator_labels_but_cannot_delete_a_run(capsys, post
     assert rc == 0, err
     with Project.open(annotator) as project:
         assert project.runs() == [] and project.annotations() == []
+
+
+def test_import_into_a_shared_project_writes_under_the_frames_root(capsys, postgres_url, tmp_path, monkeypatch,
+                                                                   shared_env) -> None:
+    import cv2
+
+    root = tmp_path / "mnt" / "barn-frames"
+    root.mkdir(parents=True)
+    monkeypatch.setenv(FRAMES_ROOT_ENV, str(root))
+    video = tmp_path / "walk.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (64, 48))
+    for i in range(6):
+        writer.write(np.full((48, 64, 3), 40 * i, np.uint8))
+    writer.release()
+    assert barnlab(capsys, "new", postgres_url)[0] == 0
+    rc, _, err = barnlab(capsys, "import", postgres_url, video)
+    assert rc == 0, err
+    with psycopg.connect(postgres_url) as db:
+        stored = [row[0] for row in db.execute("SELECT color_path FROM frames ORDER BY idx")]
+    assert len(stored) == 6 and all(p.startswith("runs/walk/color/") for p in stored)  # relative to the root
+    with Project.open(postgres_url) as project:
+        frame = project.run("walk").load(3)
+        assert project.run("walk").frames[3].color_path.is_relative_to(root) and abs(frame.color.mean() - 120) < 8

@@ -75,3 +75,20 @@ def test_two_clients_upgrading_one_shared_project_at_once(postgres_url, tmp_path
     assert results == [schema.SCHEMA_VERSION] * 3
     with Project.open(postgres_url) as project:
         assert project._db.execute("SELECT notes FROM runs").fetchall() == [("",)]
+
+
+def test_after_a_server_restart_one_call_fails_and_the_next_reconnects(postgres_server, postgres_url,
+                                                                       tmp_path) -> None:
+    with make(postgres_url, tmp_path) as project:
+        threads = [threading.Thread(target=lambda: [project.runs() for _ in range(20)]) for _ in range(4)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(60)
+        assert project._db.pool.get_stats()["pool_size"] > 1  # several pooled connections, all stale below
+        postgres_server.stop("fast")
+        postgres_server.start()
+        with pytest.raises(InputError, match=r"/test_\d+_\d+: lost the connection to the server"):
+            project.set_frame_status("run", 2, "done")
+        project.set_frame_status("run", 2, "done")
+        assert project.frame_statuses("run")[2] == "done"
