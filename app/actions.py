@@ -30,6 +30,7 @@ ACTIONS: tuple[Action, ...] = (
     A("project.open_shared", "Open shared project…", ("Ctrl+Shift+O",), "Project", "projects.choose_shared",
       menu=("Project", 0)),
     A("project.import", "Import run…", ("Ctrl+I",), "Project", "projects.import_run", menu=("Project", 1)),
+    A("project.delete_run", "Delete run…", ("Ctrl+Shift+Del",), "Project", "projects.delete_run", menu=("Project", 1)),
     A("project.quit", "Quit", ("Ctrl+Q",), "Project", "close", menu=("Project", 2)),
     A("frame.prev", "Previous frame", ("A", "Left"), "Frames", "editor.step", (-1,), menu=("Frame", 0)),
     A("frame.next", "Next frame", ("D", "Right"), "Frames", "editor.step", (1,), menu=("Frame", 0)),

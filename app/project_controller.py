@@ -40,6 +40,11 @@ class ProjectController:
             if is_url(folder):
                 self._use_frames_root(folder, frames_root)
             project = Project.open(folder, write=False)
+            try:
+                project.folder  # noqa: B018 (a shared project's frames root must be mounted: one clear message)
+            except BarnlabError:
+                project.close()
+                raise
         except BarnlabError as exc:
             show_error(self.window, exc)
             return False
@@ -115,6 +120,27 @@ class ProjectController:
                 return import_run(project, options.pop("source"), progress=progress, **options)
 
         self.editor.run_job(job, f"Importing {options['source'].name}", self._imported)
+
+    def delete_run(self) -> None:
+        """Delete the run on screen (its frames' files stay) after asking; a role that may not is told so."""
+        from PySide6.QtWidgets import QMessageBox
+
+        project, run = self.editor.project, self.editor.run
+        if project is None or run is None:
+            self.window.statusBar().showMessage("Open a run first", 5000)
+            return
+        answer = QMessageBox.question(self.window, "Delete run", f"Delete run {run.name!r} with its "
+                                      f"{len(run.frames)} frames and their annotations from the project? "
+                                      "The frames' files stay where they are.")
+        if answer != QMessageBox.StandardButton.Yes:
+            return
+        try:
+            project.delete_run(run.name)
+        except BarnlabError as exc:
+            show_error(self.window, exc)
+            return
+        self.editor.set_project(Project.open(project.location))
+        self.window.statusBar().showMessage(f"Deleted run {run.name}", 8000)
 
     def _imported(self, info) -> None:
         self.editor.open_run(info.name)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 from PySide6.QtCore import Qt, QTimer
-from PySide6.QtWidgets import QApplication
+from PySide6.QtWidgets import QApplication, QMessageBox
 
 from app.cli import main
 from app.project_controller import RECENT_KEY
@@ -76,3 +76,45 @@ def test_open_shared_project_label_and_remember_without_password(qtbot, demo_tem
     window.editor.set_project(None)
     monkeypatch.delenv(FRAMES_ROOT_ENV, raising=False)
     assert window.open_project(recent[0]) and window.editor.project.folder == demo
+
+
+def test_without_the_frames_mount_the_window_says_so_once(qtbot, demo_template, tmp_path, postgres_url, monkeypatch):
+    demo = fresh_copy(demo_template, tmp_path)
+    monkeypatch.setenv("BARNLAB_SHARED_CACHE", str(tmp_path / "shared-cache"))
+    assert main(["share", str(demo), postgres_url]) == 0
+    monkeypatch.setenv(FRAMES_ROOT_ENV, str(tmp_path / "not-mounted"))
+    shown = []
+    monkeypatch.setattr(QMessageBox, "warning", lambda _parent, _title, text, *a: shown.append(text))
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    assert not window.open_project(postgres_url)
+    assert len(shown) == 1 and "not-mounted: the frames root of 127.0.0.1:" in shown[0], shown
+    assert window.editor.project is None
+
+
+def test_delete_run_in_the_window_is_refused_for_an_annotator(qtbot, demo_template, tmp_path, postgres_server,
+                                                              postgres_url, monkeypatch):
+    import psycopg
+
+    demo = fresh_copy(demo_template, tmp_path)
+    monkeypatch.setenv("BARNLAB_SHARED_CACHE", str(tmp_path / "shared-cache"))
+    monkeypatch.setenv(FRAMES_ROOT_ENV, str(demo))
+    assert main(["share", str(demo), postgres_url]) == 0
+    assert main(["server", "init", postgres_url]) == 0
+    dbname = postgres_url.rsplit("/", 1)[1]
+    with psycopg.connect(postgres_url, autocommit=True) as admin:
+        admin.execute("DO $$ BEGIN IF NOT EXISTS (SELECT FROM pg_roles WHERE rolname = 'ann_gui') THEN"
+                      " CREATE ROLE ann_gui LOGIN PASSWORD 'a' IN ROLE barnlab_annotator; END IF; END $$")
+        admin.execute(f"GRANT CONNECT ON DATABASE {dbname} TO barnlab_annotator")
+    shown = []
+    monkeypatch.setattr(QMessageBox, "warning", lambda _parent, _title, text, *a: shown.append(text))
+    monkeypatch.setattr(QMessageBox, "question", lambda *_a: QMessageBox.StandardButton.Yes)
+    monkeypatch.setenv("PGPASSWORD", "a")
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    assert window.open_project(postgres_server.url(dbname, user="ann_gui"))
+    window.actions_by_name["project.delete_run"].trigger()
+    assert len(shown) == 1 and "permission denied (for table runs): your role may not do this" in shown[0], shown
+    assert [r.name for r in window.editor.project.runs()] == ["demo"]
+    monkeypatch.delenv("PGPASSWORD")
+    assert window.open_project(postgres_url)  # the owner may
+    window.actions_by_name["project.delete_run"].trigger()
+    assert window.editor.project.runs() == [] and len(shown) == 1
