@@ -39,7 +39,7 @@ class ProjectAccess:
     @classmethod
     def create(cls, location: str | Path, frames_root: str | Path | None = None):
         """A new project: in ``location``, a folder (which may exist but must not hold a project),
-        or a PostgreSQL URL naming an empty database."""
+        or a PostgreSQL URL naming an empty database (``frames_root``: as for :meth:`open`)."""
         if is_url(location):
             create_server_database(location, cls._fill_new)
             return cls.open(location, frames_root=frames_root)

@@ -30,11 +30,12 @@ def is_url(location: str | Path) -> bool:
 
 def conninfo(url: str) -> dict[str, str]:
     """The URL's connection parameters, libpq's environment (PGHOST, PGPORT, ...) filling the gaps."""
+    import psycopg
     from psycopg.conninfo import conninfo_to_dict
 
     try:
         params = {k: str(v) for k, v in conninfo_to_dict(url).items() if v is not None}
-    except Exception as exc:  # psycopg.ProgrammingError: libpq's parse error, one line
+    except psycopg.ProgrammingError as exc:  # libpq's parse error
         raise InputError(public_url(url), f"is not a valid PostgreSQL URL ({str(exc).strip()})") from None
     if "service" in params:
         return params
