@@ -66,7 +66,7 @@ def share_project(folder: str | Path, url: str) -> Shared:
 
 def _parents_first(db) -> list[str]:
     """The local database's tables, each after the tables its foreign keys refer to."""
-    names = sorted(db.table_names() - {"sqlite_sequence"})
+    names = sorted(name for name in db.table_names() if not name.startswith("sqlite_"))  # not SQLite's own
     parents = {name: {row[2] for row in db.execute(f"PRAGMA foreign_key_list({name})")} - {name} for name in names}
     ordered: list[str] = []
     while len(ordered) < len(names):
