@@ -34,7 +34,6 @@ class ServerDatabase:
         from psycopg_pool import ConnectionPool
 
         self.Error = psycopg.Error  # what a failed statement that the error translation does not know raises
-
         self.url, self.label, self.path = url, label, label
         self._local = threading.local()
         with server_errors(label):  # one direct connection first: the pool would only time out on a bad URL
@@ -42,8 +41,12 @@ class ServerDatabase:
         self.pool = ConnectionPool(url, min_size=1, max_size=POOL_SIZE, timeout=CONNECT_TIMEOUT, open=False,
                                    kwargs={"autocommit": True, "connect_timeout": CONNECT_TIMEOUT,
                                            "application_name": "barnlab"})
-        with server_errors(label):
-            self.pool.open(wait=True, timeout=CONNECT_TIMEOUT)
+        try:
+            with server_errors(label):
+                self.pool.open(wait=True, timeout=CONNECT_TIMEOUT)
+        except BaseException:
+            self.pool.close()
+            raise
 
     @contextmanager
     def _connection(self) -> Iterator:
