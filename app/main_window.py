@@ -107,6 +107,7 @@ class MainWindow(QMainWindow):
         self.strip.frameChosen.connect(self.editor.go_to)
         self.welcome.newRequested.connect(self.projects.new)
         self.welcome.openRequested.connect(self.projects.choose)
+        self.welcome.sharedRequested.connect(self.projects.choose_shared)
         self.welcome.demoRequested.connect(self.projects.open_demo)
         self.welcome.recentChosen.connect(self.open_project)
 
@@ -260,7 +261,7 @@ class MainWindow(QMainWindow):
         project = self.editor.project
         self.stack.setCurrentIndex(1 if project is not None else 0)
         self.welcome.set_recent(self.projects.recent())
-        self.setWindowTitle(f"barnlab — {project.folder}" if project else "barnlab")
+        self.setWindowTitle(f"barnlab — {project.public_location}" if project else "barnlab")
         self._show_project_runs()
 
     def _show_project_runs(self) -> None:

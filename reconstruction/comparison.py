@@ -16,16 +16,18 @@ from labeling.progress import Progress, silent
 from reconstruction.cache import cached_result
 from reconstruction.pipeline import reconstruct
 from reconstruction.preview import Preview, class_colors, load_preview
-from reconstruction.silage import measure_silage
+from reconstruction.silage import camera_positions, measure_silage
 from reconstruction.tracker import TrackerConfig
 from reconstruction.volume import VolumeResult
+from reconstruction.volume_profile import VolumeProfile, volume_profile
 
 SIDES = ("masked", "unmasked")
 
 
 @dataclass
 class Comparison:
-    """Both previews (masked first), their class colours and legends, and the masked model's volume (or why none).
+    """Both previews (masked first), their class colours and legends, the masked model's volume and its
+    profile along the alley (or why none).
 
     ``class_colors[i]`` is None and ``legends[i]`` empty where the run's annotations cannot colour that model.
     """
@@ -35,6 +37,7 @@ class Comparison:
     legends: list[list[tuple[str, str]]]
     volume: VolumeResult | None
     volume_problem: str
+    profile: VolumeProfile | None
 
 
 def masked_vs_unmasked(project, run: str, config: TrackerConfig = TrackerConfig(),
@@ -68,8 +71,10 @@ def masked_vs_unmasked(project, run: str, config: TrackerConfig = TrackerConfig(
             c, legend = None, []
         colors.append(c)
         legends.append(legend)
+    volume, profile, problem = None, None, ""
     try:
-        volume, problem = measure_silage(project, run, stored[0]), ""
+        volume = measure_silage(project, run, stored[0])
+        profile = volume_profile(volume, camera_positions(stored[0]), run)
     except BarnlabError as exc:
-        volume, problem = None, str(exc)
-    return Comparison(previews, colors, legends, volume, problem)
+        problem = str(exc)
+    return Comparison(previews, colors, legends, volume, problem, profile)

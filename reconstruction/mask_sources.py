@@ -67,7 +67,7 @@ class AnnotationMasks:
         known = {c.name for c in project.classes()}
         unknown = [c for c in classes if c not in known]
         if unknown:
-            raise BarnlabError(f"{project.folder}: no class named {', '.join(unknown)} "
+            raise BarnlabError(f"{project.label}: no class named {', '.join(unknown)} "
                                f"(classes: {', '.join(sorted(known))})")
         self.name = f"annotations({'+'.join(classes)},{missing})"
         self.missing, self.max_gap, self.growth = missing, max_gap, growth
@@ -178,7 +178,8 @@ def build_mask_sources(spec: str, project=None, run: str | None = None, classes:
             sources.append(AnnotationMasks(project, run, classes, missing))
         elif name == "model":
             if model_file is None:
-                raise BarnlabError("the model mask source needs --model-file (a semantic ONNX model)")
+                raise BarnlabError("the model mask source needs a model file (a semantic ONNX model)",
+                                   setting="model file")
             sources.append(ModelMasks(model_file, classes))
         elif name == "residual":
             sources.append(ResidualMasks())

@@ -87,6 +87,11 @@ def _nearest(dataset: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.n
     return nearest[:, 0].astype(np.int64), np.sqrt(squared[:, 0])
 
 
+def camera_positions(result: TrackedRun) -> np.ndarray:
+    """K×3 positions of the result's cameras (lost frames left out) in recording order, model frame."""
+    return np.array([pose[:3, 3] for pose in result.frame_poses().values()]).reshape(-1, 3)
+
+
 def up_direction(result: TrackedRun) -> np.ndarray:
     """Mean up axis (-y of the camera frames) of the result's poses, in the model frame."""
     poses = np.array(list(result.frame_poses().values()))
@@ -103,7 +108,7 @@ def measure_silage(project, run_name: str, result: TrackedRun, classes: Sequence
     index = class_indices(project.classes())
     unknown = [c for c in classes if c not in index]
     if unknown:
-        raise BarnlabError(f"{project.folder}: no class named {', '.join(unknown)} (classes: {', '.join(index)})")
+        raise BarnlabError(f"{project.label}: no class named {', '.join(unknown)} (classes: {', '.join(index)})")
     if points is None:
         points = result.surface_points()
     labels = model_classes(project, run_name, result, points)

@@ -92,11 +92,6 @@ def load_segmenter(name: str = BUILTIN, models_dir: str | Path | None = None) ->
             raise InputError(decoder if encoder.is_file() else encoder,
                              f"is missing: segmenter {name!r} needs both {encoder.name} and {decoder.name}")
     found = [s.name for s in find_models(folder) if s.contract] if folder else []
-    where = f"in {folder}" if folder else f"(no models folder: pass --models DIR or set {ENV_VAR})"
-    raise BarnlabError(f"no segmenter named {name!r} {where}; available: {', '.join([BUILTIN, *found])}")
-
-
-def execution_provider(segmenter: Segmenter) -> str:
-    """Where a segmenter runs: "CUDA" or "CPU" for ONNX models, "builtin CPU" for the built-in one."""
-    provider = getattr(segmenter, "provider", None)
-    return provider if provider else f"{segmenter.name} CPU"
+    where = f"in {folder}" if folder else f"(no models folder: choose one or set {ENV_VAR})"
+    raise BarnlabError(f"no segmenter named {name!r} {where}; available: {', '.join([BUILTIN, *found])}",
+                       setting=None if folder else "models folder")

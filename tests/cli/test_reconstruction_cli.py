@@ -48,6 +48,9 @@ def test_reconstruct_without_out_goes_to_the_project_cache(tmp_path, capsys):
     assert config.voxel_size == 0.02 and config.carve_every == 2
     assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--carve-every", "-1"]) == 1
     assert "the free-space carving interval must be a whole number >= 0 frames (got -1)" in capsys.readouterr().err
+    assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--mask-source", "model"]) == 1
+    assert capsys.readouterr().err.endswith(
+        "barnlab: error: the model mask source needs a model file (a semantic ONNX model) (--model-file)\n")
 
 
 def test_reconstruct_only_the_annotated_frames(tmp_path, capsys):

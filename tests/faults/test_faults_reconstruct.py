@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import sqlite3
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -15,11 +16,14 @@ import numpy as np
 import pytest
 
 from app.cli import main
+from fault_mounts import read_only
 from labeling.project import Project
+from reconstruction.preview import preview_mesh
 from reconstruction.pipeline import reconstruct
 from reconstruction.tracker_config import SettingError, TrackerConfig, check_device
 from reconstruction.tracking_result import EmptyModelError
 from tests.support import synthetic_room as room
+from tests.support.dense_mesh import alley_mesh, mesh_only_result
 
 
 def _project(folder: Path, count: int = 6, blank_depth: bool = False) -> Path:
@@ -161,3 +165,11 @@ def test_the_tracked_share_is_in_status_json_and_on_the_cli(tmp_path, capsys):
     assert tracking["text"] == "tracked 5 of 8 frames (62 %); 3 lost" and tracking["warning"]
     statuses = [f["status"] for f in json.loads((out / "status.json").read_text())["frames"]]
     assert [i for i, s in enumerate(statuses) if s == "lost"] == [3, 5, 6]
+
+
+def test_a_read_only_result_is_still_previewed_decimated_without_keeping_the_preview(tmp_path):
+    result = mesh_only_result(tmp_path / "result", alley_mesh(4.0, 1.0))
+    with read_only(result.folder) as view:
+        small, full = preview_mesh(replace(result, folder=view), 20_000)
+        assert len(small.triangles) <= 20_000 < full
+        assert [p.name for p in view.iterdir()] == ["mesh.ply"]
