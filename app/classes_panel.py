@@ -9,7 +9,8 @@ from PySide6.QtWidgets import (QColorDialog, QComboBox, QDialog, QFormLayout, QH
                                QVBoxLayout, QWidget)
 
 from app.dialog_buttons import ok_cancel
-from labeling.project import MOTIONS, Annotation, ClassInfo
+from labeling.project import Annotation, ClassInfo
+from labeling.project_classes import MOTIONS
 
 
 def swatch(color: str, size: int = 14) -> QIcon:

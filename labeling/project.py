@@ -19,13 +19,14 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from labeling import masks
 from labeling.errors import BarnlabError, InputError, RunExists
 from labeling.mask_check import frame_mask
 from labeling.project_database import Database, ReadOnlyProject
-from labeling.project_records import Annotation, ClassInfo, RunInfo, annotation_from_row
+from labeling.project_classes import ClassStore, add_default_classes
+from labeling.project_records import Annotation, ClassInfo, RunInfo, annotation_from_row  # noqa: F401 (re-exported)
 from labeling.project_schema import DB_NAME, create_database, open_database
 from labeling.project_splits import SplitStore
+from labeling.project_team import TeamStore, current_user
 from labeling.run import FrameRef, Intrinsics, Run
 from labeling.staging import sweep_project
 
@@ -33,19 +34,15 @@ CACHE_NAME = "cache"
 SOURCES = ("prompt", "manual", "propagated", "model", "groundtruth", "imported")
 HUMAN_SOURCES = ("prompt", "manual")  # made by a person in the editor: automatic runs never replace them
 FRAME_STATUSES = ("todo", "in_progress", "done", "skipped")
-DEFAULT_CLASSES = (("cow", "#e6194b", 2), ("silage", "#3cb44b", 1))
-# How a class moves between frames: "moving" objects are propagated by prompting the
-# segmenter, "static" ones by warping through depth and the camera pose.
-MOTIONS = ("moving", "static")
-STATIC_DEFAULT_CLASSES = ("silage",)
 
 
-class Project(SplitStore):
+class Project(SplitStore, ClassStore, TeamStore):
     """A barnlab project folder. Use :meth:`create` or :meth:`open`."""
 
     def __init__(self, folder: Path, database: Database):
         self.folder = folder
         self._db = database
+        self.user, self._seen, self._written = current_user(), {}, {}  # see labeling.project_team
 
     # ----- opening -------------------------------------------------------
 
@@ -57,7 +54,7 @@ class Project(SplitStore):
             raise InputError(folder / DB_NAME, "already exists; a new project never replaces a project database")
         if folder.exists() and not folder.is_dir():
             raise InputError(folder, "is a file, not a folder")
-        create_database(folder, _add_default_classes)
+        create_database(folder, add_default_classes)
         return cls.open(folder)
 
     @classmethod
@@ -96,10 +93,6 @@ class Project(SplitStore):
     @property
     def cache_dir(self) -> Path:
         return self.folder / CACHE_NAME
-
-    def _transaction(self):
-        """A ``with`` block that is one transaction (see :meth:`Database.transaction`)."""
-        return self._db.transaction()
 
     def integrity_check(self) -> str:
         return self._db.execute("PRAGMA integrity_check").fetchone()[0]
@@ -187,8 +180,10 @@ class Project(SplitStore):
     def set_frame_status(self, run: str, frame_index: int, status: str) -> None:
         if status not in FRAME_STATUSES:
             raise BarnlabError(f"unknown frame status {status!r}; use one of {', '.join(FRAME_STATUSES)}")
+        frame_id = self._frame_id(run, frame_index)
         with self._transaction() as db:
-            db.execute("UPDATE frames SET status = ? WHERE id = ?", (status, self._frame_id(run, frame_index)))
+            self._edited(db, [frame_id])
+            db.execute("UPDATE frames SET status = ? WHERE id = ?", (status, frame_id))
 
     def frame_statuses(self, run: str) -> dict[int, str]:
         rows = self._db.execute("SELECT idx, status FROM frames WHERE run_id = ? AND labeling = 1",
@@ -203,47 +198,10 @@ class Project(SplitStore):
             raise BarnlabError(f"run {run!r} has no frame {frame_index}")
         return row[0]
 
-    # ----- classes -------------------------------------------------------
-
-    def classes(self) -> list[ClassInfo]:
-        """Classes in label-index order (index 1, 2, ...; 0 is the implicit background)."""
-        return [ClassInfo(*r) for r in self._db.execute(
-            "SELECT id, name, color, priority, motion FROM classes ORDER BY id")]
-
-    def class_info(self, name: str) -> ClassInfo:
-        for info in self.classes():
-            if info.name == name:
-                return info
-        known = ", ".join(c.name for c in self.classes())
-        raise BarnlabError(f"{self.folder}: no class named {name!r} (classes: {known})")
-
-    def add_class(self, name: str, color: str, priority: int, motion: str = "moving") -> ClassInfo:
-        _check_motion(motion)
-        with self._transaction() as db:
-            if db.execute("SELECT 1 FROM classes WHERE name = ?", (name,)).fetchone():
-                raise BarnlabError(f"a class named {name!r} already exists")
-            db.execute("INSERT INTO classes (name, color, priority, motion) VALUES (?, ?, ?, ?)",
-                       (name, color, priority, motion))
-        return self.class_info(name)
-
-    def update_class(self, name: str, *, new_name: str | None = None, color: str | None = None,
-                     priority: int | None = None, motion: str | None = None) -> ClassInfo:
-        if motion is not None:
-            _check_motion(motion)
-        with self._transaction() as db:  # read, name check and update in one transaction: no other writer between
-            info = self.class_info(name)
-            if new_name and new_name != name and db.execute("SELECT 1 FROM classes WHERE name = ?",
-                                                            (new_name,)).fetchone():
-                raise BarnlabError(f"a class named {new_name!r} already exists")
-            db.execute("UPDATE classes SET name = ?, color = ?, priority = ?, motion = ? WHERE id = ?",
-                       (new_name or info.name, color or info.color,
-                        info.priority if priority is None else priority, motion or info.motion, info.id))
-        return self.class_info(new_name or info.name)
-
     # ----- annotations ---------------------------------------------------
 
     _ANNOTATION_SELECT = (
-        "SELECT a.id, r.name, f.idx, c.name, a.rle, a.area, a.source, a.prompts, a.created, a.updated"
+        "SELECT a.id, r.name, f.idx, c.name, a.rle, a.area, a.source, a.prompts, a.created, a.updated, a.author"
         " FROM annotations a JOIN frames f ON f.id = a.frame_id JOIN runs r ON r.id = f.run_id"
         " JOIN classes c ON c.id = a.class_id")
 
@@ -252,6 +210,7 @@ class Project(SplitStore):
         """Store one mask (bool array or COCO RLE) as a new annotation, committed on return."""
         rows = self._annotation_rows([(run, frame_index, class_name, mask, source, prompts or {})])
         with self._transaction() as db:
+            self._edited(db, [row[0] for row in rows])
             (annotation_id,) = _insert_annotations(db, rows)
         return self.annotation(annotation_id)
 
@@ -259,6 +218,7 @@ class Project(SplitStore):
         """Bulk insert ``(run, frame_index, class, rle, source, prompts)`` rows in one transaction."""
         rows = self._annotation_rows(items)
         with self._transaction() as db:
+            self._edited(db, [row[0] for row in rows])
             _insert_annotations(db, rows)
         return len(rows)
 
@@ -274,6 +234,7 @@ class Project(SplitStore):
         classes, sources = set(classes), set(sources)
         rows = self._annotation_rows((run, frame_index, *item) for item in new_items)
         with self._transaction() as db:
+            self._edited(db, [self._frame_id(run, frame_index)])
             removed = [a for a in self.annotations(run, frame_index) if a.class_name in classes and a.source in sources]
             db.executemany("DELETE FROM annotations WHERE id = ?", [(a.id,) for a in removed])
             added = _insert_annotations(db, rows)
@@ -296,7 +257,7 @@ class Project(SplitStore):
                 sizes[run] = self._frame_size(run)
             rle, area = frame_mask(mask, run, index, sizes[run])
             rows.append((frame_ids[(run, index)], class_ids[class_name], json.dumps(rle), area,
-                         source, json.dumps(prompts), now, now))
+                         source, json.dumps(prompts), now, now, self.user))
         return rows
 
     def _frame_size(self, run: str) -> tuple[int, int]:
@@ -311,6 +272,7 @@ class Project(SplitStore):
         old = self.annotation(annotation_id)
         rle, area = frame_mask(mask, old.run, old.frame_index, self._frame_size(old.run))
         with self._transaction() as db:
+            self._edited(db, [self._frame_id(old.run, old.frame_index)])
             db.execute("UPDATE annotations SET rle = ?, area = ?, source = ?, prompts = ?, updated = ? WHERE id = ?",
                        (json.dumps(rle), area, source or old.source,
                         json.dumps(old.prompts if prompts is None else prompts), time.time(), annotation_id))
@@ -320,17 +282,21 @@ class Project(SplitStore):
         """Put back a deleted annotation with its id and history (for undo)."""
         rle, area = frame_mask(annotation.rle, annotation.run, annotation.frame_index,
                                self._frame_size(annotation.run))
+        frame_id = self._frame_id(annotation.run, annotation.frame_index)
         with self._transaction() as db:
+            self._edited(db, [frame_id])
             db.execute(
-                "INSERT INTO annotations (id, frame_id, class_id, rle, area, source, prompts, created, updated)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (annotation.id, self._frame_id(annotation.run, annotation.frame_index),
-                 self.class_info(annotation.class_name).id, json.dumps(rle), area,
-                 annotation.source, json.dumps(annotation.prompts), annotation.created, time.time()))
+                "INSERT INTO annotations (id, frame_id, class_id, rle, area, source, prompts, created, updated,"
+                " author) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (annotation.id, frame_id, self.class_info(annotation.class_name).id, json.dumps(rle), area,
+                 annotation.source, json.dumps(annotation.prompts), annotation.created, time.time(),
+                 annotation.author))
         return self.annotation(annotation.id)
 
     def delete_annotation(self, annotation_id: int) -> None:
         with self._transaction() as db:
+            frames = db.execute("SELECT frame_id FROM annotations WHERE id = ?", (annotation_id,)).fetchall()
+            self._edited(db, [row[0] for row in frames])
             db.execute("DELETE FROM annotations WHERE id = ?", (annotation_id,))
 
     def annotation(self, annotation_id: int) -> Annotation:
@@ -383,17 +349,7 @@ class Project(SplitStore):
         return [r[0] for r in rows]
 
 
-def _add_default_classes(db: Database) -> None:
-    db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
-    db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?", [(name,) for name in STATIC_DEFAULT_CLASSES])
-
-
-def _check_motion(motion: str) -> None:
-    if motion not in MOTIONS:
-        raise BarnlabError(f"unknown class motion {motion!r}; use one of {', '.join(MOTIONS)}")
-
-
 def _insert_annotations(db: Database, rows: list[tuple]) -> list[int]:
     """Insert rows from :meth:`Project._annotation_rows` inside an open transaction; returns the new ids."""
-    return [db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
-                       " VALUES (?, ?, ?, ?, ?, ?, ?, ?)", row).lastrowid for row in rows]
+    return [db.execute("INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated,"
+                       " author) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", row).lastrowid for row in rows]

@@ -40,6 +40,7 @@ class Annotation:
     prompts: dict
     created: float
     updated: float
+    author: str = ""  # the user name of whoever saved it ("" before authors were recorded)
 
     def mask(self) -> np.ndarray:
         return masks.decode(self.rle)
@@ -54,5 +55,6 @@ class SplitInfo:
 
 def annotation_from_row(row) -> Annotation:
     """An :class:`Annotation` from a row of ``Project._ANNOTATION_SELECT``."""
-    aid, run, idx, cls, rle, area, source, prompts, created, updated = row
-    return Annotation(aid, run, idx, cls, json.loads(rle), area, source, json.loads(prompts), created, updated)
+    aid, run, idx, cls, rle, area, source, prompts, created, updated, author = row
+    return Annotation(aid, run, idx, cls, json.loads(rle), area, source, json.loads(prompts), created, updated,
+                      author)

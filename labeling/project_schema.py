@@ -107,6 +107,19 @@ MIGRATIONS: tuple[str, ...] = (
     CREATE INDEX annotations_frame ON annotations(frame_id);
     CREATE INDEX annotations_class ON annotations(class_id);
     """,
+    # Shared work: each annotation's author, each frame's version and who made it, claims on frames.
+    # Portable SQL: the PostgreSQL backend runs the same statements.
+    """
+    ALTER TABLE annotations ADD COLUMN author TEXT NOT NULL DEFAULT '';
+    ALTER TABLE frames ADD COLUMN version INTEGER NOT NULL DEFAULT 0;
+    ALTER TABLE frames ADD COLUMN edited_by TEXT NOT NULL DEFAULT '';
+    CREATE TABLE claims (
+        frame_id INTEGER PRIMARY KEY REFERENCES frames(id) ON DELETE CASCADE,
+        user_name TEXT NOT NULL,
+        seen DOUBLE PRECISION NOT NULL
+    );
+    CREATE INDEX annotations_author ON annotations(author);
+    """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 

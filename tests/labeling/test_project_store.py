@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import sqlite3
 import subprocess
@@ -14,6 +15,7 @@ import pytest
 from labeling import project as store
 from labeling import project_schema as schema
 from labeling.errors import BarnlabError, InputError
+from labeling.mask_check import frame_mask
 from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
 
@@ -138,15 +140,22 @@ def test_failed_migration_keeps_old_version(tmp_path: Path, monkeypatch) -> None
 
 
 def make_v2_project(folder: Path, monkeypatch) -> list[int]:
-    """A project written by the store at schema 2 (plain INTEGER PRIMARY KEY ids); one annotation deleted."""
+    """A project at schema 2 (plain INTEGER PRIMARY KEY ids) with the rows that store wrote; one deleted."""
     with monkeypatch.context() as patch:
         patch.setattr(schema, "MIGRATIONS", schema.MIGRATIONS[:2])
         patch.setattr(schema, "SCHEMA_VERSION", 2)
-        with Project.open(make_project(folder)) as project:
-            ids = [project.add_annotation("run", i % 5, ("cow", "silage")[i % 2], expected_mask(i),
-                                          store.SOURCES[i % 4], {"points": [[i, 240]], "note": "kuh ü"}).id
-                   for i in range(8)]
-            project.delete_annotation(ids[3])
+        make_project(folder)
+    db = sqlite3.connect(folder / "barnlab.sqlite", isolation_level=None)
+    ids = []
+    for i in range(8):
+        rle, area = frame_mask(expected_mask(i), "run", i % 5, (480, 640))
+        ids.append(db.execute(
+            "INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
+            " VALUES ((SELECT id FROM frames WHERE idx = ?), ?, ?, ?, ?, ?, ?, ?)",
+            (i % 5, 1 + i % 2, json.dumps(rle), area, store.SOURCES[i % 4],
+             json.dumps({"points": [[i, 240]], "note": "kuh ü"}), 100.0 + i, 100.0 + i)).lastrowid)
+    db.execute("DELETE FROM annotations WHERE id = ?", (ids[3],))
+    db.close()
     return [i for i in ids if i != ids[3]]
 
 
@@ -181,7 +190,7 @@ def test_deleted_annotation_ids_are_never_reused(tmp_path: Path) -> None:
         reopened = project.add_annotation("run", 5, "silage", expected_mask(5), "manual")
         assert reopened.id == added[0].id + 1
         assert [a.id for a in project.annotations("run")] == [a.id for a in first] + [reopened.id]
-    assert snapshot(folder)["version"] == schema.SCHEMA_VERSION == 3
+    assert snapshot(folder)["version"] == schema.SCHEMA_VERSION == 4
 
 
 def test_v2_project_migrates_to_stable_ids(tmp_path: Path, monkeypatch) -> None:
@@ -198,9 +207,10 @@ def test_v2_project_migrates_to_stable_ids(tmp_path: Path, monkeypatch) -> None:
             max(ids),)
         stored = {a.id: a for a in project.annotations("run")}
     after = snapshot(folder)
-    assert after["version"] == 3 and "AUTOINCREMENT" in after["table"]
-    assert after["rows"] == before["rows"]  # same ids, same bytes in every column
-    assert after["indexes"] == before["indexes"] and len(after["indexes"]) == 2
+    assert after["version"] == 4 and "AUTOINCREMENT" in after["table"]
+    # same ids, same bytes in every column; schema 4 adds the author, unknown for these
+    assert [row[:-1] for row in after["rows"]] == before["rows"] and {row[-1] for row in after["rows"]} == {""}
+    assert after["indexes"][1:] == before["indexes"] and after["indexes"][0][0] == "annotations_author"
     assert after["foreign_keys"] == before["foreign_keys"] and len(after["foreign_keys"]) == 2
     for i, aid in zip([0, 1, 2, 4, 5, 6, 7], ids):
         np.testing.assert_array_equal(stored[aid].mask(), expected_mask(i))
