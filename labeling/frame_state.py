@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Collection
+
 from labeling.project import Project
 
 STATES = ("todo", "labeled", "in_progress", "done", "skipped")
@@ -19,12 +21,13 @@ def frame_states(project: Project, run: str) -> dict[int, str]:
     return dict(sorted(states.items()))
 
 
-def next_unlabeled(states: dict[int, str], current: int | None) -> int | None:
-    """The first ``todo`` frame after ``current`` (wrapping around), or None when none is left."""
+def next_unlabeled(states: dict[int, str], current: int | None, taken: Collection[int] = ()) -> int | None:
+    """The first ``todo`` frame after ``current`` (wrapping around) that is not ``taken`` (open in someone
+    else's window), or None when none is left."""
     order = list(states)
     start = order.index(current) + 1 if current in states else 0
     for index in order[start:] + order[:start]:
-        if states[index] == "todo" and index != current:
+        if states[index] == "todo" and index != current and index not in taken:
             return index
     return None
 
