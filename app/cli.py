@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "objects",
     "propagation",
     "annotations",
+    "team",
     "dataset",
     "reconstruct",
     "volume",

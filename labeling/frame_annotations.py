@@ -20,6 +20,7 @@ class AnnotationRow:
     bbox: list[float] | None
     updated: float
     problem: str | None = None
+    author: str = ""  # who saved it ("" before authors were recorded)
 
 
 def frame_annotations(project: Project, run: str, frame_index: int) -> list[AnnotationRow]:
@@ -34,7 +35,7 @@ def frame_annotations(project: Project, run: str, frame_index: int) -> list[Anno
             bbox, problem = masks.bbox(a.rle), None
         except MaskError as exc:
             bbox, problem = None, str(exc)
-        rows.append(AnnotationRow(a.id, a.class_name, a.source, a.area, bbox, a.updated, problem))
+        rows.append(AnnotationRow(a.id, a.class_name, a.source, a.area, bbox, a.updated, problem, a.author))
     return rows
 
 

@@ -22,6 +22,7 @@ def _annotations(args) -> int:
     from labeling.actions import delete_annotation
     from labeling.frame_annotations import frame_annotations
     from labeling.project import Project
+    from labeling.project_team import UNKNOWN_AUTHOR
 
     with Project.open(args.dir, write=args.delete is not None) as project:
         if args.delete is not None:
@@ -36,10 +37,11 @@ def _annotations(args) -> int:
     if not rows:
         print(f"{args.run_name} frame {args.frame} has no annotations")
         return 0
-    print(f"{'id':>6} {'class':12} {'source':11} {'area':>8} {'bbox x,y,w,h':19} updated")
+    print(f"{'id':>6} {'class':12} {'source':11} {'area':>8} {'bbox x,y,w,h':19} {'author':12} updated")
     for row in rows:
         bbox = ",".join(f"{v:g}" for v in row.bbox) if row.bbox else "-"
         updated = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(row.updated))
-        print(f"{row.id:6d} {row.class_name:12} {row.source:11} {row.area:8d} {bbox:19} {updated}"
+        author = row.author or UNKNOWN_AUTHOR
+        print(f"{row.id:6d} {row.class_name:12} {row.source:11} {row.area:8d} {bbox:19} {author:12} {updated}"
               + (f"  INVALID: {row.problem} (delete it with --delete {row.id})" if row.problem else ""))
     return 0

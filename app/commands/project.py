@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 
@@ -57,11 +58,13 @@ def project_summary(project) -> dict:
         })
     return {"project": str(project.folder),
             "classes": [{"name": c.name, "color": c.color, "priority": c.priority} for c in project.classes()],
-            "runs": runs, "splits": [s.name for s in project.splits()]}
+            "runs": runs, "splits": [s.name for s in project.splits()],
+            "annotators": [dataclasses.asdict(p) for p in project.progress_by_person()]}
 
 
 def _info(args) -> int:
     from labeling.project import Project
+    from labeling.project_team import PersonProgress
 
     with Project.open(args.dir, write=False) as project:
         summary = project_summary(project)
@@ -80,6 +83,8 @@ def _info(args) -> int:
             print(f"  {run['recording']}")
     if summary["splits"]:
         print("splits: " + ", ".join(summary["splits"]))
+    if summary["annotators"]:
+        print("annotators: " + "; ".join(PersonProgress(**p).describe() for p in summary["annotators"]))
     return 0
 
 

@@ -84,7 +84,8 @@ def _entries(export: ExportSet, names: list[str]) -> tuple[dict, dict]:
             annotations[key].append(_json({
                 "id": a.id, "image_id": image_id, "category_id": category[a.class_name],
                 "segmentation": {"size": list(rle["size"]), "counts": rle["counts"]},
-                "area": masks.area(rle), "bbox": masks.bbox(rle), "iscrowd": 0, "source": a.source}))
+                "area": masks.area(rle), "bbox": masks.bbox(rle), "iscrowd": 0, "source": a.source,
+                **({"author": a.author} if a.author else {})}))
     return images, annotations
 
 

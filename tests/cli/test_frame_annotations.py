@@ -31,7 +31,7 @@ def test_list_flags_a_mask_that_does_not_fit_and_delete_removes_only_it(tmp_path
 
     assert main(["annotations", *where]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].split() == ["id", "class", "source", "area", "bbox", "x,y,w,h", "updated"]
+    assert lines[0].split() == ["id", "class", "source", "area", "bbox", "x,y,w,h", "author", "updated"]
     assert lines[1].split()[:5] == [str(good.id), "cow", "manual", "200", "10,5,20,10"]
     assert f"{bad_id} cow" in lines[2] and "INVALID: compressed RLE holds '!'" in lines[2]
     assert f"--delete {bad_id}" in lines[2]
