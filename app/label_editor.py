@@ -6,7 +6,7 @@ Widgets call its methods and redraw on its signals; the pixel work is done by la
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Collection
 
 import numpy as np
 from PySide6.QtCore import QObject, Signal
@@ -173,8 +173,8 @@ class LabelEditor(QObject):
         if self.order:
             self.go_to(stepped(self.order, self.index, delta))
 
-    def go_next_unlabeled(self) -> None:
-        target = next_unlabeled(self.states, self.index)
+    def go_next_unlabeled(self, taken: Collection[int] = ()) -> None:
+        target = next_unlabeled(self.states, self.index, taken)
         if target is None:
             self.message.emit("Every frame of this run is labeled, done or skipped")
         else:

@@ -19,6 +19,7 @@ from PySide6.QtWidgets import (QApplication, QDockWidget, QHBoxLayout, QLabel, Q
 from app.window_actions import build_actions, build_menus, build_toolbar
 from app.canvas import Canvas
 from app.classes_panel import ClassesPanel
+from app.conflict_dialog import show_conflict
 from app.error_dialog import install_excepthook, show_error
 from app.frame_strip import STATE_TEXT, FrameStrip, StateLegend
 from app.label_editor import LabelEditor
@@ -26,11 +27,13 @@ from app.project_controller import ProjectController
 from app.run_browser import RunBrowser
 from app.shortcuts_dialog import ShortcutsDialog
 from app.status_bar import StatusWidgets
+from app.team_watch import TeamWatch
 import assets
 from app import reconstruction_panel, splits_panel
 from app.theme import apply_theme
 from app.welcome import WelcomePage
 from labeling import overlay
+from labeling.project_team import EditConflict
 from labeling.segmenters.base import Segmenter
 
 SegmenterLoader = Callable[[str, "Path | None"], Segmenter]
@@ -51,6 +54,7 @@ class MainWindow(QMainWindow):
         self.settings = QSettings("barnlab", "barnlab")
         self.segmenter_loader = segmenter_loader
         self.editor = LabelEditor(self)
+        self.team = TeamWatch(self.editor, self.settings, self)
         self.projects = ProjectController(self)
         self.editor.models_dir = models_dir or self._default_models_dir()
         self.opacity = 0.45
@@ -149,7 +153,8 @@ class MainWindow(QMainWindow):
         e.segmenterChanged.connect(lambda: self.status.show_segmenter(self.editor.segmenter))
         e.embeddingProgress.connect(self.status.show_embeddings)
         e.busy.connect(self.status.show_busy)
-        e.error.connect(lambda exc: show_error(self, exc))
+        e.error.connect(self._show_error)
+        self.team.changed.connect(self._show_team)
         e.message.connect(lambda text: self.statusBar().showMessage(text, 5000))
 
     # ----- extension points ----------------------------------------------
@@ -280,6 +285,18 @@ class MainWindow(QMainWindow):
         self.strip.set_frames(self.editor.order, self.editor.states)
         self._show_frame_label()
 
+    def _show_team(self) -> None:
+        project = self.editor.project
+        self.strip.set_claims(self.team.others)
+        self.status.show_team(project.user if project else None, self.team.progress)
+        self._show_frame_label()
+
+    def _show_error(self, exc: BaseException) -> None:
+        if isinstance(exc, EditConflict):
+            show_conflict(self, exc, self.team.reload)
+        else:
+            show_error(self, exc)
+
     def _show_frame(self) -> None:
         self.strip.set_current(self.editor.index)
         self._show_image()
@@ -297,7 +314,7 @@ class MainWindow(QMainWindow):
         labeled = sum(1 for s in e.states.values() if s != "todo")
         self.frame_label.setText(f"  {e.run.name}  ·  frame {e.index}  ({position} / {len(e.order)})  ·  "
                                  f"t = {ref.timestamp - e.run.frames[0].timestamp:.3f} s  ·  {state}  ·  "
-                                 f"{len(e.order) - labeled} to do")
+                                 f"{len(e.order) - labeled} to do" + self.team.frame_note())
         self.frame_label.setToolTip(f"{labeled} of {len(e.order)} frames labeled, done or skipped")
 
     def _show_image(self) -> None:
@@ -360,6 +377,7 @@ class MainWindow(QMainWindow):
     def closeEvent(self, event) -> None:
         """Cancel background work, wait for it, then close the project."""
         self.statusBar().showMessage("Stopping background work…")
+        self.team.leave()
         self.editor.shut_down()
         super().closeEvent(event)
 

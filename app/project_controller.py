@@ -32,6 +32,7 @@ class ProjectController:
             show_error(self.window, exc)
             return False
         self._remember(project.folder)
+        self.window.team.leave()
         self.editor.set_project(project)
         if project.readonly:
             self.window.statusBar().showMessage(f"{project.folder} is read-only: you can look, but changes are not "
@@ -53,6 +54,7 @@ class ProjectController:
             show_error(self.window, exc)
             return
         self._remember(project.folder)
+        self.window.team.leave()
         self.editor.set_project(project)
 
     def import_run(self) -> None:

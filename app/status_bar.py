@@ -6,6 +6,7 @@ from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QLabel, QProgressBar, QPushButton, QStatusBar
 
 from app.actions import BY_ID
+from labeling.project_team import PersonProgress
 from labeling.segmenters.base import Proposal, Segmenter
 
 
@@ -23,6 +24,7 @@ class StatusWidgets:
         self.embedding_bar.setFormat("Embeddings %v/%m")
         self.embedding_bar.setRange(0, 1)
         self.embedding_bar.hide()
+        self.team_label = QLabel()  # who you are, and the frames each annotator has labeled in this run
         self.busy_label = QLabel()
         self.busy_bar = QProgressBar()
         self.busy_bar.setFixedWidth(140)
@@ -32,7 +34,7 @@ class StatusWidgets:
         for widget in (self.busy_label, self.busy_bar, self.cancel_button):
             widget.hide()
         for widget in (self.choice_label, self.position_label, self.busy_label, self.busy_bar, self.cancel_button,
-                       self.segmenter_label, self.embedding_bar):
+                       self.team_label, self.segmenter_label, self.embedding_bar):
             bar.addPermanentWidget(widget)
 
     def show_choice(self, proposal: Proposal | None) -> None:
@@ -48,6 +50,12 @@ class StatusWidgets:
         self.embedding_bar.setValue(done)
         self.embedding_bar.setFormat(f"Embeddings %v/%m · {rate}" if rate and done < total else "Embeddings %v/%m")
         self.embedding_bar.setToolTip(f"{done} of {total} labeling frames of the run have a cached embedding")
+
+    def show_team(self, user: str | None, progress: list[PersonProgress]) -> None:
+        self.team_label.setVisible(user is not None)
+        frames = "  ·  ".join(f"{p.user} {p.frames}" for p in progress)
+        self.team_label.setText(f"You: {user}" + (f"  ·  frames labeled: {frames}" if frames else ""))
+        self.team_label.setToolTip("\n".join(p.describe() for p in progress) or "nobody has labeled this run yet")
 
     def show_busy(self, text: str, done: int, total: int) -> None:
         working = total != 0

@@ -9,12 +9,12 @@ from labeling.project_team import Claim
 
 
 def open_frame(project: Project, run: str, frame_index: int) -> Claim | None:
-    """Open a frame to edit it: note its version as seen and claim it (or renew this user's claim).
+    """Open a frame to edit it: claim it (or renew this user's claim).
 
     Returns the claim that holds the frame, someone else's where they have it open;
-    None on a read-only project, where nothing is claimed.
+    None on a read-only project, where nothing is claimed. (The app also notes the
+    frame's version as seen once it is on screen: :meth:`Project.see_frame`.)
     """
-    project.see_frame(run, frame_index)
     return None if project.readonly else project.claim_frame(run, frame_index)
 
 
