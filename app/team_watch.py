@@ -89,13 +89,14 @@ class TeamWatch(QObject):
             self._hold(self._guarded(lambda: open_frame(e.project, *where)))
             self._data_version, self._frame_version = self._guarded(lambda: (
                 e.project.data_version(), e.project.frame_version(*where)[0])) or (None, None)
-            QTimer.singleShot(0, lambda: self._look(where))
+            project = e.project
+            QTimer.singleShot(0, self, lambda: self._look(project, where))
         self._refresh()
 
-    def _look(self, where: tuple[str, int]) -> None:
+    def _look(self, project, where: tuple[str, int]) -> None:
         """The frame is on screen: what it holds now counts as seen."""
-        if self._shown == where:
-            self._guarded(lambda: self.editor.project.see_frame(*where))
+        if self.editor.project is project and self._shown == where:
+            self._guarded(lambda: project.see_frame(*where))
 
     def _hold(self, claim) -> None:
         self.holder = claim.user if claim else None
