@@ -83,10 +83,12 @@ class TeamWatch(QObject):
         where = (e.run.name, e.index) if e.project is not None and e.run is not None and e.index is not None else None
         if where == self._shown:
             return
-        self.leave()
+        leaving, self._claimed = self._claimed, None
         self._shown, self.holder = where, None
-        if where is not None:
-            self._hold(self._guarded(lambda: open_frame(e.project, *where)))
+        if where is None:
+            self._guarded(lambda: e.project is not None and leaving and leave_frame(e.project, *leaving))
+        else:
+            self._hold(self._guarded(lambda: open_frame(e.project, *where, leaving=leaving)))
             self._data_version, self._frame_version = self._guarded(lambda: (
                 e.project.data_version(), e.project.frame_version(*where)[0])) or (None, None)
             project = e.project

@@ -8,14 +8,15 @@ from labeling.project import Project
 from labeling.project_team import Claim
 
 
-def open_frame(project: Project, run: str, frame_index: int) -> Claim | None:
-    """Open a frame to edit it: claim it (or renew this user's claim).
+def open_frame(project: Project, run: str, frame_index: int, leaving: tuple[str, int] | None = None
+               ) -> Claim | None:
+    """Open a frame to edit it: claim it (or renew this user's claim), releasing the frame ``leaving``.
 
     Returns the claim that holds the frame, someone else's where they have it open;
     None on a read-only project, where nothing is claimed. (The app also notes the
     frame's version as seen once it is on screen: :meth:`Project.see_frame`.)
     """
-    return None if project.readonly else project.claim_frame(run, frame_index)
+    return None if project.readonly else project.claim_frame(run, frame_index, leaving=leaving)
 
 
 def leave_frame(project: Project, run: str, frame_index: int) -> None:

@@ -123,12 +123,17 @@ class TeamStore:
 
     # ----- claims ---------------------------------------------------------
 
-    def claim_frame(self, run: str, frame_index: int, now: float | None = None) -> Claim:
+    def claim_frame(self, run: str, frame_index: int, now: float | None = None,
+                    leaving: tuple[str, int] | None = None) -> Claim:
         """Claim the frame for this user, or renew the claim; returns the claim that holds it, which is
-        someone else's where they hold a claim that has not expired."""
+        someone else's where they hold a claim that has not expired. The claim on the frame ``leaving``
+        (run, index) is released in the same transaction."""
         now = time.time() if now is None else now
         frame_id = self._frame_id(run, frame_index)
+        left = None if leaving is None else self._frame_id(*leaving)
         with self._transaction() as db:
+            if left is not None:
+                db.execute("DELETE FROM claims WHERE frame_id = ? AND user_name = ?", (left, self.user))
             db.execute("UPDATE frames SET version = version WHERE id = ?", (frame_id,))  # PostgreSQL: lock the row
             db.execute("DELETE FROM claims WHERE frame_id = ? AND seen < ?", (frame_id, now - CLAIM_IDLE))
             row = db.execute("SELECT user_name, seen FROM claims WHERE frame_id = ?", (frame_id,)).fetchone()

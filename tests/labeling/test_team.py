@@ -80,6 +80,9 @@ def test_opening_a_frame_claims_it_and_others_see_and_skip_it(folder: Path) -> N
         claims.leave_frame(anna, "run", 3)  # released on close
         assert claims.claimed_by_others(greta, "run") == {}
         assert claims.open_frame(greta, "run", 3).user == "greta"
+        claims.open_frame(anna, "run", 5)
+        claims.open_frame(anna, "run", 6, leaving=("run", 5))  # moving on releases the frame left
+        assert claims.claimed_by_others(greta, "run") == {6: "anna"}
 
 
 def test_a_claim_expires_after_ten_idle_minutes_and_edits_keep_it_alive(folder: Path) -> None:
@@ -99,8 +102,9 @@ def test_a_claim_expires_after_ten_idle_minutes_and_edits_keep_it_alive(folder: 
 
 def test_saving_over_someone_elses_newer_edit_is_refused(folder: Path) -> None:
     with session(folder, "anna") as anna, session(folder, "greta") as greta:
-        claims.open_frame(anna, "run", 4)
-        claims.open_frame(greta, "run", 4)  # greta opens it anyway (claimed by anna)
+        for project in (anna, greta):  # both have frame 4 on screen (greta anyway, though anna claimed it)
+            claims.open_frame(project, "run", 4)
+            project.see_frame("run", 4)
         mine = anna.add_annotation("run", 4, "cow", blob(), "manual")
         assert anna.frame_version("run", 4) == (1, "anna")
         with pytest.raises(EditConflict, match="frame 4 of run 'run' changed after you opened it "
