@@ -312,9 +312,9 @@ class MainWindow(QMainWindow):
         ref = e.run.frames[e.index]
         state = STATE_TEXT[e.states.get(e.index, "todo")]
         labeled = sum(1 for s in e.states.values() if s != "todo")
-        self.frame_label.setText(f"  {e.run.name}  ·  frame {e.index}  ({position} / {len(e.order)})  ·  "
-                                 f"t = {ref.timestamp - e.run.frames[0].timestamp:.3f} s  ·  {state}  ·  "
-                                 f"{len(e.order) - labeled} to do" + self.team.frame_note())
+        self.frame_label.setText(f"  {e.run.name}  ·  frame {e.index}  ({position} / {len(e.order)})"
+                                 f"{self.team.frame_note()}  ·  {state}  ·  {len(e.order) - labeled} to do  ·  "
+                                 f"t = {ref.timestamp - e.run.frames[0].timestamp:.3f} s")
         self.frame_label.setToolTip(f"{labeled} of {len(e.order)} frames labeled, done or skipped")
 
     def _show_image(self) -> None:
