@@ -110,12 +110,18 @@ class TeamStore:
         return tuple(self._db.execute("SELECT version, edited_by FROM frames WHERE id = ?",
                                       (self._frame_id(run, frame_index),)).fetchone())
 
-    def see_frame(self, run: str, frame_index: int) -> int:
-        """Note that this session has seen the frame as it is now (opened or reloaded it); returns its version."""
+    def see_frame(self, run: str, frame_index: int, version: int | None = None) -> int:
+        """Note that this session has seen the frame as it is now (opened or reloaded it), or as it was at
+        ``version`` (seen by another session of the same work); returns that version."""
         frame_id = self._frame_id(run, frame_index)
-        version = self._db.execute("SELECT version FROM frames WHERE id = ?", (frame_id,)).fetchone()[0]
+        if version is None:
+            version = self._db.execute("SELECT version FROM frames WHERE id = ?", (frame_id,)).fetchone()[0]
         self._seen[frame_id] = version
         return version
+
+    def seen_version(self, run: str, frame_index: int) -> int | None:
+        """The version of the frame this session last saw or made; None where it never opened the frame."""
+        return self._seen.get(self._frame_id(run, frame_index))
 
     def data_version(self) -> int:
         """A number that changes whenever another connection commits to the project (SQLite's data_version)."""
