@@ -22,7 +22,7 @@ import os
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterable, Iterator
+from typing import Iterable, Iterator, NamedTuple
 
 from labeling.errors import BarnlabError
 
@@ -51,8 +51,7 @@ class Claim:
     seen: float
 
 
-@dataclass(frozen=True)
-class PersonProgress:
+class PersonProgress(NamedTuple):
     """One annotator's share of the work: annotations saved and the frames they lie on."""
 
     user: str

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 
@@ -59,7 +58,7 @@ def project_summary(project) -> dict:
     return {"project": str(project.folder),
             "classes": [{"name": c.name, "color": c.color, "priority": c.priority} for c in project.classes()],
             "runs": runs, "splits": [s.name for s in project.splits()],
-            "annotators": [dataclasses.asdict(p) for p in project.progress_by_person()]}
+            "annotators": [p._asdict() for p in project.progress_by_person()]}
 
 
 def _info(args) -> int:

@@ -9,7 +9,9 @@ from __future__ import annotations
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 from PySide6.QtCore import QSettings
 from PySide6.QtWidgets import QApplication
@@ -29,16 +31,22 @@ def wait(app: QApplication, condition, timeout: float = 30.0) -> None:
         time.sleep(0.01)
 
 
-def main(out: str, width: int = 1360, height: int = 820) -> int:
-    from app.main_window import MainWindow
-
+@contextmanager
+def screenshot_session() -> Iterator[tuple[QApplication, Path]]:
+    """The themed app, with its settings and a project folder (not made yet) in a temporary folder."""
     from app.theme import apply_theme
 
     app = QApplication.instance() or QApplication(sys.argv[:1])
     apply_theme(app)
     with tempfile.TemporaryDirectory() as tmp:
         QSettings.setPath(QSettings.Format.NativeFormat, QSettings.Scope.UserScope, tmp)
-        folder = Path(tmp) / "barn-2026-03-14"
+        yield app, Path(tmp) / "barn-2026-03-14"
+
+
+def main(out: str, width: int = 1360, height: int = 820) -> int:
+    from app.main_window import MainWindow
+
+    with screenshot_session() as (app, folder):
         project, _ = demo_subset_project(folder, FRAMES, labeled=(0, 1, 2))
         project.set_frame_status("demo", 0, "done")
         project.set_frame_status("demo", 1, "done")

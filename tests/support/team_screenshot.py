@@ -9,18 +9,15 @@ is refused with the dialog naming greta. Run as ``python -m tests.support.team_s
 from __future__ import annotations
 
 import sys
-import tempfile
 import time
-from pathlib import Path
 
-from PySide6.QtCore import QSettings
 from PySide6.QtWidgets import QApplication
 
 from labeling.demo.demo_run import exact_masks
 from labeling.project import Project
 from labeling.project_team import EditConflict
 from tests.support.demo_subset import demo_subset_project
-from tests.support.gui_screenshot import FRAMES, wait
+from tests.support.gui_screenshot import FRAMES, screenshot_session, wait
 
 
 def settle(app: QApplication, seconds: float = 0.4) -> None:
@@ -33,13 +30,8 @@ def settle(app: QApplication, seconds: float = 0.4) -> None:
 def main(out: str, width: int = 1360, height: int = 820) -> int:
     from app.conflict_dialog import conflict_box
     from app.main_window import MainWindow
-    from app.theme import apply_theme
 
-    app = QApplication.instance() or QApplication(sys.argv[:1])
-    apply_theme(app)
-    with tempfile.TemporaryDirectory() as tmp:
-        QSettings.setPath(QSettings.Format.NativeFormat, QSettings.Scope.UserScope, tmp)
-        folder = Path(tmp) / "barn-2026-03-14"
+    with screenshot_session() as (app, folder):
         project, _ = demo_subset_project(folder, FRAMES, labeled=())
         project.user = "anna"
         run = project.run("demo")
