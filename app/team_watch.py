@@ -13,15 +13,17 @@ after that is refused (:class:`EditConflict`, the dialog with Reload).
 
 from __future__ import annotations
 
+import time
+
 from PySide6.QtCore import QObject, QSettings, QTimer, Signal
 from PySide6.QtWidgets import QInputDialog, QLineEdit, QWidget
 
 from labeling.claims import claimed_by_others, in_progress, leave_frame, open_frame
 from labeling.errors import BarnlabError
-from labeling.frame_state import next_unlabeled
 from labeling.project_team import EditConflict, PersonProgress, current_user
 
 POLL_MS = 500  # how often other processes' commits are looked for: their masks show within 2 s
+RENEW_S = 60.0  # prompting on a frame renews its claim at most this often (saving renews it each time)
 USER_SETTING = "userName"
 
 
@@ -35,6 +37,7 @@ class TeamWatch(QObject):
         self.holder: str | None = None  # who holds the shown frame (None: nobody, or a read-only project)
         self.progress: list[PersonProgress] = []
         self._claimed: tuple[str, int] | None = None  # the frame this window holds
+        self._renewed = time.monotonic()
         self._shown: tuple[str, int] | None = None
         self._data_version: int | None = None  # the project's, when it was last looked at
         self._frame_version: int | None = None  # the shown frame's, when its masks were last read
@@ -45,6 +48,7 @@ class TeamWatch(QObject):
         editor.projectChanged.connect(self._project_changed)
         editor.frameChanged.connect(self._frame_changed)
         editor.countsChanged.connect(self._refresh)
+        editor.proposalChanged.connect(self._active)
 
     def user(self) -> str:
         return current_user(self.settings.value(USER_SETTING) or None)
@@ -102,8 +106,13 @@ class TeamWatch(QObject):
 
     def _hold(self, claim) -> None:
         self.holder = claim.user if claim else None
-        if claim is not None and claim.user == self.editor.project.user:
-            self._claimed = self._shown
+        self._claimed = self._shown if claim is not None and claim.user == self.editor.project.user else None
+        self._renewed = time.monotonic()
+
+    def _active(self) -> None:
+        """The user works on the frame (prompts, strokes): keep its claim from expiring."""
+        if self._claimed is not None and time.monotonic() - self._renewed > RENEW_S:
+            self._hold(self._guarded(lambda: self.editor.project.claim_frame(*self._claimed)))
 
     def leave(self) -> None:
         """Release the frame this window holds (when it shows another, opens another project or closes)."""
@@ -115,8 +124,8 @@ class TeamWatch(QObject):
         """Reload after a refused save: the frame counts as seen as it is now, its masks are read again; the
         pending prompts and proposal are kept, so the change can be made again."""
         e = self.editor
-        e.project.see_frame(conflict.run, conflict.frame_index)
-        if self._shown == (conflict.run, conflict.frame_index):
+        if self._guarded(lambda: e.project.see_frame(conflict.run, conflict.frame_index)) is not None \
+                and self._shown == (conflict.run, conflict.frame_index):
             e.annotations_changed(e.selected_id)
 
     def poll(self) -> None:

@@ -55,7 +55,7 @@ def _claim(args) -> int:
             return 0
         claim = open_frame(project, args.run_name, args.frame)
     if claim.user != project.user:
-        raise BarnlabError(f"{args.run_name} frame {args.frame} is {in_progress(claim.user)}; "
-                           f"pick another frame or wait until it is released (or {CLAIM_IDLE / 60:.0f} idle minutes pass)")
+        raise BarnlabError(f"{args.run_name} frame {args.frame} is {in_progress(claim.user)}; pick another frame "
+                           f"or wait until it is released (or {CLAIM_IDLE / 60:.0f} idle minutes pass)")
     print(f"claimed {args.run_name} frame {args.frame} for {claim.user}")
     return 0

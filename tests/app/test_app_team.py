@@ -122,3 +122,13 @@ def test_an_undo_that_jumps_to_a_frame_changed_elsewhere_is_refused(qtbot, windo
     with Project.open(greta.editor.project.folder, write=False) as project:
         assert [a.author for a in project.annotations("alley", 2)] == ["greta", "anna"]
     assert [a.author for a in greta.editor.annotations] == ["greta", "anna"]  # the frame as it is now
+
+
+def test_working_on_a_frame_keeps_its_claim_alive(qtbot, windows):
+    anna, _greta = windows
+    anna.editor.go_to(8)
+    with Project.open(anna.editor.project.folder, write=False) as project:
+        opened = project.claims("alley")[8].seen
+        anna.team._renewed -= 61  # a minute of prompting later
+        anna.editor.stroke(STROKE, erase=False)  # a stroke on the proposal, nothing saved
+        assert project.claims("alley")[8].seen > opened

@@ -37,7 +37,8 @@ import numpy as np
 from labeling.project import Project
 from labeling.project_team import EditConflict
 
-folder, user, frames, go, think = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), Path(sys.argv[4]), float(sys.argv[5])
+folder, user, go, think = sys.argv[1], sys.argv[2], Path(sys.argv[4]), float(sys.argv[5])
+frames = json.loads(sys.argv[3])
 project = Project.open(folder)
 project.user = user
 rng = random.Random(user)
