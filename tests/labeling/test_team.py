@@ -184,3 +184,17 @@ def test_of_processes_claiming_one_frame_at_once_exactly_one_gets_it(folder: Pat
     assert len(set(holders)) == 1 and holders[0] in {f"user{i}" for i in range(6)}
     with Project.open(folder, write=False) as project:
         assert project.claims("run")[9].user == holders[0]
+
+
+def test_annotations_from_before_authors_were_recorded_count_as_unknown(folder: Path) -> None:
+    import sqlite3
+
+    with session(folder, "anna") as anna:
+        anna.add_annotations([("run", i, "cow", blob(), "manual", {}) for i in (1, 2)])
+    db = sqlite3.connect(folder / "barnlab.sqlite")
+    db.execute("UPDATE annotations SET author = '' WHERE frame_id = (SELECT id FROM frames WHERE idx = 1)")
+    db.commit()
+    db.close()
+    with Project.open(folder, write=False) as project:
+        assert [p.describe() for p in project.progress_by_person()] == ["anna: 1 frames, 1 annotations",
+                                                                        "unknown: 1 frames, 1 annotations"]
