@@ -24,6 +24,7 @@ from fault_mounts import fill_disk, read_only, small_disk
 from tests.support.labeled_project import make_project
 from labeling import masks
 from labeling.project import Project
+from labeling.project_schema import SCHEMA_VERSION
 from labeling.splits import SplitPlan, plan_split, save_split
 from tests.support.app_gui import isolated_settings  # noqa: F401 (autouse fixture: the app's settings stay in tmp_path)
 
@@ -107,7 +108,7 @@ BAD_FILES = {
     "other sqlite": (lambda f: _sqlite(f, "CREATE TABLE notes (x); PRAGMA user_version = 3"),
                      "is an SQLite database but not a barnlab project (tables: notes)"),
     "newer schema": (lambda f: _sqlite(f, "PRAGMA user_version = 99", fresh=False),
-                     "was written by a newer barnlab (schema 99, this one knows 3)"),
+                     f"was written by a newer barnlab (schema 99, this one knows {SCHEMA_VERSION})"),
     "lost table": (lambda f: _sqlite(f, "DROP TABLE split_roles", fresh=False), "lacks the tables split_roles"),
 }
 
