@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from labeling.errors import BarnlabError
-from labeling.project_database import Database
+from labeling.project_backend import Backend
 from labeling.project_records import ClassInfo
 
 DEFAULT_CLASSES = (("cow", "#e6194b", 2), ("silage", "#3cb44b", 1))
@@ -14,7 +14,7 @@ STATIC_DEFAULT_CLASSES = ("silage",)
 
 
 class ClassStore:
-    """The class part of :class:`labeling.project.Project` (which provides ``_db``, ``_transaction`` and ``folder``)."""
+    """The class part of :class:`labeling.project.Project` (which provides ``_db``, ``_transaction`` and ``label``)."""
 
     def classes(self) -> list[ClassInfo]:
         """Classes in label-index order (index 1, 2, ...; 0 is the implicit background)."""
@@ -26,7 +26,7 @@ class ClassStore:
             if info.name == name:
                 return info
         known = ", ".join(c.name for c in self.classes())
-        raise BarnlabError(f"{self.folder}: no class named {name!r} (classes: {known})")
+        raise BarnlabError(f"{self.label}: no class named {name!r} (classes: {known})")
 
     def add_class(self, name: str, color: str, priority: int, motion: str = "moving") -> ClassInfo:
         check_motion(motion)
@@ -52,7 +52,7 @@ class ClassStore:
         return self.class_info(new_name or info.name)
 
 
-def add_default_classes(db: Database) -> None:
+def add_default_classes(db: Backend) -> None:
     """Insert the classes a new project starts with."""
     db.executemany("INSERT INTO classes (name, color, priority) VALUES (?, ?, ?)", DEFAULT_CLASSES)
     db.executemany("UPDATE classes SET motion = 'static' WHERE name = ?", [(name,) for name in STATIC_DEFAULT_CLASSES])
