@@ -14,18 +14,23 @@ from labeling.actions import delete_annotation
 from labeling.frame_state import next_unlabeled
 from labeling.project import Project
 from labeling.project_team import CLAIM_IDLE, EditConflict, current_user
-from tests.support.labeled_project import make_project
+from labeling.run import FrameRef, Intrinsics, Run
+from tests.support.store_backends import raw_rows
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture
-def folder(tmp_path: Path) -> Path:
-    make_project(tmp_path / "project", {"run": 12}, labeled=0.0, images=False).close()
-    return tmp_path / "project"
+def folder(store_location, tmp_path: Path):
+    """A project of 12 frames (never read), in a folder or on the PostgreSQL server: each test runs on both."""
+    location = store_location()
+    with Project.create(location) as project:
+        project.add_run(Run("run", Intrinsics(64, 48, 50.0, 50.0, 32.0, 24.0), 1000.0,
+                            [FrameRef(i, i / 30, tmp_path / f"{i}.png") for i in range(12)]))
+    return location
 
 
-def session(folder: Path, user: str) -> Project:
+def session(folder, user: str) -> Project:
     project = Project.open(folder)
     project.user = user
     return project
@@ -46,7 +51,7 @@ def test_user_name_comes_from_the_setting_then_the_environment_then_the_login(mo
     assert current_user() == getpass.getuser()
 
 
-def test_each_annotation_records_its_author(folder: Path, monkeypatch) -> None:
+def test_each_annotation_records_its_author(folder, monkeypatch) -> None:
     monkeypatch.setenv("BARNLAB_USER", "greta")
     with Project.open(folder) as project:
         assert project.user == "greta"
@@ -65,7 +70,7 @@ def test_each_annotation_records_its_author(folder: Path, monkeypatch) -> None:
         assert project.restore_annotation(gone).author == "greta"
 
 
-def test_opening_a_frame_claims_it_and_others_see_and_skip_it(folder: Path) -> None:
+def test_opening_a_frame_claims_it_and_others_see_and_skip_it(folder) -> None:
     with session(folder, "anna") as anna, session(folder, "greta") as greta:
         assert claims.open_frame(anna, "run", 3).user == "anna"
         held = claims.open_frame(greta, "run", 3)  # greta opens the same frame: anna keeps it
@@ -85,7 +90,7 @@ def test_opening_a_frame_claims_it_and_others_see_and_skip_it(folder: Path) -> N
         assert claims.claimed_by_others(greta, "run") == {6: "anna"}
 
 
-def test_a_claim_expires_after_ten_idle_minutes_and_edits_keep_it_alive(folder: Path) -> None:
+def test_a_claim_expires_after_ten_idle_minutes_and_edits_keep_it_alive(folder) -> None:
     with session(folder, "anna") as anna, session(folder, "greta") as greta:
         start = anna.claim_frame("run", 5).seen
         assert set(greta.claims("run", now=start + CLAIM_IDLE - 1)) == {5}
@@ -100,7 +105,7 @@ def test_a_claim_expires_after_ten_idle_minutes_and_edits_keep_it_alive(folder: 
         assert greta.claims("run")[6].user == "anna"
 
 
-def test_saving_over_someone_elses_newer_edit_is_refused(folder: Path) -> None:
+def test_saving_over_someone_elses_newer_edit_is_refused(folder) -> None:
     with session(folder, "anna") as anna, session(folder, "greta") as greta:
         for project in (anna, greta):  # both have frame 4 on screen (greta anyway, though anna claimed it)
             claims.open_frame(project, "run", 4)
@@ -128,7 +133,7 @@ def test_saving_over_someone_elses_newer_edit_is_refused(folder: Path) -> None:
         np.testing.assert_array_equal(anna.annotation(mine.id).mask(), blob(9))
 
 
-def test_same_user_in_two_windows_is_told_so(folder: Path) -> None:
+def test_same_user_in_two_windows_is_told_so(folder) -> None:
     with session(folder, "anna") as one, session(folder, "anna") as two:
         one.see_frame("run", 1)
         two.see_frame("run", 1)
@@ -137,14 +142,14 @@ def test_same_user_in_two_windows_is_told_so(folder: Path) -> None:
             two.add_annotation("run", 1, "cow", blob(), "manual")
 
 
-def test_frames_a_session_never_opened_are_changed_without_a_check(folder: Path) -> None:
+def test_frames_a_session_never_opened_are_changed_without_a_check(folder) -> None:
     with session(folder, "anna") as anna, session(folder, "greta") as greta:
         greta.add_annotation("run", 7, "cow", blob(), "manual")
         anna.add_annotation("run", 7, "cow", blob(3), "manual")  # the command line: one-shot, sees what is there
         assert anna.frame_version("run", 7) == (2, "anna")
 
 
-def test_a_rolled_back_change_counts_nothing_as_seen(folder: Path) -> None:
+def test_a_rolled_back_change_counts_nothing_as_seen(folder) -> None:
     with session(folder, "anna") as anna, session(folder, "greta") as greta:
         anna.see_frame("run", 8)
         with pytest.raises(Exception):
@@ -169,7 +174,7 @@ print(project.claim_frame("run", 9).user, flush=True)
 """
 
 
-def test_of_processes_claiming_one_frame_at_once_exactly_one_gets_it(folder: Path, tmp_path: Path) -> None:
+def test_of_processes_claiming_one_frame_at_once_exactly_one_gets_it(folder, tmp_path: Path) -> None:
     go = tmp_path / "go"
     procs = [subprocess.Popen([sys.executable, "-c", CLAIMER, str(folder), f"user{i}", str(go)], cwd=REPO,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(6)]
@@ -186,15 +191,10 @@ def test_of_processes_claiming_one_frame_at_once_exactly_one_gets_it(folder: Pat
         assert project.claims("run")[9].user == holders[0]
 
 
-def test_annotations_from_before_authors_were_recorded_count_as_unknown(folder: Path) -> None:
-    import sqlite3
-
+def test_annotations_from_before_authors_were_recorded_count_as_unknown(folder) -> None:
     with session(folder, "anna") as anna:
         anna.add_annotations([("run", i, "cow", blob(), "manual", {}) for i in (1, 2)])
-    db = sqlite3.connect(folder / "barnlab.sqlite")
-    db.execute("UPDATE annotations SET author = '' WHERE frame_id = (SELECT id FROM frames WHERE idx = 1)")
-    db.commit()
-    db.close()
+    raw_rows(folder, "UPDATE annotations SET author = '' WHERE frame_id = (SELECT id FROM frames WHERE idx = 1)")
     with Project.open(folder, write=False) as project:
         assert [p.describe() for p in project.progress_by_person()] == ["anna: 1 frames, 1 annotations",
                                                                         "unknown: 1 frames, 1 annotations"]
