@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import time
 
-from PySide6.QtCore import QObject, QSettings, QTimer, Signal
+from PySide6.QtCore import QObject, QSettings, QSocketNotifier, QTimer, Signal
 from PySide6.QtWidgets import QInputDialog, QLineEdit, QWidget
 
 from labeling.claims import claimed_by_others, in_progress, leave_frame, open_frame
 from labeling.errors import BarnlabError
+from labeling.project_changes import watch_changes
 from labeling.project_team import EditConflict, PersonProgress, current_user
 
 POLL_MS = 500  # how often other processes' commits are looked for: their masks show within 2 s
@@ -39,7 +40,8 @@ class TeamWatch(QObject):
         self._claimed: tuple[str, int] | None = None  # the frame this window holds
         self._renewed = time.monotonic()
         self._shown: tuple[str, int] | None = None
-        self._data_version: int | None = None  # the project's, when it was last looked at
+        self._changes = None  # the watcher of other sessions' commits (labeling.project_changes)
+        self._notifier: QSocketNotifier | None = None  # on its socket, where it has one (PostgreSQL)
         self._frame_version: int | None = None  # the shown frame's, when its masks were last read
         self.timer = QTimer(self)
         self.timer.setInterval(POLL_MS)
@@ -81,6 +83,25 @@ class TeamWatch(QObject):
         self._claimed = self._shown = self.holder = None
         if self.editor.project is not None:
             self.editor.project.user = self.user()
+        self._watch()
+
+    def _watch(self) -> None:
+        """Watch the project for other sessions' commits: wait on the LISTEN socket (PostgreSQL), else poll."""
+        if self._notifier is not None:
+            self._notifier.setEnabled(False)
+            self._notifier.deleteLater()
+        if self._changes is not None:
+            self._changes.close()
+        self._changes = self._notifier = None
+        project = self.editor.project
+        if project is not None:
+            self._changes = self._guarded(lambda: watch_changes(project))
+        if self._changes is not None and self._changes.fileno() is not None:
+            self._notifier = QSocketNotifier(self._changes.fileno(), QSocketNotifier.Type.Read, self)
+            self._notifier.activated.connect(self.poll)
+            self.timer.stop()
+        else:  # SQLite's data_version, or retrying a lost connection
+            self.timer.start()
 
     def _frame_changed(self) -> None:
         e = self.editor
@@ -93,8 +114,7 @@ class TeamWatch(QObject):
             self._guarded(lambda: e.project is not None and leaving and leave_frame(e.project, *leaving))
         else:
             self._hold(self._guarded(lambda: open_frame(e.project, *where, leaving=leaving)))
-            self._data_version, self._frame_version = self._guarded(lambda: (
-                e.project.data_version(), e.project.frame_version(*where)[0])) or (None, None)
+            self._frame_version = self._guarded(lambda: e.project.frame_version(*where)[0])
             project = e.project
             QTimer.singleShot(0, self, lambda: self._look(project, where))
         self._refresh()
@@ -131,12 +151,18 @@ class TeamWatch(QObject):
     def poll(self) -> None:
         """Read again what other processes committed since the last look (nothing when they committed none)."""
         project = self.editor.project
-        if self._shown is None or project is None:
+        if project is None:  # the window closed its project
             return
-        data_version = self._guarded(project.data_version)
-        if data_version is None or data_version == self._data_version:
+        if self._changes is None:
+            self._watch()  # the connection was lost: try again
             return
-        self._data_version = data_version
+        changed = self._guarded(self._changes.changed) if self._changes is not None else False
+        if changed is None:  # the status bar says the connection is lost; the timer tries again
+            self._changes.close()
+            self._changes = None
+            self.timer.start()
+        if not changed or self._shown is None:
+            return
         frame_version = self._guarded(lambda: project.frame_version(*self._shown)[0])
         if frame_version != self._frame_version:
             self._frame_version = frame_version

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Iterable, Iterator, NamedTuple
 
 from labeling.errors import BarnlabError
+from labeling.project_changes import CHANNEL
 
 CLAIM_IDLE = 600.0  # seconds without activity after which a claim has expired
 UNKNOWN_AUTHOR = "unknown"  # annotations saved before authors were recorded
@@ -101,6 +102,12 @@ class TeamStore:
                 self._written[frame_id] = seen + 1
             db.execute("UPDATE claims SET seen = ? WHERE frame_id = ? AND user_name = ?",
                        (time.time(), frame_id, self.user))
+        self._notify(db)
+
+    def _notify(self, db) -> None:
+        """Inside a transaction on a shared project: tell the LISTENing windows (at commit) that it changed."""
+        if self.shared:
+            db.execute("SELECT pg_notify(?, ?)", (CHANNEL, self.user))
 
     # ----- versions -------------------------------------------------------
 
@@ -123,7 +130,8 @@ class TeamStore:
         return self._seen.get(self._frame_id(run, frame_index))
 
     def data_version(self) -> int:
-        """A number that changes whenever another connection commits to the project (SQLite's data_version)."""
+        """A number that changes whenever another connection commits to a local project (SQLite's data_version;
+        a shared one notifies instead, see :mod:`labeling.project_changes`)."""
         return self._db.execute("PRAGMA data_version").fetchone()[0]
 
     # ----- claims ---------------------------------------------------------
@@ -140,6 +148,7 @@ class TeamStore:
             if left is not None:
                 db.execute("DELETE FROM claims WHERE frame_id = ? AND user_name = ?", (left, self.user))
             db.execute("UPDATE frames SET version = version WHERE id = ?", (frame_id,))  # PostgreSQL: lock the row
+            self._notify(db)  # the claim, or the one released: others' strips change
             db.execute("DELETE FROM claims WHERE frame_id = ? AND seen < ?", (frame_id, now - CLAIM_IDLE))
             row = db.execute("SELECT user_name, seen FROM claims WHERE frame_id = ?", (frame_id,)).fetchone()
             if row is not None and row[0] != self.user:
@@ -153,6 +162,7 @@ class TeamStore:
         with self._transaction() as db:
             db.execute("DELETE FROM claims WHERE frame_id = ? AND user_name = ?",
                        (self._frame_id(run, frame_index), self.user))
+            self._notify(db)
 
     def claims(self, run: str, now: float | None = None) -> dict[int, Claim]:
         """The claims on frames of ``run`` that have not expired, by frame index."""

@@ -132,3 +132,31 @@ def test_working_on_a_frame_keeps_its_claim_alive(qtbot, windows):
         anna.team._renewed -= 61  # a minute of prompting later
         anna.editor.stroke(STROKE, erase=False)  # a stroke on the proposal, nothing saved
         assert project.claims("alley")[8].seen > opened
+
+
+def test_on_postgresql_others_saves_arrive_by_notify_not_polling(qtbot, tmp_path, postgres_url, monkeypatch):
+    import cv2
+
+    from labeling.project_location import CACHE_ENV, FRAMES_ROOT_ENV
+    from labeling.run import FrameRef, Intrinsics, Run
+
+    monkeypatch.setenv(FRAMES_ROOT_ENV, str(tmp_path))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "shared-cache"))
+    refs = []
+    for i in range(6):
+        cv2.imwrite(str(tmp_path / f"{i}.png"), np.full((48, 64, 3), 90 + 10 * i, np.uint8))
+        refs.append(FrameRef(i, i / 30, tmp_path / f"{i}.png"))
+    with Project.create(postgres_url) as project:
+        project.add_run(Run("alley", Intrinsics(64, 48, 50.0, 50.0, 32.0, 24.0), 1000.0, refs))
+    anna = make_window(qtbot)
+    assert anna.open_project(postgres_url)
+    anna.team.set_user("anna")
+    anna.editor.go_to(2)
+    assert anna.team._notifier is not None and not anna.team.timer.isActive()  # it waits on the LISTEN socket
+    with Project.open(postgres_url) as greta:
+        greta.user = "greta"
+        greta.claim_frame("alley", 4)
+        qtbot.waitUntil(lambda: anna.team.others == {4: "greta"}, timeout=2000)
+        greta.add_annotation("alley", 2, "cow", np.ones((48, 64), bool), "manual")
+        qtbot.waitUntil(lambda: [a.author for a in anna.editor.annotations] == ["greta"], timeout=2000)
+    anna.close()
