@@ -35,6 +35,7 @@ import json, random, sys, time
 from pathlib import Path
 import numpy as np
 from labeling.project import Project
+from labeling.project_server_errors import ServerUnreachable
 from labeling.project_team import EditConflict
 
 folder, user, go, think = sys.argv[1], sys.argv[2], Path(sys.argv[4]), float(sys.argv[5])
@@ -42,12 +43,23 @@ frames = json.loads(sys.argv[3])
 project = Project.open(folder)
 project.user = user
 rng = random.Random(user)
+
+
+def retry(step):  # the server is gone: say so, keep what is not saved, try again until it is back
+    while True:
+        try:
+            return step()
+        except ServerUnreachable:
+            print(json.dumps({"event": "lost"}), flush=True)
+            time.sleep(0.2)
+
+
 print(json.dumps({"event": "ready"}), flush=True)
 while not go.exists():
     time.sleep(0.002)
 leaving = None
 for index in frames:
-    claim = project.claim_frame("alley", index, leaving=leaving)
+    claim = retry(lambda: project.claim_frame("alley", index, leaving=leaving))
     leaving = ("alley", index)
     if claim.user != user:
         print(json.dumps({"event": "claimed", "frame": index, "by": claim.user}), flush=True)
@@ -55,7 +67,7 @@ for index in frames:
     top, left = rng.randrange(0, 400), rng.randrange(0, 560)
     mask[top:top + 80, left:left + 80] = True
     while True:
-        seen = project.see_frame("alley", index)
+        seen = retry(lambda: project.see_frame("alley", index))
         time.sleep(rng.uniform(0, think))
         start = time.perf_counter()
         try:
@@ -63,21 +75,25 @@ for index in frames:
         except EditConflict as exc:
             print(json.dumps({"event": "conflict", "frame": index, "by": exc.by}), flush=True)
             continue  # reload (look again) and save again
+        except ServerUnreachable:  # the mask stays in memory; saved again once the server is back
+            print(json.dumps({"event": "lost", "frame": index}), flush=True)
+            time.sleep(0.2)
+            continue
         ms = (time.perf_counter() - start) * 1000
         print(json.dumps({"event": "saved", "frame": index, "id": a.id, "seen": seen, "area": a.area, "ms": ms}),
               flush=True)
         break
-project.release_frame("alley", frames[-1])
+retry(lambda: project.release_frame("alley", frames[-1]))
 print(json.dumps({"event": "done"}), flush=True)
 """
 
 
-def make_load_project(folder: Path, frames: int) -> Path:
-    """A project with one run of ``frames`` 640x480 frames (their images are never read)."""
-    with Project.create(folder) as project:
+def make_load_project(location: Path | str, frames: int, frames_dir: Path) -> Path | str:
+    """A project (a folder, or a PostgreSQL URL) with one run of ``frames`` 640x480 frames (never read)."""
+    with Project.create(location) as project:
         project.add_run(Run(RUN, Intrinsics(SIZE[1], SIZE[0], 525.0, 525.0, 319.5, 239.5), 1000.0,
-                            [FrameRef(i, i / 30, folder / f"{i}.png") for i in range(frames)]))
-    return folder
+                            [FrameRef(i, i / 30, frames_dir / f"{i}.png") for i in range(frames)]))
+    return location
 
 
 def plan(annotators: int, per_annotator: int, shared: int, seed: int = 0) -> tuple[list[list[int]], int]:
@@ -120,16 +136,29 @@ def start_annotator(folder: Path, user: str, frames: list[int], go: Path, think:
     return proc
 
 
-def run_load(folder: Path, lists: list[list[int]], go: Path, think: float = 0.004,
-             kill_after: int | None = None) -> LoadResult:
+def run_load(folder: Path | str, lists: list[list[int]], go: Path, think: float = 0.004,
+             kill_after: int | None = None, server=None) -> LoadResult:
     """Run one annotator process per list at once; with ``kill_after`` the first is SIGKILLed after that many
-    saves and started again on the frames it had not saved (its reported saves must all be kept)."""
+    saves and started again on the frames it had not saved (its reported saves must all be kept). With a
+    PostgreSQL ``server`` (:class:`tests.support.postgres_server.PostgresServer`) the server is killed instead
+    (``pg_ctl stop -m immediate``) and started again a second later; the annotators retry meanwhile."""
     users = [f"annotator{k}" for k in range(len(lists))]
     procs = {user: start_annotator(folder, user, frames, go, think) for user, frames in zip(users, lists)}
     result = LoadResult()
     start = time.perf_counter()
     go.touch()
-    if kill_after is not None:
+    if kill_after is not None and server is not None:
+        saved = 0
+        for line in procs[users[0]].stdout:
+            result.events.append({**json.loads(line), "user": users[0]})
+            saved += result.events[-1]["event"] == "saved"
+            if saved == kill_after:
+                break
+        server.stop("immediate")
+        time.sleep(1.0)
+        server.start()
+        result.killed.append("server")
+    elif kill_after is not None:
         victim = procs[users[0]]
         saved = []
         for line in victim.stdout:
@@ -162,6 +191,7 @@ class LoadReport:
     p50_ms: float
     p95_ms: float
     saves_per_second: float
+    lost: int  # times an annotator was told the connection was lost (and retried)
 
 
 def check(folder: Path, result: LoadResult, lists: list[list[int]]) -> LoadReport:
@@ -187,8 +217,10 @@ def check(folder: Path, result: LoadResult, lists: list[list[int]]) -> LoadRepor
         assert left <= set(result.killed), f"claims left behind by {left}"  # a killed one's expire
     expected = sum(Counter(i for frames in lists for i in frames).values())
     assert len(saved) >= expected  # every frame of every list saved, once per list it is on
-    assert 0 <= len(stored) - len(saved) <= len(result.killed)  # a killed one may die between commit and print
+    lost_saves = sum(e["event"] == "lost" and "frame" in e for e in result.events)  # committed, maybe
+    assert 0 <= len(stored) - len(saved) <= len(result.killed) + lost_saves  # a killed one may die after commit
     latencies = np.array([e["ms"] for e in saved])
     return LoadReport(len(saved), sum(e["event"] == "conflict" for e in result.events),
                       sum(e["event"] == "claimed" for e in result.events), float(np.percentile(latencies, 50)),
-                      float(np.percentile(latencies, 95)), len(saved) / result.seconds)
+                      float(np.percentile(latencies, 95)), len(saved) / result.seconds,
+                      sum(e["event"] == "lost" for e in result.events))
