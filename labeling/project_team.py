@@ -79,7 +79,7 @@ class TeamStore:
 
     @contextmanager
     def _transaction(self) -> Iterator:
-        """One transaction (see :meth:`Database.transaction`); the frame versions it wrote count as seen once
+        """One transaction (see :meth:`Backend.transaction`); the frame versions it wrote count as seen once
         it has committed."""
         self._written = {}
         with self._db.transaction() as db:
