@@ -1,6 +1,6 @@
 """`barnlab server init`: a shared project's schema and the two roles that use it.
 
-The annotator role may read everything and label (annotations, frame status) but
+The annotator role may read everything and label (annotations, frame status, claims) but
 not drop, alter or delete runs; the manager role may also change runs, classes and
 splits. Both are group roles without login: a person logs in as their own user,
 made a member (``CREATE ROLE ann LOGIN IN ROLE barnlab_annotator``). Tables stay
@@ -23,7 +23,8 @@ GRANTS = (
     ("GRANT SELECT ON ALL TABLES IN SCHEMA public TO {role}", "annotator"),
     ("GRANT USAGE ON ALL SEQUENCES IN SCHEMA public TO {role}", "annotator"),
     ("GRANT INSERT, UPDATE, DELETE ON annotations TO {role}", "annotator"),
-    ("GRANT UPDATE (status) ON frames TO {role}", "annotator"),
+    ("GRANT UPDATE (status, version, edited_by) ON frames TO {role}", "annotator"),  # a change counts a version
+    ("GRANT INSERT, UPDATE, DELETE ON claims TO {role}", "annotator"),  # opening a frame claims it
     ("GRANT USAGE ON SCHEMA public TO {role}", "manager"),
     ("GRANT SELECT, INSERT, UPDATE, DELETE ON ALL TABLES IN SCHEMA public TO {role}", "manager"),
     ("GRANT USAGE ON ALL SEQUENCES IN SCHEMA public TO {role}", "manager"),

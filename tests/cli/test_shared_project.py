@@ -152,7 +152,8 @@ def test_lost_connection_and_refused_permission_roll_back(postgres_server, postg
         admin.execute("CREATE ROLE reader LOGIN PASSWORD 'r'; GRANT SELECT ON ALL TABLES IN SCHEMA public TO reader")
     monkeypatch.setenv("PGPASSWORD", "r")
     with Project.open(postgres_server.url(dbname, user="reader")) as project:
-        with pytest.raises(InputError, match=r"/test_\d+_\d+: permission denied \(for table annotations\): your "
+        # the save's first write is the frame's version count (labeling.project_team)
+        with pytest.raises(InputError, match=r"/test_\d+_\d+: permission denied \(for table frames\): your "
                                              "role may not do this; nothing was changed"):
             project.add_annotation("a", 1, "cow", project.annotations("a", 0)[0].rle, "manual")
         assert len(project.annotations()) == count
