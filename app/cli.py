@@ -34,6 +34,7 @@ COMMAND_MODULES = (
     "objects",
     "propagation",
     "annotations",
+    "team",
     "dataset",
     "reconstruct",
     "volume",

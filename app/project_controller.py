@@ -49,6 +49,7 @@ class ProjectController:
             show_error(self.window, exc)
             return False
         self._remember(project.public_location)
+        self.window.team.leave()
         self.editor.set_project(project)
         if project.readonly:
             self.window.statusBar().showMessage(f"{project.public_location} is read-only: you can look, but changes "
@@ -94,6 +95,7 @@ class ProjectController:
             show_error(self.window, exc)
             return
         self._remember(project.public_location)
+        self.window.team.leave()
         self.editor.set_project(project)
 
     def import_run(self) -> None:

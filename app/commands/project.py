@@ -57,11 +57,13 @@ def project_summary(project) -> dict:
         })
     return {"project": project.public_location,
             "classes": [{"name": c.name, "color": c.color, "priority": c.priority} for c in project.classes()],
-            "runs": runs, "splits": [s.name for s in project.splits()]}
+            "runs": runs, "splits": [s.name for s in project.splits()],
+            "annotators": [p._asdict() for p in project.progress_by_person()]}
 
 
 def _info(args) -> int:
     from labeling.project import Project
+    from labeling.project_team import PersonProgress
 
     with Project.open(args.dir, write=False) as project:
         summary = project_summary(project)
@@ -80,6 +82,8 @@ def _info(args) -> int:
             print(f"  {run['recording']}")
     if summary["splits"]:
         print("splits: " + ", ".join(summary["splits"]))
+    if summary["annotators"]:
+        print("annotators: " + "; ".join(PersonProgress(**p).describe() for p in summary["annotators"]))
     return 0
 
 

@@ -3,6 +3,7 @@ stable ids, schema migration; SQLite's file-level checks (WAL replay, the rebuil
 
 from __future__ import annotations
 
+import json
 import signal
 import sqlite3
 import subprocess
@@ -15,6 +16,7 @@ import pytest
 from labeling import project as store
 from labeling import project_schema as schema
 from labeling.errors import BarnlabError, InputError
+from labeling.mask_check import frame_mask
 from labeling.project import Project
 from labeling.run import FrameRef, Intrinsics, Run
 from tests.support.store_backends import raw_rows, set_schema_version
@@ -148,15 +150,20 @@ def test_failed_migration_keeps_old_version(store_location, tmp_path: Path, monk
 
 
 def make_v2_project(folder: str | Path, monkeypatch, frames: Path | None = None) -> list[int]:
-    """A project written by the store at schema 2 (plain INTEGER PRIMARY KEY ids); one annotation deleted."""
+    """A project at schema 2 (plain INTEGER PRIMARY KEY ids) with the rows that store wrote; one deleted."""
     with monkeypatch.context() as patch:
         patch.setattr(schema, "MIGRATIONS", schema.MIGRATIONS[:2])
         patch.setattr(schema, "SCHEMA_VERSION", 2)
         with Project.open(make_project(folder, frames)) as project:
-            ids = [project.add_annotation("run", i % 5, ("cow", "silage")[i % 2], expected_mask(i),
-                                          store.SOURCES[i % 4], {"points": [[i, 240]], "note": "kuh ü"}).id
-                   for i in range(8)]
-            project.delete_annotation(ids[3])
+            ids = []
+            for i in range(8):  # as that store inserted them (today's store writes columns schema 2 lacks)
+                rle, area = frame_mask(expected_mask(i), "run", i % 5, (480, 640))
+                ids.append(project._db.insert(
+                    "INSERT INTO annotations (frame_id, class_id, rle, area, source, prompts, created, updated)"
+                    " VALUES ((SELECT id FROM frames WHERE idx = ?), ?, ?, ?, ?, ?, ?, ?)",
+                    (i % 5, 1 + i % 2, json.dumps(rle), area, store.SOURCES[i % 4],
+                     json.dumps({"points": [[i, 240]], "note": "kuh ü"}), 100.0 + i, 100.0 + i)))
+            project._db.execute("DELETE FROM annotations WHERE id = ?", (ids[3],))
     return [i for i in ids if i != ids[3]]
 
 
@@ -208,9 +215,10 @@ def test_v2_project_migrates_to_stable_ids(tmp_path: Path, monkeypatch) -> None:
             max(ids),)
         stored = {a.id: a for a in project.annotations("run")}
     after = snapshot(folder)
-    assert after["version"] == 3 and "AUTOINCREMENT" in after["table"]
-    assert after["rows"] == before["rows"]  # same ids, same bytes in every column
-    assert after["indexes"] == before["indexes"] and len(after["indexes"]) == 2
+    assert after["version"] == 4 and "AUTOINCREMENT" in after["table"]
+    # same ids, same bytes in every column; schema 4 adds the author, unknown for these
+    assert [row[:-1] for row in after["rows"]] == before["rows"] and {row[-1] for row in after["rows"]} == {""}
+    assert after["indexes"][1:] == before["indexes"] and after["indexes"][0][0] == "annotations_author"
     assert after["foreign_keys"] == before["foreign_keys"] and len(after["foreign_keys"]) == 2
     for i, aid in zip([0, 1, 2, 4, 5, 6, 7], ids):
         np.testing.assert_array_equal(stored[aid].mask(), expected_mask(i))
@@ -237,12 +245,14 @@ def test_v2_project_keeps_its_rows_and_ids_on_either_backend(store_location, tmp
     ids = make_v2_project(folder, monkeypatch, tmp_path)
     before = raw_rows(folder, "SELECT * FROM annotations ORDER BY id")
     with Project.open(folder) as project:
-        assert project._db.schema_version() == 3
+        assert project._db.schema_version() == schema.SCHEMA_VERSION
         assert sorted(a.id for a in project.annotations("run")) == ids
         project.delete_annotation(max(ids))
         assert project.add_annotation("run", 0, "cow", expected_mask(9), "manual").id == max(ids) + 1
     after = raw_rows(folder, "SELECT * FROM annotations ORDER BY id")
-    assert after[:-1] == before[:-1] and after[-1][0] == max(ids) + 1  # same ids and bytes; the deleted id not reused
+    columns = len(before[0])  # schema 4 adds the author after them
+    assert [row[:columns] for row in after[:-1]] == before[:-1]  # same ids and bytes
+    assert after[-1][0] == max(ids) + 1  # the deleted id not reused
 
 
 def test_newer_schema_is_refused(store_location, tmp_path: Path) -> None:
