@@ -78,12 +78,13 @@ def fit_floor(points: np.ndarray, distance: float, seed: int = 0, up: np.ndarray
     axis) the ``candidates`` largest planes are found one after the other and
     the largest whose normal is within ``max_tilt`` degrees of ``up`` wins, so a
     wall or curb face that outnumbers the visible floor is not taken for it;
-    the normal then points along ``up``.
+    the normal then points along ``up``. The points are sorted first, so the same surface gives the same
+    plane whatever order the model listed it in (Open3D's threads list it differently each time).
     """
     if len(points) < 3:
         raise BarnlabError("too few non-silage points to fit the floor plane")
     rng = np.random.default_rng(seed)
-    left = points.astype(np.float64)
+    left = points[np.lexsort(points.T[::-1])].astype(np.float64)
     for _ in range(candidates if up is not None else 1):
         if len(left) < 3:
             break

@@ -67,8 +67,8 @@ def test_the_volume_does_not_depend_on_which_result_it_is_given(results):
     points = stored.surface_points()  # the live model's points, in the order points.ply holds them
     from_live, from_folder = (measure_silage(project, "demo", r, points=points) for r in (live, stored))
     assert from_live.volume_m3 > 0.1 and from_live.describe() == from_folder.describe()
-    # each result's own points: the same surface, listed in another order (which moves the volume by ~2 %)
-    assert measure_silage(project, "demo", live).volume_m3 == pytest.approx(from_folder.volume_m3, rel=0.05)
+    # each result's own points: the same surface, listed in another order (the floor fit sorts them first)
+    assert measure_silage(project, "demo", live).volume_m3 == pytest.approx(from_folder.volume_m3, rel=1e-3)
 
 
 def test_a_status_file_that_describes_no_reconstruction_names_the_file(results, tmp_path):
