@@ -21,18 +21,18 @@ def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
     if not len(points):
         return 0.0
     scene = DemoScene.build(seed, frames)
-    order = np.argsort(points[:, 0])
-    xs, near_cow = points[order, 0], np.zeros(len(points), bool)
-    for t in scene.times():
-        for cow in scene.cows:
-            x = cow.origin(t)[0]
-            lo, hi = np.searchsorted(xs, [x - 1.8, x + 1.8])
-            if lo == hi:
-                continue
-            parts = cow.parts(t)
-            low = np.min([p.bounds()[0] for p in parts], axis=0) - GHOST_DISTANCE
-            high = np.max([p.bounds()[1] for p in parts], axis=0) + GHOST_DISTANCE
-            slab = order[lo:hi]
+    times, near_cow = scene.times(), np.zeros(len(points), bool)
+    for cow in scene.cows:
+        poses = [cow.parts(t) for t in times]
+        boxes = np.array([[np.min([p.bounds()[0] for p in parts], axis=0) - GHOST_DISTANCE,
+                           np.max([p.bounds()[1] for p in parts], axis=0) + GHOST_DISTANCE] for parts in poses])
+        # the points this cow's box ever covered, sorted along the alley; each time looks at its stretch only
+        near = np.flatnonzero(np.all((points >= boxes[:, 0].min(axis=0)) & (points <= boxes[:, 1].max(axis=0)), axis=1))
+        near = near[np.argsort(points[near, 0])]
+        xs = points[near, 0]
+        for parts, (low, high) in zip(poses, boxes):
+            lo, hi = np.searchsorted(xs, [low[0], high[0]])
+            slab = near[lo:hi]
             slab = slab[np.all((points[slab] >= low) & (points[slab] <= high), axis=1)]  # the cow's box only
             for part in parts:
                 local = (points[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
