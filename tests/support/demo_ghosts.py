@@ -21,25 +21,25 @@ def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
     if not len(points):
         return 0.0
     scene = DemoScene.build(seed, frames)
-    times, near_cow = scene.times(), np.zeros(len(points), bool)
+    # static scene is never a ghost: only the rest (a few per cent of a masked model) is searched for cows
+    loose = points[static_distance(points, scene) > STATIC_DISTANCE]
+    times, near_cow = scene.times(), np.zeros(len(loose), bool)
     for cow in scene.cows:
         poses = [cow.parts(t) for t in times]
         boxes = np.array([[np.min([p.bounds()[0] for p in parts], axis=0) - GHOST_DISTANCE,
                            np.max([p.bounds()[1] for p in parts], axis=0) + GHOST_DISTANCE] for parts in poses])
         # the points this cow's box ever covered, sorted along the alley; each time looks at its stretch only
-        near = np.flatnonzero(np.all((points >= boxes[:, 0].min(axis=0)) & (points <= boxes[:, 1].max(axis=0)), axis=1))
-        near = near[np.argsort(points[near, 0])]
-        xs = points[near, 0]
+        near = np.flatnonzero(np.all((loose >= boxes[:, 0].min(axis=0)) & (loose <= boxes[:, 1].max(axis=0)), axis=1))
+        near = near[np.argsort(loose[near, 0])]
+        xs = loose[near, 0]
         for parts, (low, high) in zip(poses, boxes):
             lo, hi = np.searchsorted(xs, [low[0], high[0]])
             slab = near[lo:hi]
-            slab = slab[np.all((points[slab] >= low) & (points[slab] <= high), axis=1)]  # the cow's box only
+            slab = slab[np.all((loose[slab] >= low) & (loose[slab] <= high), axis=1)]  # the cow's box only
             for part in parts:
-                local = (points[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
+                local = (loose[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
                 near_cow[slab] |= np.einsum("ij,ij->i", local, local) <= 1.0
-    ghosts = np.flatnonzero(near_cow)
-    static = static_distance(points[ghosts], scene) <= STATIC_DISTANCE
-    return float(len(ghosts) - static.sum()) / len(points)
+    return float(near_cow.sum()) / len(points)
 
 
 def static_distance(points: np.ndarray, scene: DemoScene) -> np.ndarray:
