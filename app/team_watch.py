@@ -156,7 +156,7 @@ class TeamWatch(QObject):
         if self._changes is None:
             self._watch()  # the connection was lost: try again
             return
-        changed = self._guarded(self._changes.changed) if self._changes is not None else False
+        changed = self._guarded(self._changes.changed)
         if changed is None:  # the status bar says the connection is lost; the timer tries again
             self._changes.close()
             self._changes = None
