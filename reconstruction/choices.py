@@ -5,3 +5,4 @@ TRACKING_MODES = ("frame-to-model", "frame-to-frame")
 MISSING_POLICIES = ("skip", "nearest")  # a frame without annotations: no mask, or the nearest annotated frame's
 FRAME_SELECTIONS = ("all", "annotated")  # "labeled" is still accepted by the CLI, with a warning
 DEVICES = ("cpu", "cuda")
+RAYCAST_SURFACES = ("refined", "shifted", "plain")  # see reconstruction.raycast_surface and the tracker's doc

@@ -92,8 +92,10 @@ class Reconstruction(TrackedRun):
         take their defaults."""
         reports = {f.name for f in fields(FrameReport)}
         settings = {f.name for f in fields(TrackerConfig)}
-        config = {k: tuple(v) if isinstance(v, list) else v for k, v in document.get("config", {}).items()
-                  if k in settings}
+        written = document.get("config", {})
+        config = {k: tuple(v) if isinstance(v, list) else v for k, v in written.items() if k in settings}
+        if "raycast_correction" in written and "raycast" not in written:  # before the refined raycast
+            config["raycast"] = "shifted" if written["raycast_correction"] else "plain"
         return cls(folder, document.get("run", folder.parent.name), trajectory,
                    [FrameReport(**{k: v for k, v in f.items() if k in reports}) for f in document.get("frames", [])],
                    document.get("device", ""), TrackerConfig(**config), list(document.get("mask_sources", [])),

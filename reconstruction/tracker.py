@@ -15,13 +15,14 @@ constant-velocity guess. After a lost or relocalised frame, integration waits
 until ``confirm_frames`` frames in a row have accepted poses again, so lost
 frames never reach the model. The same code runs on CPU:0 and CUDA:0.
 
-Raycast offset: Open3D stores each voxel's TSDF at the voxel's corner
-(``(block * resolution + voxel) * voxel_size``), but its raycast looks a sample at
-point ``p`` up in the voxel ``floor(p / voxel_size)`` without interpolating, i.e.
-it reads the SDF from up to one voxel below ``p`` on each axis. The rendered
-surface therefore sits on average half a voxel along +x, +y and +z from the
-integrated one. Rendering from a camera moved by the same half voxel cancels it
-(``raycast_correction``).
+Raycast: Open3D stores each voxel's TSDF at the voxel's corner, but its raycast
+reads a sample at ``p`` from the voxel ``floor(p / voxel_size)`` without
+interpolating: a staircase, on average half a voxel along +x, +y and +z from the
+integrated surface. ``raycast="refined"`` (default) puts each pixel back on the
+trilinear TSDF and leaves out the model pixels near bends, whose rounded corners
+pull every pose the same way (:mod:`reconstruction.raycast_surface`); ``"shifted"``
+renders from a camera moved by the same half voxel, which cancels the mean but not
+the staircase (0.1 degrees of drift per metre of alley); ``"plain"`` is Open3D's.
 
 Integration offset: a voxel that projects to pixel coordinates ``(u, v)`` reads
 the depth of pixel ``(floor(u), floor(v))``, not of the nearest pixel, while the
@@ -50,6 +51,7 @@ from reconstruction.free_space import FreeSpaceCarver
 from reconstruction.mask_sources import MaskContext, MaskSource, union
 from reconstruction.model_capacity import CapacityGuard
 from reconstruction.odometry import OdometryEstimate, register
+from reconstruction import raycast_surface
 from reconstruction.relocalise import Anchor, Relocaliser, scale_motion
 from reconstruction.rgbd import PreparedFrame, intrinsic_tensor, prepare, resolve_device, undistorter_for
 from reconstruction.tracker_config import SettingError, TrackerConfig
@@ -121,7 +123,8 @@ class _Loop:
         self.undistorter = undistorter_for(run.intrinsics) if self.cfg.undistort else None
         self.K = intrinsic_tensor(run.intrinsics)
         self.K_integrate = self._integration_intrinsics()
-        self.rays: np.ndarray | None = None  # H×W×3 pixel rays (z = 1), made by the first _model_masks
+        v, u = np.indices((run.intrinsics.height, run.intrinsics.width))
+        self.rays = back_project(u, v, 1.0, run.intrinsics).astype(np.float32)  # H×W×3 pixel rays (z = 1)
         cuda = self.device.get_type() == o3c.Device.DeviceType.CUDA
         blocks = self.cfg.block_count or (40000 if cuda else 2000)
         self.model = slam.Model(self.cfg.voxel_size, self.cfg.block_resolution, blocks,
@@ -223,12 +226,12 @@ class _Loop:
         failed = report.note
 
         def verify(candidate: np.ndarray) -> tuple[np.ndarray, float, float] | None:
-            raycast = self._raycast(candidate, frame, prepared)
+            raycast = self._raycast(candidate, frame, prepared, bends=False)
             pose, ok = self._frame_to_model(report, plain, prepared, candidate, raycast, check_jump=True)
             return (pose, report.fitness, report.coverage) if ok else None
 
         found = self.relocaliser.search(anchor, report.timestamp, plain, prepared.depth, prepared.valid_pixels,
-                                        lambda pose: self._raycast(pose, frame, prepared), verify)
+                                        lambda pose: self._raycast(pose, frame, prepared, bends=False), verify)
         if found is None:
             report.note = f"{failed}; relocalisation failed"
             return anchor.predict(report.timestamp)
@@ -249,9 +252,6 @@ class _Loop:
         """
         k = self.intrinsics
         depth = prepared.depth / self.scale
-        if self.rays is None:
-            v, u = np.indices(depth.shape)
-            self.rays = back_project(u, v, 1.0, k)
         moved = transform_points(model_from_frame, self.rays * depth[..., None])
         mu, mv, inside = project_points(moved, k, model_depth.shape)
         inside &= depth > 0
@@ -273,21 +273,23 @@ class _Loop:
             matrix[:2, 2] += 0.5
         return o3c.Tensor(matrix, o3c.float64)
 
-    def _raycast_pose(self, pose: np.ndarray) -> np.ndarray:
-        """The pose to render from so the raycast matches the integrated surface (see module doc)."""
-        if not self.cfg.raycast_correction:
+    def _shifted_pose(self, pose: np.ndarray) -> np.ndarray:
+        """The pose to render from with Open3D's raycast so that it matches the integrated surface (module doc)."""
+        if self.cfg.raycast == "plain":
             return pose
         shifted = pose.copy()
         shifted[:3, 3] += 0.5 * self.cfg.voxel_size
         return shifted
 
-    def _raycast(self, pose: np.ndarray, frame: Frame, prepared: PreparedFrame) -> dict:
-        """Model rendered at ``pose``: a target RGBDImage on the device and its depth in metres (NumPy)."""
+    def _raycast(self, pose: np.ndarray, frame: Frame, prepared: PreparedFrame, bends: bool = True) -> dict:
+        """Model at ``pose``: RGBDImages on the device, "target" (the bends left out unless ``bends`` is False) and
+        "whole", and "depth_m", the depth in metres (NumPy); :mod:`reconstruction.raycast_surface`."""
         import open3d as o3d
         import open3d.core as o3c
 
         cfg = self.cfg
-        extrinsic = o3c.Tensor(np.linalg.inv(self._raycast_pose(pose)), o3c.float64)
+        render_pose = pose if cfg.raycast == "refined" else self._shifted_pose(pose)
+        extrinsic = o3c.Tensor(np.linalg.inv(render_pose), o3c.float64)
         grid = self.model.voxel_grid
         if self.integrated_last:
             blocks = self.model.frustum_block_coords
@@ -295,16 +297,13 @@ class _Loop:
             blocks = grid.compute_unique_block_coordinates(
                 o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)), self.K, extrinsic,
                 self.scale, cfg.depth_max, cfg.trunc)
-        attributes = ["depth", "color"] if self.odo.uses_color else ["depth"]
-        result = grid.ray_cast(blocks, self.K, extrinsic, frame.color.shape[1], frame.color.shape[0], attributes,
-                               self.scale, cfg.depth_min, cfg.depth_max, cfg.raycast_min_weight, cfg.trunc)
-        depth = result["depth"]
-        if self.odo.uses_color:
-            color = result["color"]
-        else:  # point-to-plane ignores colour; any image of the right size will do
-            color = o3c.Tensor(prepared.color, device=self.device)
-        target = o3d.t.geometry.RGBDImage(o3d.t.geometry.Image(color), o3d.t.geometry.Image(depth))
-        return {"target": target, "depth_m": depth.cpu().numpy()[..., 0] / self.scale}
+        view = raycast_surface.render(grid, blocks, self.K, render_pose, self.rays, cfg, self.scale,
+                                      self.odo.uses_color, cfg.bend_angle if bends else 0.0)
+        # point-to-plane ignores colour; any image of the right size will do
+        color = o3d.t.geometry.Image(view.color if view.color is not None else
+                                     o3c.Tensor(prepared.color, device=self.device))
+        target, whole = (o3d.t.geometry.RGBDImage(color, o3d.t.geometry.Image(d)) for d in (view.tracked, view.whole))
+        return {"target": target, "whole": whole, "depth_m": view.depth, "left_out": view.left_out}
 
     def _track(self, report: FrameReport, source, prepared: PreparedFrame, predicted: np.ndarray,
                raycast: dict | None) -> np.ndarray:
@@ -312,6 +311,9 @@ class _Loop:
         cfg = self.cfg
         if raycast is not None:
             pose, ok = self._frame_to_model(report, source, prepared, predicted, raycast, not self.lost_last)
+            if not ok and raycast["left_out"].any():  # what the bends held may be missing: the whole model
+                whole = {**raycast, "target": raycast["whole"], "left_out": np.zeros_like(raycast["left_out"])}
+                pose, ok = self._frame_to_model(report, source, prepared, predicted, whole, not self.lost_last)
             if ok:
                 return pose
             rejected = f"frame-to-model rejected ({report.note})"
@@ -333,13 +335,14 @@ class _Loop:
     def _frame_to_model(self, report: FrameReport, source, prepared: PreparedFrame, predicted: np.ndarray,
                         raycast: dict, check_jump: bool) -> tuple[np.ndarray, bool]:
         """Track against the model rendered at ``predicted``: (pose, whether the checks accept it)."""
-        model_valid = raycast["depth_m"] > 0
-        input_valid = prepared.depth > 0
-        report.coverage = float(np.count_nonzero(model_valid & input_valid) / max(1, np.count_nonzero(input_valid)))
+        # pixels whose model pixel was left out (near a bend) count neither for the coverage nor the fitness
+        usable = (prepared.depth > 0) & ~raycast["left_out"]
+        matchable = int(np.count_nonzero(usable))
+        report.coverage = float(np.count_nonzero((raycast["depth_m"] > 0) & usable) / max(1, matchable))
         # The raycast colour is float in [0, 1]: give the input the same range for Intensity and Hybrid.
         model_source = prepared.rgbd(self.device, float_color=True) if self.odo.uses_color else source
-        estimate = register(model_source, raycast["target"], self.intrinsics, self.scale, prepared.valid_pixels,
-                            self.odo, np.eye(4))
+        estimate = register(model_source, raycast["target"], self.intrinsics, self.scale, matchable, self.odo,
+                            np.eye(4))
         pose = predicted @ estimate.transform
         return pose, self._accept(report, estimate, pose, predicted, report.coverage >= self.cfg.min_coverage,
                                   check_jump)
@@ -393,5 +396,5 @@ class _Loop:
         report.integrated = self.integrated_last = True
         self.model_empty = False
         self.capacity.integrated(report.index)
-        self.carver.integrated(self.model, prepared.depth, self._raycast_pose(pose), pose)
+        self.carver.integrated(self.model, prepared.depth, self._shifted_pose(pose), pose)
 

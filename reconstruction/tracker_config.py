@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 from labeling.errors import BarnlabError
 from labeling.run import Run
-from reconstruction.choices import TRACKING_MODES
+from reconstruction.choices import RAYCAST_SURFACES, TRACKING_MODES
 from reconstruction.odometry import METHODS, OdometryConfig
 
 MODES = TRACKING_MODES
@@ -40,6 +40,10 @@ class TrackerConfig:
     ``relocalise`` turns on the search for a lost camera (:mod:`reconstruction.relocalise`);
     ``carve_every`` N > 0 clears model surface that every Nth integrated frame sees through
     (:mod:`reconstruction.free_space`), 0 leaves it.
+    ``raycast``: how the model's depth is rendered for tracking: "refined" (sub-voxel,
+    :mod:`reconstruction.raycast_surface`), "shifted" (Open3D's raycast from a camera moved half
+    a voxel, see :mod:`reconstruction.tracker`) or "plain"; ``bend_angle``: model pixels near a
+    bend sharper than this are left out of frame-to-model tracking (0: none are).
     """
 
     method: str = "p2p"
@@ -58,9 +62,10 @@ class TrackerConfig:
     device: str | None = None
     integrate: bool = True
     motion_prior: bool = True
-    raycast_correction: bool = True
+    raycast: str = "refined"
     integration_correction: bool = True
     raycast_min_weight: float = 0.5  # > 0: never-observed (weight 0) voxels are not surfaces
+    bend_angle: float = 30.0
     min_fitness: float = 0.3
     max_rmse: float = 0.05
     max_jump_translation: float = 0.1
@@ -133,6 +138,10 @@ def _problems(c: TrackerConfig) -> list[str]:
         (number(c.min_fitness) and 0 <= c.min_fitness <= 1,
          f"the minimum fitness must be in [0, 1] (got {c.min_fitness})"),
         (number(c.min_coverage) and c.min_coverage >= 0, f"the minimum coverage must be >= 0 (got {c.min_coverage})"),
+        (c.raycast in RAYCAST_SURFACES,
+         f"unknown raycast surface {c.raycast!r}; use one of {', '.join(RAYCAST_SURFACES)}"),
+        (number(c.bend_angle) and 0 <= c.bend_angle < 90,
+         f"the bend angle must be in [0, 90) degrees (got {c.bend_angle})"),
         (number(c.raycast_min_weight) and c.raycast_min_weight >= 0,
          f"the raycast weight must be >= 0 (got {c.raycast_min_weight})"),
     ]

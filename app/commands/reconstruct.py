@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from reconstruction.choices import DEVICES, FRAME_SELECTIONS, MISSING_POLICIES, ODOMETRY_METHODS, TRACKING_MODES
+from reconstruction.choices import (DEVICES, FRAME_SELECTIONS, MISSING_POLICIES, ODOMETRY_METHODS,
+                                   RAYCAST_SURFACES, TRACKING_MODES)
 
 
 def register(sub) -> None:
@@ -28,6 +29,10 @@ def add_tracking_arguments(p) -> None:
     p.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default 0.01)")
     p.add_argument("--depth-max", type=float, default=3.0, help="ignore depth beyond this many metres (default 3)")
     p.add_argument("--device", choices=DEVICES, help="default: cuda when available, else cpu")
+    p.add_argument("--raycast", choices=RAYCAST_SURFACES, default="refined",
+                   help="model surface to track against: sub-voxel (default), half-voxel shifted, or Open3D's as is")
+    p.add_argument("--bend-angle", type=float, default=30.0, metavar="DEG",
+                   help="leave model pixels near bends sharper than this out of tracking (default 30; 0: keep them)")
     p.add_argument("--carve-every", type=int, default=0, metavar="N",
                    help="clear model surface that every Nth integrated frame sees through (default 0: off)")
     p.add_argument("--frames", choices=(*FRAME_SELECTIONS, "labeled"), default="all",
@@ -41,7 +46,8 @@ def tracking_options(args) -> dict:
     from reconstruction.tracker import TrackerConfig
 
     config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
-                           device=args.device, carve_every=args.carve_every)
+                           device=args.device, carve_every=args.carve_every, raycast=args.raycast,
+                           bend_angle=args.bend_angle)
     if args.frames == "labeled":  # prelabel's 'labeled' means the labeling frames: this one was renamed
         print("warning: --frames labeled is deprecated, use --frames annotated", file=sys.stderr)
         args.frames = "annotated"

@@ -239,7 +239,9 @@ def part_ablation(args, rows: list[Row], cache: dict) -> None:
                     evaluate(groundtruth, trajectory), *times))
     for case, config in (("F2M P2P without undistortion", dict(undistort=False)),
                          ("F2M P2P without motion prior", dict(motion_prior=False)),
-                         ("F2M P2P without raycast correction", dict(raycast_correction=False))):
+                         ("F2M P2P, half-voxel shifted raycast", dict(raycast="shifted", bend_angle=0.0)),
+                         ("F2M P2P, Open3D's raycast as it is", dict(raycast="plain", bend_angle=0.0)),
+                         ("F2M P2P, refined raycast, bends kept", dict(bend_angle=0.0))):
         rows.append(tracked_row("ablation", case, groundtruth, *track(run, args.frames, (), device=args.device,
                                                                      **config)))
 

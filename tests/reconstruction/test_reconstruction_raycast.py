@@ -3,7 +3,8 @@
 Raycast (see reconstruction/tracker.py): voxels hold the SDF at their corner,
 the raycast reads the voxel ``floor(p / voxel)`` at ray point ``p`` without
 interpolating, so the rendered surface lies on average +0.5 voxel along each
-world axis. Integration: a voxel projecting to pixel coordinates ``(u, v)``
+world axis; the refined raycast (reconstruction/raycast_surface.py) puts it back
+on the surface. Integration: a voxel projecting to pixel coordinates ``(u, v)``
 reads the depth of pixel ``(floor(u), floor(v))`` instead of the nearest one,
 so each frame is fused half a pixel off.
 """
@@ -14,6 +15,8 @@ import numpy as np
 import pytest
 
 import tests.support.synthetic_room as room
+from labeling.projection import back_project
+from reconstruction import raycast_surface
 from reconstruction.evaluation import evaluate
 from reconstruction.tracker import Tracker, TrackerConfig
 from labeling.trajectory import Trajectory
@@ -70,6 +73,28 @@ def test_raycast_is_half_a_voxel_off_and_the_shift_cancels_it():
     assert abs(errors["corrected"]) < 0.1
 
 
+def test_the_refined_raycast_lies_on_the_integrated_surface():
+    import open3d.core as o3c
+
+    k = room.intrinsics()
+    pose = room.pose(0.0, TILT)
+    grid, blocks, K, truth = _integrated_grid(k, pose, pixel_shift=0.5)
+    result = grid.ray_cast(blocks, K, o3c.Tensor(np.linalg.inv(pose), o3c.float64), k.width, k.height,
+                           ["depth"] + raycast_surface.ATTRIBUTES, room.DEPTH_SCALE, 0.1, 4.0, -1.0, 8.0)
+    v, u = np.indices((k.height, k.width))
+    refined = raycast_surface.refine(result, grid, room.DEPTH_SCALE, VOXEL, back_project(u, v, 1.0, k), pose[:3, :3])
+    shifted = pose.copy()
+    shifted[:3, 3] += 0.5 * VOXEL
+    errors = {}
+    for name, rendered in (("refined", refined), ("shifted", _raycast_depth(grid, blocks, K, k, shifted))):
+        valid = rendered > 0
+        assert valid.mean() > 0.9
+        errors[name] = float(np.median(np.abs(rendered - truth)[valid])) / VOXEL
+    # Measured: refined 0.12 voxel, shifted 0.25 voxel median distance from the true depth (one view).
+    assert errors["refined"] < 0.16, errors
+    assert errors["shifted"] > 1.6 * errors["refined"], errors
+
+
 def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
     du, dv = u - u0, v - v0
@@ -106,11 +131,12 @@ def _ate(run, poses, result) -> float:
     return evaluate(truth, result.trajectory).ate.rmse
 
 
-def test_frame_to_model_tracking_drifts_without_the_correction(room_run):
+@pytest.mark.parametrize("surface, bends", [("refined", 30.0), ("shifted", 0.0)])
+def test_frame_to_model_tracking_drifts_without_a_correction(room_run, surface, bends):
     run, poses = room_run
-    config = TrackerConfig(voxel_size=VOXEL, depth_max=4.0, device="cpu")
+    config = TrackerConfig(voxel_size=VOXEL, depth_max=4.0, device="cpu", raycast=surface, bend_angle=bends)
     corrected = Tracker(config).run(run)
-    plain = Tracker(TrackerConfig(voxel_size=VOXEL, depth_max=4.0, device="cpu", raycast_correction=False)).run(run)
+    plain = Tracker(TrackerConfig(voxel_size=VOXEL, depth_max=4.0, device="cpu", raycast="plain")).run(run)
     assert corrected.status == ["tracked"] * len(run.frames)
     ate_corrected, ate_plain = _ate(run, poses, corrected), _ate(run, poses, plain)
     assert ate_corrected < 0.5 * VOXEL

@@ -81,3 +81,18 @@ def test_a_status_file_that_describes_no_reconstruction_names_the_file(results, 
     (copy / "status.json").write_text(json.dumps(document))
     with pytest.raises(InputError, match="status.json: does not describe a reconstruction"):
         load_result(copy)
+
+
+@pytest.mark.parametrize("corrected, surface", [(True, "shifted"), (False, "plain")])
+def test_a_result_from_before_the_refined_raycast_reads_back_with_the_raycast_it_used(results, tmp_path, corrected,
+                                                                                      surface):
+    _, written, _, _, _ = results
+    import shutil
+
+    copy = shutil.copytree(written.folder, tmp_path / "old")
+    document = json.loads((copy / "status.json").read_text())
+    del document["config"]["raycast"], document["config"]["bend_angle"]
+    document["config"]["raycast_correction"] = corrected
+    (copy / "status.json").write_text(json.dumps(document))
+    config = load_result(copy).config
+    assert config.raycast == surface and config.voxel_size == written.config.voxel_size
