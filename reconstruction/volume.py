@@ -1,6 +1,7 @@
 """Silage volume from a labeled reconstruction: floor plane, height map, integral.
 
-The floor is the dominant plane of the non-silage surface (RANSAC). The silage
+The floor is the dominant plane of the non-silage surface (RANSAC), one per 10 m
+stretch of a long alley (:mod:`reconstruction.alley_floor`). The silage
 surface is gridded in floor coordinates at the voxel size; each cell's height
 is the highest silage point above the floor, gaps inside the windrow's
 footprint take the mean of their seen neighbours, and the volume is the sum of heights times the cell
@@ -14,9 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labeling.errors import BarnlabError
-
-RANSAC_ITERATIONS, RANSAC_SUBSET = 2000, 5000  # floor fit: random planes tried, points each is scored on
-
+from reconstruction.alley_floor import AlleyFloor, fit_floor  # noqa: F401 (fit_floor: part of this module's interface)
 
 @dataclass
 class AlleyGrid:
@@ -70,66 +69,11 @@ class VolumeResult:
         return image
 
 
-def fit_floor(points: np.ndarray, distance: float, seed: int = 0, up: np.ndarray | None = None,
-              max_tilt: float = 30.0, candidates: int = 4) -> np.ndarray:
-    """RANSAC plane ``(a, b, c, d)`` with unit normal through the most points.
-
-    With ``up`` (the direction away from the floor, e.g. the cameras' mean up
-    axis) the ``candidates`` largest planes are found one after the other and
-    the largest whose normal is within ``max_tilt`` degrees of ``up`` wins, so a
-    wall or curb face that outnumbers the visible floor is not taken for it;
-    the normal then points along ``up``. The points are sorted first, so the same surface gives the same
-    plane whatever order the model listed it in (Open3D's threads list it differently each time).
-    """
-    if len(points) < 3:
-        raise BarnlabError("too few non-silage points to fit the floor plane")
-    rng = np.random.default_rng(seed)
-    left = points[np.lexsort(points.T[::-1])].astype(np.float64)
-    for _ in range(candidates if up is not None else 1):
-        if len(left) < 3:
-            break
-        plane, inliers = _ransac_plane(left, distance, rng)
-        if up is None:
-            return plane
-        alignment = float(plane[:3] @ up) / float(np.linalg.norm(up))
-        if abs(alignment) >= np.cos(np.radians(max_tilt)):
-            return plane if alignment > 0 else -plane
-        left = left[~inliers]
-    raise BarnlabError(f"no plane within {max_tilt:g} degrees of the up direction among the {candidates} largest "
-                       "planes of the non-silage surface: the floor is not in view")
-
-
-def _ransac_plane(points: np.ndarray, distance: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """The plane ``(a, b, c, d)`` through the most points, and its inliers (within ``distance``).
-
-    Planes through RANSAC_ITERATIONS random point triples are scored on a fixed random subset of
-    RANSAC_SUBSET points; the best is refitted to all its inliers by least squares. Seeded, so the same
-    points always give the same plane (Open3D's ``segment_plane`` does not when its threads race).
-    """
-    subset = points[rng.choice(len(points), min(len(points), RANSAC_SUBSET), replace=False)]
-    triples = points[rng.integers(0, len(points), (RANSAC_ITERATIONS, 3))]
-    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
-    lengths = np.linalg.norm(normals, axis=1)
-    usable = lengths > 1e-12
-    normals, triples = normals[usable] / lengths[usable, None], triples[usable]
-    if not len(normals):
-        raise BarnlabError("the points to fit the floor plane to lie on one line")
-    offsets = -np.einsum("ij,ij->i", normals, triples[:, 0])
-    counts = np.concatenate([(np.abs(subset @ normals[i:i + 256].T + offsets[i:i + 256]) < distance).sum(axis=0)
-                             for i in range(0, len(normals), 256)])
-    best = int(np.argmax(counts))
-    inliers = np.abs(points @ normals[best] + offsets[best]) < distance
-    centre = points[inliers].mean(axis=0)
-    normal = np.linalg.svd(points[inliers] - centre, full_matrices=False)[2][2]
-    normal = normal if normal @ normals[best] >= 0 else -normal
-    plane = np.append(normal, -normal @ centre)
-    return plane, np.abs(points @ plane[:3] + plane[3]) < distance
-
-
 def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
                   floor_distance: float | None = None, up: np.ndarray | None = None,
                   wall_reach: float = 0.3, wall_min_height: float = 0.05) -> VolumeResult:
-    """Volume of the silage points above the floor fitted to the other points (see :func:`fit_floor` for ``up``).
+    """Volume of the silage points above the floor fitted to the other points (see :func:`fit_floor` for ``up``;
+    with ``up``, a long alley's floor is fitted in stretches, :class:`AlleyFloor`).
 
     Feed piled against a curb or wall hides its back slope from a camera in
     front: in each row across the alley, the cells between the last seen silage
@@ -144,11 +88,15 @@ def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
     if len(silage) < 10:
         raise BarnlabError("the reconstruction has no silage surface (no points labeled silage)")
     floor_distance = floor_distance or 2.0 * cell_size
-    plane = fit_floor(points[~is_silage], floor_distance, up=up)
-    if up is None and np.median(silage @ plane[:3] + plane[3]) < 0:
-        plane = -plane
-    normal = plane[:3]
-    heights = silage @ normal + plane[3]
+    others = points[~is_silage]
+    if up is None:
+        plane = fit_floor(others, floor_distance)
+        plane = -plane if np.median(silage @ plane[:3] + plane[3]) < 0 else plane
+        ground = AlleyFloor(plane[None], np.zeros(1), np.zeros(3), np.zeros(3))
+    else:
+        ground = AlleyFloor.fit(others, silage, floor_distance, up)
+    plane, normal = ground.plane, ground.normal
+    heights = ground.heights(silage)
     on_floor = silage - np.outer(heights, normal)
     origin = on_floor.mean(axis=0)
     _, _, axes = np.linalg.svd(on_floor - origin, full_matrices=False)
@@ -170,9 +118,8 @@ def silage_volume(points: np.ndarray, is_silage: np.ndarray, cell_size: float,
         mean = cv2.blur(height_map, kernel, borderType=cv2.BORDER_CONSTANT) / np.maximum(weight, 1e-6)
         height_map[gaps] = mean[gaps]
     height_map[footprint == 0] = 0
-    others = points[~is_silage]
     other_cells = np.floor(((others - origin) @ frame.T - low) / cell_size).astype(np.int64)
-    other_heights = others @ normal + plane[3]
+    other_heights = ground.heights(others)
     wall_low = _wall_heights(other_cells, other_heights, shape, wall_min_height)
     footprint |= _fill_to_walls(height_map, footprint > 0, wall_low, margin).astype(np.uint8)
     columns = np.flatnonzero(footprint.any(axis=0))

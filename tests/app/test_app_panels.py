@@ -88,7 +88,8 @@ def test_help_opens_the_demo_project(qtbot, tmp_path, monkeypatch):
     assert window.stack.currentWidget() is window.welcome
     demo_action = next(a for a in window.menu("help").actions() if "demo" in a.text())
     demo_action.trigger()
-    qtbot.waitUntil(lambda: window.editor.project is not None, timeout=20000)
+    # three frames render in a second or two; the margin is for a loaded CI machine
+    qtbot.waitUntil(lambda: window.editor.project is not None, timeout=60000)
     assert window.editor.run.name == "demo" and made == [tmp_path / "demo-project"]
     assert window.projects.recent()[0] == str((tmp_path / "demo-project").resolve())
     window.close()

@@ -108,3 +108,32 @@ def test_floor_with_up_direction_ignores_a_larger_wall():
     assert abs(fit_floor(points, 0.01)[1]) > 0.99  # the dominant plane is the wall
     plane = fit_floor(points, 0.01, up=np.array([0.1, 0.0, 1.0]))
     assert plane[2] > 0.99 and abs(plane[3]) < 0.01
+
+
+def _sagging_alley(cell: float, sag: float, rng: np.random.Generator):
+    """A 60 m alley whose floor (and the windrow on it) sags ``sag`` metres at its far end along a parabola, as a
+    drifting reconstruction bends it; a curb face behind the windrow outnumbers any straight stretch of floor."""
+    height, width, length = 0.3, 0.8, 60.0
+    xs = np.arange(-1.0, length + 1.0, cell)
+    ys = np.arange(-1.2, 0.6, cell)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    feed = (np.abs(gy) < width / 2) & (gx >= 0) & (gx < length)
+    bend = -sag * (gx / length) ** 2
+    surface = np.c_[gx.ravel(), gy.ravel(), (bend + np.where(feed, height * (1 - (2 * gy / width) ** 2), 0)).ravel()]
+    cx, cz = np.meshgrid(xs, np.arange(0.0, 1.5, cell / 2), indexing="ij")
+    curb = np.c_[cx.ravel(), np.full(cx.size, 0.6), (cz - sag * (cx / length) ** 2).ravel()]
+    points = np.r_[surface, curb] + rng.normal(0, 0.002, (len(surface) + len(curb), 3))
+    labels = np.r_[feed.ravel() & (surface[:, 2] - bend.ravel() > 0), np.zeros(len(curb), bool)]
+    return points, labels, 2.0 / 3.0 * height * width * length
+
+
+def test_a_long_alley_whose_floor_sags_is_measured_from_the_floor_under_each_stretch(monkeypatch):
+    import reconstruction.alley_floor
+
+    points, labels, true_volume = _sagging_alley(0.02, 1.1, np.random.default_rng(6))
+    up = np.array([0.0, 0.0, 1.0])
+    result = silage_volume(points, labels, 0.02, up=up)
+    assert result.volume_m3 == pytest.approx(true_volume, rel=0.03)
+    monkeypatch.setattr(reconstruction.alley_floor, "STRETCH", 100.0)  # one plane for the whole floor
+    single = silage_volume(points, labels, 0.02, up=up)
+    assert abs(single.volume_m3 / true_volume - 1) > 0.2  # measured: -0.5 % in stretches, -36 % with one plane
