@@ -17,7 +17,7 @@ import numpy as np
 from labeling.errors import BarnlabError
 
 RANSAC_ITERATIONS, RANSAC_SUBSET = 2000, 5000  # floor fit: random planes tried, points each is scored on
-STRETCH, OVERLAP = 10.0, 1.0  # metres
+STRETCH, OVERLAP = 20.0, 1.0  # metres
 
 
 class AlleyFloor:

@@ -1,6 +1,6 @@
 """Silage volume from a labeled reconstruction: floor plane, height map, integral.
 
-The floor is the dominant plane of the non-silage surface (RANSAC), one per 10 m
+The floor is the dominant plane of the non-silage surface (RANSAC), one per 20 m
 stretch of a long alley (:mod:`reconstruction.alley_floor`). The silage
 surface is gridded in floor coordinates at the voxel size; each cell's height
 is the highest silage point above the floor, gaps inside the windrow's

@@ -136,4 +136,4 @@ def test_a_long_alley_whose_floor_sags_is_measured_from_the_floor_under_each_str
     assert result.volume_m3 == pytest.approx(true_volume, rel=0.03)
     monkeypatch.setattr(reconstruction.alley_floor, "STRETCH", 100.0)  # one plane for the whole floor
     single = silage_volume(points, labels, 0.02, up=up)
-    assert abs(single.volume_m3 / true_volume - 1) > 0.2  # measured: -0.5 % in stretches, -36 % with one plane
+    assert abs(single.volume_m3 / true_volume - 1) > 0.2  # measured: -1.9 % in stretches, -36 % with one plane
