@@ -2,12 +2,11 @@
 
 Sub-voxel depth (``refine``): Open3D's raycast reads each ray sample from the voxel
 ``floor(p / voxel)`` without interpolating, so its depth is a staircase that lies
-up to a voxel off the integrated surface (on the demo alley at 1 cm voxels the
-median is 8 mm too far; rendering from a camera moved half a voxel, the old
-correction, leaves 7-15 mm bands that move with the grid). At the rendered point
-the trilinearly interpolated TSDF is the projective distance to the surface in
-units of the truncation band, so ``depth + tsdf * band`` is the surface along the
-ray: 0.4 mm median error on the same frames.
+up to a voxel off the integrated surface (on the demo alley at 1 cm voxels, for a
+model integrated at the true poses and rendered from one: 8 mm median too far;
+rendering from a camera moved half a voxel, the old correction, leaves 2-10 mm per
+image band). One Newton step on the trilinearly interpolated TSDF along each ray,
+from the eight voxels around the rendered point, puts it back: 0.0-0.5 mm.
 
 Bends (``bend_mask``): where two surfaces meet (the curb's edge, the windrow
 against the curb, the rail), the TSDF rounds the corner by several millimetres
