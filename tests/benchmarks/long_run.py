@@ -28,6 +28,7 @@ replaces its old one), so lengths run one at a time are tabled and checked toget
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import multiprocessing
 import resource
@@ -69,20 +70,31 @@ def projects(work: Path, frames: int, kinds: set[str]) -> dict[str, Path]:
     from volume import label  # tests/benchmarks/volume.py: one box per object on the labeling frames
 
     rendered = work / f"alley_{frames}" / "exact"
-    if not (rendered / "barnlab.sqlite").exists():
+    if not rendered.exists():
         print(f"rendering {frames} frames into {rendered}", file=sys.stderr)
-        with create_demo_project(rendered, frames=frames) as project:
+        with finished(rendered) as partial, create_demo_project(partial, frames=frames) as project:
             label(project, "exact")
     found = {"exact": rendered}
     if "builtin" in kinds:
         folder = work / f"alley_{frames}" / "builtin"
-        if not (folder / "barnlab.sqlite").exists():
+        if not folder.exists():
             print(f"labeling {frames} frames with the built-in segmenter", file=sys.stderr)
-            shutil.copytree(rendered, folder, ignore=shutil.ignore_patterns("barnlab.sqlite*", "cache"))
-            with create_labeled_copy(rendered, folder) as project:
-                label(project, "builtin")
+            with finished(folder) as partial:
+                shutil.copytree(rendered, partial, ignore=shutil.ignore_patterns("barnlab.sqlite*", "cache"))
+                with create_labeled_copy(rendered, partial) as project:
+                    label(project, "builtin")
         found["builtin"] = folder
     return found
+
+
+@contextlib.contextmanager
+def finished(folder: Path):
+    """A sibling folder to build ``folder`` in, renamed to it only when the work is done (a cut-off labeling is
+    never reused; its leftover is replaced the next time)."""
+    partial = folder.with_name(folder.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    yield partial
+    partial.rename(folder)
 
 
 def create_labeled_copy(source: Path, folder: Path) -> Project:
