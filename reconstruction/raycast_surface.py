@@ -78,18 +78,12 @@ def refine(result, grid, depth_scale: float, voxel: float, rays: np.ndarray, rot
     ``rays``: H×W×3 pixel rays (z = 1) in the camera. One Newton step on the trilinear TSDF along the ray, at
     most a voxel and a half; a ray whose eight voxels around the rendered point were not all observed keeps the
     raycast's depth."""
-    import open3d.core as o3c
-
     depth = result["depth"].cpu().numpy()[..., 0] / depth_scale
     mask = result["mask"].cpu().numpy()
     # all eight neighbours observed: the eight bools of a pixel, read as one 64-bit word, are all ones
     complete = np.flatnonzero((depth.reshape(-1) > 0) & (mask.reshape(-1, 8).view(np.uint64)[:, 0] == ALL_EIGHT))
-    tsdf, index = grid.attribute("tsdf").reshape((-1,)), result["index"]
-    if tsdf.is_cpu:
-        values = tsdf.numpy()[np.take(index.numpy().reshape(-1, 8), complete, axis=0)]
-    else:  # gather on the device; only the eight values per pixel come over
-        safe = index * result["mask"].to(o3c.int64)
-        values = np.take(tsdf[safe.reshape((-1,))].cpu().numpy().reshape(-1, 8), complete, axis=0)
+    tsdf = grid.attribute("tsdf").reshape((-1,))
+    values = corner_values(tsdf, result["index"], result["mask"], complete, on_device=not tsdf.is_cpu)
     ratio = np.take(result["interp_ratio"].cpu().numpy().reshape(-1, 8), complete, axis=0)
     value = np.einsum("nk,nk->n", ratio, values)
     # corners k = dx + 2 dy + 4 dz; each axis's ratio is the weight of its far corners
@@ -110,6 +104,18 @@ def refine(result, grid, depth_scale: float, voxel: float, rays: np.ndarray, rot
     refined = depth.astype(np.float32).reshape(-1)
     refined[complete] += np.clip(step, -1.5 * voxel, 1.5 * voxel)
     return refined.reshape(depth.shape)
+
+
+def corner_values(tsdf, index, mask, pixels: np.ndarray, on_device: bool) -> np.ndarray:
+    """The TSDF (flat tensor) at the eight voxels of each of ``pixels`` (flat indices into the raycast's ``index``
+    and ``mask``, H×W×8 tensors), N×8: gathered in NumPy, or ``on_device`` (a GPU's grid: only the eight values
+    per pixel come over; the suite runs this path on the CPU)."""
+    import open3d.core as o3c
+
+    if not on_device:
+        return tsdf.numpy()[np.take(index.numpy().reshape(-1, 8), pixels, axis=0)]
+    safe = index * mask.to(o3c.int64)  # voxel 0 where a neighbour is missing; those pixels are not asked for
+    return np.take(tsdf[safe.reshape((-1,))].cpu().numpy().reshape(-1, 8), pixels, axis=0)
 
 
 def bend_mask(depth: np.ndarray, rays: np.ndarray, angle: float) -> np.ndarray:

@@ -95,6 +95,24 @@ def test_the_refined_raycast_lies_on_the_integrated_surface():
     assert errors["shifted"] > 1.6 * errors["refined"], errors
 
 
+def test_the_device_gather_finds_the_same_voxels_as_the_numpy_one():
+    """The gather a GPU's grid takes (on the device, then copied) run on the CPU: the same eight values per pixel."""
+    import open3d.core as o3c
+
+    k = room.intrinsics()
+    pose = room.pose(0.0, TILT)
+    grid, blocks, K, _ = _integrated_grid(k, pose, pixel_shift=0.5)
+    result = grid.ray_cast(blocks, K, o3c.Tensor(np.linalg.inv(pose), o3c.float64), k.width, k.height,
+                           ["depth"] + raycast_surface.ATTRIBUTES, room.DEPTH_SCALE, 0.1, 4.0, -1.0, 8.0)
+    pixels = np.flatnonzero(result["mask"].numpy().reshape(-1, 8).all(axis=1))
+    assert len(pixels) > 0.8 * k.width * k.height
+    tsdf = grid.attribute("tsdf").reshape((-1,))
+    args = (tsdf, result["index"], result["mask"], pixels)
+    on_host, on_device = (raycast_surface.corner_values(*args, on_device=flag) for flag in (False, True))
+    assert on_host.shape == (len(pixels), 8) and np.array_equal(on_host, on_device)
+    assert np.abs(on_host).max() <= 1.0  # TSDF values, truncated
+
+
 def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
     du, dv = u - u0, v - v0
