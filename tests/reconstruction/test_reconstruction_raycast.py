@@ -73,7 +73,8 @@ def test_raycast_is_half_a_voxel_off_and_the_shift_cancels_it():
     assert abs(errors["corrected"]) < 0.1
 
 
-def test_the_refined_raycast_lies_on_the_integrated_surface():
+def _view_with_voxels():
+    """One tilted room view integrated, and its raycast with each pixel's eight voxels (what refine needs)."""
     import open3d.core as o3c
 
     k = room.intrinsics()
@@ -81,6 +82,11 @@ def test_the_refined_raycast_lies_on_the_integrated_surface():
     grid, blocks, K, truth = _integrated_grid(k, pose, pixel_shift=0.5)
     result = grid.ray_cast(blocks, K, o3c.Tensor(np.linalg.inv(pose), o3c.float64), k.width, k.height,
                            ["depth"] + raycast_surface.ATTRIBUTES, room.DEPTH_SCALE, 0.1, 4.0, -1.0, 8.0)
+    return k, pose, grid, blocks, K, truth, result
+
+
+def test_the_refined_raycast_lies_on_the_integrated_surface():
+    k, pose, grid, blocks, K, truth, result = _view_with_voxels()
     v, u = np.indices((k.height, k.width))
     refined = raycast_surface.refine(result, grid, room.DEPTH_SCALE, VOXEL, back_project(u, v, 1.0, k), pose[:3, :3])
     shifted = pose.copy()
@@ -97,13 +103,7 @@ def test_the_refined_raycast_lies_on_the_integrated_surface():
 
 def test_the_device_gather_finds_the_same_voxels_as_the_numpy_one():
     """The gather a GPU's grid takes (on the device, then copied) run on the CPU: the same eight values per pixel."""
-    import open3d.core as o3c
-
-    k = room.intrinsics()
-    pose = room.pose(0.0, TILT)
-    grid, blocks, K, _ = _integrated_grid(k, pose, pixel_shift=0.5)
-    result = grid.ray_cast(blocks, K, o3c.Tensor(np.linalg.inv(pose), o3c.float64), k.width, k.height,
-                           ["depth"] + raycast_surface.ATTRIBUTES, room.DEPTH_SCALE, 0.1, 4.0, -1.0, 8.0)
+    k, _, grid, _, _, _, result = _view_with_voxels()
     pixels = np.flatnonzero(result["mask"].numpy().reshape(-1, 8).all(axis=1))
     assert len(pixels) > 0.8 * k.width * k.height
     tsdf = grid.attribute("tsdf").reshape((-1,))
