@@ -11,7 +11,7 @@ starting from the last frame whose pose was accepted (the *anchor*):
    distance of 20 cm, starting from (1) and from the anchor's pose;
 3. global registration: FPFH features and RANSAC between the frame's points and
    the model's surface within reach of the anchor's camera, refined by
-   point-to-plane ICP (Open3D); up to three RANSAC runs, the best fit wins
+   point-to-plane ICP (Open3D); up to five RANSAC runs, the best fit wins
    (a scene of boxes and planes has symmetric false matches).
 
 A candidate is only a starting point. The tracker's ``verify`` tracks the frame
@@ -41,7 +41,7 @@ FEATURE_VOXEL = 0.04  # metres: the point spacing for FPFH and RANSAC (at least 
 FRAME_POINTS, MODEL_POINTS = 2500, 10000  # at most this many points get features (they cost the most time)
 RANSAC_ITERATIONS, RANSAC_CONFIDENCE = 10000, 0.999
 MIN_GLOBAL_FITNESS = 0.3  # share of the frame's points near the model after ICP
-GOOD_GLOBAL_FITNESS, GLOBAL_TRIES = 0.6, 3  # RANSAC runs again (another seed) until ICP reaches this fitness
+GOOD_GLOBAL_FITNESS, GLOBAL_TRIES = 0.9, 5  # RANSAC runs again (another seed) until ICP reaches this fitness
 MIN_AGREEMENT = 0.8  # inlier share / share of the frame's pixels the model covers
 MIN_POINTS = 30  # fewer downsampled points than this on either side: no global registration
 
