@@ -336,9 +336,9 @@ class _Loop:
                         raycast: dict, check_jump: bool) -> tuple[np.ndarray, bool]:
         """Track against the model rendered at ``predicted``: (pose, whether the checks accept it)."""
         # pixels whose model pixel was left out (near a bend) count neither for the coverage nor the fitness
-        usable = (prepared.depth > 0) & ~raycast["left_out"]
-        matchable = int(np.count_nonzero(usable))
-        report.coverage = float(np.count_nonzero((raycast["depth_m"] > 0) & usable) / max(1, matchable))
+        seen = (prepared.depth > 0) & ~raycast["left_out"]
+        report.coverage = float(np.count_nonzero((raycast["depth_m"] > 0) & seen) / max(1, np.count_nonzero(seen)))
+        matchable = int(np.count_nonzero(seen & (prepared.depth < self.cfg.depth_max * self.scale)))  # = valid_pixels
         # The raycast colour is float in [0, 1]: give the input the same range for Intensity and Hybrid.
         model_source = prepared.rgbd(self.device, float_color=True) if self.odo.uses_color else source
         estimate = register(model_source, raycast["target"], self.intrinsics, self.scale, matchable, self.odo,
