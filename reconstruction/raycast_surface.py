@@ -32,6 +32,24 @@ ALL_EIGHT = np.frombuffer(bytes([1] * 8), np.uint64)[0]  # eight true bools read
 BEND_KEEP = 0.6  # the bends are left out only while this share of the rendered pixels stays
 
 
+def trilinear_weights() -> np.ndarray:
+    """8×32: the raycast's eight corner ratios (k = dx + 2 dy + 4 dz, each the product of the corner's weights
+    along x, y and z) times this give, per corner, its weight in the trilinear value (columns 0-7) and in the
+    value's derivative along x, y and z (8-15, 16-23, 24-31). Along x, a corner's weight is +-(the other two
+    axes' weights), which is the sum of its ratio and that of the corner across x."""
+    weights = np.zeros((8, 32), np.float32)
+    weights[range(8), range(8)] = 1.0
+    for axis, bit in enumerate((1, 2, 4), start=1):
+        for k in range(8):
+            sign = 1.0 if k & bit else -1.0
+            weights[k, 8 * axis + k] += sign
+            weights[k ^ bit, 8 * axis + k] += sign
+    return weights
+
+
+TRILINEAR = trilinear_weights()
+
+
 @dataclass
 class View:
     """The model seen from a camera: ``depth`` in metres (H×W NumPy, 0 = none); on the grid's device, in sensor
@@ -85,19 +103,11 @@ def refine(result, grid, depth_scale: float, voxel: float, rays: np.ndarray, rot
     tsdf = grid.attribute("tsdf").reshape((-1,))
     values = corner_values(tsdf, result["index"], result["mask"], complete, on_device=not tsdf.is_cpu)
     ratio = np.take(result["interp_ratio"].cpu().numpy().reshape(-1, 8), complete, axis=0)
-    value = np.einsum("nk,nk->n", ratio, values)
-    # corners k = dx + 2 dy + 4 dz; each axis's ratio is the weight of its far corners
-    rx, ry, rz = (ratio[:, [k for k in range(8) if k & bit]].sum(1) for bit in (1, 2, 4))
-    v = values.reshape(-1, 2, 2, 2)  # [dz, dy, dx]
-
-    def along(diff, ra, rb):  # an axis's difference of the corner values, weighted over the other two axes
-        near, far = (1 - ra) * diff[:, 0, 0] + ra * diff[:, 0, 1], (1 - ra) * diff[:, 1, 0] + ra * diff[:, 1, 1]
-        return (1 - rb) * near + rb * far
-
-    gradient = np.stack([along(v[..., 1] - v[..., 0], ry, rz), along(v[:, :, 1] - v[:, :, 0], rx, rz),
-                         along(v[:, 1] - v[:, 0], rx, ry)], 1)  # per voxel
+    # rows: the trilinear value and its derivatives along x, y, z per voxel (:func:`trilinear_weights`)
+    terms = np.einsum("nak,nk->an", (ratio @ TRILINEAR).reshape(-1, 4, 8), values)
+    value = terms[0]
     directions = np.take(rays.reshape(-1, 3), complete, axis=0) @ rotation.T.astype(np.float32)
-    slope = np.einsum("nk,nk->n", gradient, directions) / voxel
+    slope = np.einsum("an,na->n", terms[1:], directions) / voxel
     usable = slope < -1e-6  # the TSDF falls along the ray, as in front of a surface seen from here
     step = np.zeros_like(value)
     step[usable] = -value[usable] / slope[usable]

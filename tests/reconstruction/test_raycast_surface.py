@@ -1,4 +1,5 @@
-"""The pixels the tracker leaves out near bends (reconstruction/raycast_surface.py), on rendered planes."""
+"""The raycast surface (reconstruction/raycast_surface.py): the trilinear weights of the Newton step, and the pixels
+the tracker leaves out near bends, on rendered planes."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 
 from labeling.projection import back_project
 from labeling.run import Intrinsics
-from reconstruction.raycast_surface import BEND_GROW, bend_mask, without_bends
+from reconstruction.raycast_surface import BEND_GROW, TRILINEAR, bend_mask, without_bends
 
 K = Intrinsics(160, 120, 131.25, 131.25, 79.5, 59.5)
 
@@ -24,6 +25,26 @@ def _planes(*planes) -> np.ndarray:
         t = offset / (rays @ np.asarray(normal, np.float32))
         depth = np.where((t > 0) & (t < depth), t, depth)
     return np.where(np.isfinite(depth), depth, 0).astype(np.float32)
+
+
+def _trilinear(values: np.ndarray, x: float, y: float, z: float) -> float:
+    """The eight corner values (k = dx + 2 dy + 4 dz) interpolated at (x, y, z) in the unit cube."""
+    return sum(values[k] * (x if k & 1 else 1 - x) * (y if k & 2 else 1 - y) * (z if k & 4 else 1 - z)
+               for k in range(8))
+
+
+def test_the_weights_give_the_trilinear_value_and_its_gradient():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        values, (x, y, z) = rng.uniform(-1, 1, 8), rng.uniform(0.05, 0.95, 3)
+        ratio = np.array([(x if k & 1 else 1 - x) * (y if k & 2 else 1 - y) * (z if k & 4 else 1 - z)
+                          for k in range(8)])  # what Open3D's raycast returns as "interp_ratio"
+        value, *gradient = (ratio @ TRILINEAR).reshape(4, 8) @ values
+        h, at = 1e-6, np.array([x, y, z])
+        numeric = [(_trilinear(values, *(at + step)) - _trilinear(values, *(at - step))) / (2 * h)
+                   for step in np.eye(3) * h]
+        assert np.isclose(value, _trilinear(values, x, y, z), atol=1e-6)
+        assert np.allclose(gradient, numeric, atol=1e-5)
 
 
 def test_a_tilted_plane_keeps_everything_but_its_border():
