@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from labeling.projection import back_project, transform_points
+from reconstruction.raycast_surface import depth_only_pose
 
 MIN_AREA = 0.002  # share of the image a seen-through region must cover
 REACH = 2  # voxels around each seen-through surface point that are cleared
@@ -33,14 +34,14 @@ class FreeSpaceCarver:
         self.frames = 0
         self.cleared = 0  # voxels cleared so far
 
-    def integrated(self, model, depth: np.ndarray, render_pose: np.ndarray, pose: np.ndarray) -> None:
-        """After a frame (masked ``depth`` in sensor units) was integrated at ``pose`` (``render_pose``: the same,
-        corrected for the raycast offset): clear the surface it sees through, every ``carve_every`` frames."""
+    def integrated(self, model, depth: np.ndarray, pose: np.ndarray) -> None:
+        """After a frame (masked ``depth`` in sensor units) was integrated at ``pose``: clear the surface it sees
+        through, every ``carve_every`` frames."""
         every = self.cfg.carve_every
         self.frames += 1
         if not every or self.frames % every:
             return
-        rendered = self._render(model, depth, render_pose)
+        rendered = self._render(model, depth, depth_only_pose(pose, self.cfg))
         if rendered is None:
             return
         measured = depth / self.scale

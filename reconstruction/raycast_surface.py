@@ -64,10 +64,21 @@ class View:
     color: object | None
 
 
+def depth_only_pose(pose: np.ndarray, config) -> np.ndarray:
+    """Where to put the camera (world from camera) to see the surface at ``pose`` with Open3D's raycast of depth
+    alone, for the tracker's ``config``: moved half a voxel along +x, +y and +z (its mean offset), unless the
+    ``raycast`` is "plain"."""
+    if config.raycast == "plain":
+        return pose
+    shifted = pose.copy()
+    shifted[:3, 3] += 0.5 * config.voxel_size
+    return shifted
+
+
 def render(grid, blocks, K, pose: np.ndarray, rays: np.ndarray, config, depth_scale: float, color: bool,
            bend_angle: float) -> View:
-    """Raycast ``blocks`` of ``grid`` from a camera at ``pose`` (world from camera; for "shifted", already moved)
-    with the tracker's ``config``: its ``raycast`` surface, depth range, weight threshold and truncation; the bends
+    """Raycast ``blocks`` of ``grid`` seen from a camera at ``pose`` (world from camera) with the tracker's
+    ``config``: its ``raycast`` surface, depth range, weight threshold and truncation; the bends
     sharper than ``bend_angle`` are left out of ``tracked`` (0: none). ``K``: the camera matrix (Open3D tensor);
     ``rays``: H×W×3 pixel rays (z = 1)."""
     import open3d.core as o3c
@@ -75,7 +86,8 @@ def render(grid, blocks, K, pose: np.ndarray, rays: np.ndarray, config, depth_sc
     refined = config.raycast == "refined"
     height, width = rays.shape[:2]
     attributes = ["depth"] + (["color"] if color else []) + (ATTRIBUTES if refined else [])
-    result = grid.ray_cast(blocks, K, o3c.Tensor(np.linalg.inv(pose), o3c.float64), width, height, attributes,
+    camera = pose if refined else depth_only_pose(pose, config)
+    result = grid.ray_cast(blocks, K, o3c.Tensor(np.linalg.inv(camera), o3c.float64), width, height, attributes,
                            depth_scale, config.depth_min, config.depth_max, config.raycast_min_weight, config.trunc)
     if refined:
         depth = refine(result, grid, depth_scale, config.voxel_size, rays, pose[:3, :3])

@@ -273,14 +273,6 @@ class _Loop:
             matrix[:2, 2] += 0.5
         return o3c.Tensor(matrix, o3c.float64)
 
-    def _shifted_pose(self, pose: np.ndarray) -> np.ndarray:
-        """The pose to render from with Open3D's raycast so that it matches the integrated surface (module doc)."""
-        if self.cfg.raycast == "plain":
-            return pose
-        shifted = pose.copy()
-        shifted[:3, 3] += 0.5 * self.cfg.voxel_size
-        return shifted
-
     def _raycast(self, pose: np.ndarray, frame: Frame, prepared: PreparedFrame, bends: bool = True) -> dict:
         """Model at ``pose``: RGBDImages on the device, "target" (the bends left out unless ``bends`` is False) and
         "whole", and "depth_m", the depth in metres (NumPy); :mod:`reconstruction.raycast_surface`."""
@@ -288,8 +280,7 @@ class _Loop:
         import open3d.core as o3c
 
         cfg = self.cfg
-        render_pose = pose if cfg.raycast == "refined" else self._shifted_pose(pose)
-        extrinsic = o3c.Tensor(np.linalg.inv(render_pose), o3c.float64)
+        extrinsic = o3c.Tensor(np.linalg.inv(pose), o3c.float64)
         grid = self.model.voxel_grid
         if self.integrated_last:
             blocks = self.model.frustum_block_coords
@@ -297,7 +288,7 @@ class _Loop:
             blocks = grid.compute_unique_block_coordinates(
                 o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)), self.K, extrinsic,
                 self.scale, cfg.depth_max, cfg.trunc)
-        view = raycast_surface.render(grid, blocks, self.K, render_pose, self.rays, cfg, self.scale,
+        view = raycast_surface.render(grid, blocks, self.K, pose, self.rays, cfg, self.scale,
                                       self.odo.uses_color, cfg.bend_angle if bends else 0.0)
         # point-to-plane ignores colour; any image of the right size will do
         color = o3d.t.geometry.Image(view.color if view.color is not None else
@@ -396,5 +387,5 @@ class _Loop:
         report.integrated = self.integrated_last = True
         self.model_empty = False
         self.capacity.integrated(report.index)
-        self.carver.integrated(self.model, prepared.depth, self._shifted_pose(pose), pose)
+        self.carver.integrated(self.model, prepared.depth, pose)
 

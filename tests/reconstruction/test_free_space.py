@@ -65,7 +65,7 @@ def test_a_box_seen_through_leaves_the_model_only_when_carved(monkeypatch, model
     _integrate(model, boxed, 0)
     _integrate(model, empty, 1)
     if carve:
-        carver.integrated(model, empty[1], POSE, POSE)
+        carver.integrated(model, empty[1], POSE)
     wall = empty[1][box] / room.DEPTH_SCALE
     seen = _rendered(model)[box]
     on_wall = np.abs(seen - wall) < 0.05
@@ -80,5 +80,5 @@ def test_a_static_scene_loses_nothing(monkeypatch, model):
     carver = FreeSpaceCarver(CONFIG, K, room.DEPTH_SCALE, intrinsic_tensor(K))
     for index in range(3):
         _integrate(model, frame, index)
-        carver.integrated(model, frame[1], POSE, POSE)
+        carver.integrated(model, frame[1], POSE)
     assert carver.frames == 3 and carver.cleared == 0  # it looked three times and took nothing
