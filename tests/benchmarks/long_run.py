@@ -11,9 +11,11 @@ platform, wall, windrow, rail and posts: the feed under a muzzle or the platform
 
 Masks: ``exact`` (every frame's exact cow masks), ``builtin`` (the built-in segmenter prompted with one box per
 object on the labeling frames, every 6th; the frames between take the nearest labeled frame's mask grown by the
-gap, as the app does), ``none`` (unmasked); ``+carve`` after any of them (``exact+carve``) also clears model surface
-that every CARVE_EVERY-th frame sees through (:mod:`reconstruction.free_space`), ``+residual`` adds the residual
-masks (``--mask-source ...,residual``). Silage labels for the volume: exact, or the built-in segmenter's.
+gap, as the app does), ``labels`` (the exact masks on the labeling frames only, the frames between as for
+``builtin``: what propagation alone costs), ``none`` (unmasked); ``+carve`` after any of them (``exact+carve``)
+also clears model surface that every CARVE_EVERY-th frame sees through (:mod:`reconstruction.free_space`),
+``+residual`` adds the residual masks (``--mask-source ...,residual``). Silage labels for the volume: exact, or
+the built-in segmenter's.
 
 Targets: the longest run's median ms/frame within 1.2x of the shortest's; memory in MB per metre of alley
 (reported; linear growth means a flat MB/m); ATE per metre at most 1.5x the shortest run's; ghosts <= 1 %
@@ -126,8 +128,9 @@ def measure(folder: str, masks: str) -> dict:
     with Project.open(folder) as project:
         run = project.run(RUN_NAME)
         estimate = estimate_blocks(run, config.voxel_size, config.block_resolution, config.depth_max, config.trunc)
-        sources = {"exact": [ExactCowMasks(run)], "builtin": [AnnotationMasks(project, RUN_NAME, ("cow",), "nearest")],
-                   "none": []}[masks] + ([ResidualMasks()] if "residual" in extras else [])
+        labeled = [AnnotationMasks(project, RUN_NAME, ("cow",), "nearest")]  # the project's labels (builtin, exact)
+        sources = {"exact": [ExactCowMasks(run)], "builtin": labeled, "labels": labeled, "none": []}[masks] \
+            + ([ResidualMasks()] if "residual" in extras else [])
         result = Tracker(config).run(run, sources)
         accuracy = evaluate(read_tum(run.groundtruth), result.trajectory)
         volume = measure_silage(project, RUN_NAME, result)
@@ -152,7 +155,7 @@ def measure(folder: str, masks: str) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", default="500,1500,3000", help="comma list of run lengths (default 500,1500,3000)")
-    parser.add_argument("--masks", default="exact,builtin,none", help="comma list of exact, builtin, none")
+    parser.add_argument("--masks", default="exact,builtin,none", help="comma list of exact, builtin, labels, none")
     parser.add_argument("--quick", action="store_true", help="500 frames, exact masks and unmasked")
     parser.add_argument("--work", type=Path, help="folder for the rendered projects (default: a temporary one)")
     parser.add_argument("--results", type=Path, help="JSON file of rows kept across runs (read, extended, written)")
