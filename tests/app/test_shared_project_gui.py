@@ -1,5 +1,6 @@
 """Project -> Open shared project (pytest-qt): a demo project shared on a real PostgreSQL server, opened through
-the dialog, labeled in the window; the recent list and the title never show the password."""
+the dialog, labeled in the window; the recent list and the title never show the password; a dropped connection
+loses no proposal."""
 
 from __future__ import annotations
 
@@ -118,3 +119,35 @@ def test_delete_run_in_the_window_is_refused_for_an_annotator(qtbot, demo_templa
     assert window.open_project(postgres_url)  # the owner may
     window.actions_by_name["project.delete_run"].trigger()
     assert window.editor.project.runs() == [] and len(shown) == 1
+
+
+def test_a_save_when_the_server_dropped_the_connection_is_kept_and_saved_on_retry(qtbot, demo_template, tmp_path,
+                                                                                 postgres_url, monkeypatch):
+    import psycopg
+
+    demo = fresh_copy(demo_template, tmp_path)
+    monkeypatch.setenv("BARNLAB_SHARED_CACHE", str(tmp_path / "shared-cache"))
+    monkeypatch.setenv(FRAMES_ROOT_ENV, str(demo))
+    assert main(["share", str(demo), postgres_url]) == 0
+    shown = []
+    monkeypatch.setattr(QMessageBox, "warning", lambda _parent, _title, text, *a: shown.append(text))
+    window = make_window(qtbot, double_loader(DiscSegmenterDouble()))
+    assert window.open_project(postgres_url)
+    editor = window.editor
+    key(qtbot, window, Qt.Key.Key_1)
+    click(qtbot, window, 60, 60)
+    qtbot.waitUntil(lambda: editor.proposal is not None, timeout=20000)
+    with psycopg.connect(postgres_url, autocommit=True) as admin:  # the server drops every other connection
+        dropped = admin.execute("SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity WHERE datname ="
+                                " current_database() AND pid <> pg_backend_pid()").fetchone()[0]
+    assert dropped >= 1
+    key(qtbot, window, Qt.Key.Key_Return)  # the save meets the dropped connection: one line, nothing saved
+    assert len(shown) == 1 and "lost the connection to the server" in shown[0] and "try again" in shown[0], shown
+    assert shown[0].startswith(postgres_url.rsplit("@", 1)[1])  # host:port/db, never the password
+    with Project.open(postgres_url, frames_root=demo) as project:
+        assert project.annotations("demo", 0) == []
+    assert editor.proposal is not None  # the proposal waits on screen
+    key(qtbot, window, Qt.Key.Key_Return)  # the retry opens a fresh connection
+    with Project.open(postgres_url, frames_root=demo) as project:
+        assert [a.source for a in project.annotations("demo", 0)] == ["prompt"]
+    assert len(shown) == 1
