@@ -149,7 +149,20 @@ def measure(folder: str, masks: str) -> dict:
             "volume_error": volume.volume_m3 / run.meta["windrow_volume_m3"] - 1.0,
             "alley_m": run.meta["alley_length_m"], "ghosts": ghost_fraction(world, run.meta["seed"], len(run.frames)),
             "lost": result.status_counts()["lost"],
+            "missed": missed_by_labels(project, run) if masks in ("builtin", "labels") else None,
         }
+
+
+def missed_by_labels(project: Project, run) -> float:
+    """The share of the cows' exact pixels on the labeling frames that no cow label covers."""
+    cows = missed = 0
+    empty = np.zeros((run.intrinsics.height, run.intrinsics.width), bool)
+    for ref in run.labeling_frames():
+        exact = np.any([empty, *exact_masks(run, ref.index)["cow"]], axis=0)
+        labeled = np.any([empty, *(a.mask() for a in project.annotations(RUN_NAME, ref.index)
+                                   if a.class_name == "cow")], axis=0)
+        cows, missed = cows + np.count_nonzero(exact), missed + np.count_nonzero(exact & ~labeled)
+    return missed / max(cows, 1)
 
 
 def main() -> int:
@@ -182,15 +195,17 @@ def main() -> int:
 def print_table(rows) -> None:
     print(f"\n{'frames':>6} {'masks':16} {'alley m':>7} {'load':>5} {'mask':>5} {'ray':>5} {'track':>5} "
           f"{'integ':>5} {'median':>6} {'peak MB':>7} {'MB/m':>5} {'blocks':>7} {'estim':>7} {'tris':>8} "
-          f"{'ATE mm':>6} {'mm/m':>5} {'vol err':>7} {'ghosts':>6} {'lost':>4}")
+          f"{'ATE mm':>6} {'mm/m':>5} {'vol err':>7} {'ghosts':>6} {'lost':>4} {'missed':>6}")
     for frames, masks, r in rows:
         s = r["stage_ms"]
         print(f"{frames:6d} {masks:16} {r['alley_m']:7.1f} {s['load']:5.0f} {s['mask']:5.0f} {s['raycast']:5.0f} "
               f"{s['track']:5.0f} {s['integrate']:5.0f} {r['median_ms']:6.0f} {r['peak_mb']:7.0f} "
               f"{r['peak_mb'] / r['alley_m']:5.0f} {r['blocks']:7d} {r['estimate']:7d} {r['triangles']:8d} "
               f"{1000 * r['ate_m']:6.1f} {1000 * r['ate_m'] / r['alley_m']:5.2f} {100 * r['volume_error']:+6.1f}% "
-              f"{100 * r['ghosts']:5.2f}% {r['lost']:4d}")
-    print("ms per frame per stage (means), median ms per frame in total; peak memory of the tracking process")
+              f"{100 * r['ghosts']:5.2f}% {r['lost']:4d} "
+              + (f"{100 * r['missed']:5.1f}%" if r.get("missed") is not None else f"{'-':>6}"))
+    print("ms per frame per stage (means), median ms per frame in total; peak memory of the tracking process;"
+          " missed: the share of the cows' pixels on the labeling frames that no cow label covers")
 
 
 def check_targets(rows) -> bool:
