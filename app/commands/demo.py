@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from app.display import check_display
 from labeling.choices import DEMO_SIZES
 
 
@@ -43,6 +44,7 @@ def _demo(args) -> int:
         print(f"created demo project {folder}")
     if args.no_open:
         return 0
+    check_display()
     from app.main_window import run_app
 
     return run_app(str(folder))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from app.display import check_display
+
 
 def register(sub) -> None:
     p = sub.add_parser("new", help="create an empty project: a folder, or postgresql://HOST/DB (an empty database)")
@@ -112,6 +114,7 @@ def _check(args) -> int:
 
 
 def _gui(args) -> int:
+    check_display()
     from app.main_window import run_app
 
     return run_app(args.project)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.display import NO_DISPLAY, check_display
 from labeling import masks
 from labeling.demo import (FPS, FRAME_COUNT, LABEL_STRIDE, RUN_NAME, DemoScene, create_demo_project, exact_masks,
                            read_labels, render_frame)
@@ -66,6 +67,23 @@ def test_cli_reuses_an_existing_project(demo_dir):
     with Project.open(demo_dir) as project:
         assert [r.name for r in project.runs()] == [RUN_NAME]
     assert first_frame.stat().st_mtime_ns == written, "the run was not rendered again"
+
+
+def test_without_a_display_the_app_says_so_instead_of_aborting(demo_dir):
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}
+    for args in (["demo", str(demo_dir)], [str(demo_dir)]):  # reusing the demo and opening it; plain `barnlab DIR`
+        result = subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True,
+                                check=False, env=env)
+        assert result.returncode == 1, result.stderr  # Qt would abort with 134
+        assert result.stderr.strip().splitlines() == [f"barnlab: error: {NO_DISPLAY}"]
+    # a Qt platform chosen (offscreen, vnc) or another system: no check
+    check_display({"QT_QPA_PLATFORM": "offscreen"}, "linux")
+    check_display({}, "win32")
+    with pytest.raises(BarnlabError, match="no display"):
+        check_display({"DISPLAY": ""}, "linux")
+    check_display({"WAYLAND_DISPLAY": "wayland-0"}, "linux")
 
 
 def test_exact_masks_only_for_demo_runs(demo_run):
