@@ -7,8 +7,8 @@ depth touches there (Open3D's own ``compute_unique_block_coordinates``: depth up
 to ``depth_max``, the truncation band around each point). Without them it sweeps
 a frame's blocks along the path (the alley length from the run's meta, else its
 duration at the robot's top speed) in the direction of the camera's x axis, as
-the robot drives sideways to its camera; the median over sampled frames. Both get a margin for drift and skipped frames.
-:func:`check_capacity` then says whether the finished model filled its hash map.
+the robot drives sideways to its camera; the median over sampled frames. Both get a margin for drift and skipped
+frames. During tracking :mod:`reconstruction.model_capacity` keeps room in the map (and grows it).
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ from labeling.run import Run
 SAMPLES = 200  # frames read for the estimate at most
 MARGIN = 1.3  # drift, frames between the samples, masks that differ from raw depth
 ROBOT_SPEED = 0.5  # m/s, a feed-pushing robot's top speed: the path length of a run without poses or meta
-NEAR_FULL = 0.9  # share of the reserved blocks at which a model is reported as nearly full
 BYTES_PER_VOXEL = 20  # the tracker's model: TSDF, weight and RGB as float32
 
 
@@ -69,28 +68,6 @@ def _swept(blocks: np.ndarray, path_blocks: float) -> float:
     np.minimum.at(low, row.ravel(), blocks[:, 0])
     np.maximum.at(high, row.ravel(), blocks[:, 0])
     return float(np.sum(high - low + 1) + len(rows) * path_blocks)
-
-
-def check_capacity(model, run_name: str) -> str | None:
-    """:func:`capacity_verdict` of ``model``'s (Open3D ``slam.Model``) hash map on CUDA; None on the CPU,
-    whose hash map grows."""
-    import open3d.core as o3c
-
-    hashmap = model.voxel_grid.hashmap()
-    if hashmap.device.get_type() != o3c.Device.DeviceType.CUDA:
-        return None
-    return capacity_verdict(run_name, hashmap.size(), hashmap.capacity())
-
-
-def capacity_verdict(run_name: str, used: int, capacity: int) -> str | None:
-    """A warning when a fixed hash map is NEAR_FULL; BarnlabError when full (integration then dropped
-    surface); None when there was room."""
-    if used >= capacity:
-        raise BarnlabError(f"run {run_name!r}: the model's voxel hash map is full ({used} of {capacity} blocks); "
-                           "integration dropped surface. Reconstruct with a larger block count")
-    if used >= NEAR_FULL * capacity:
-        return f"the model used {used} of its {capacity} voxel blocks ({used / capacity:.0%})"
-    return None
 
 
 def sized_for_run(config, run: Run, frames: list[int] | None = None):

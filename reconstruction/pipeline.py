@@ -12,7 +12,7 @@ from typing import Sequence
 
 from labeling.errors import BarnlabError
 from labeling.progress import Progress, silent
-from reconstruction.block_budget import check_capacity, sized_for_run
+from reconstruction.block_budget import sized_for_run
 from reconstruction.choices import FRAME_SELECTIONS
 from reconstruction.mask_sources import build_mask_sources
 from reconstruction.results import Reconstruction, cache_folder, result_key, write_result
@@ -48,7 +48,5 @@ def reconstruct(project, run: str, config: TrackerConfig = TrackerConfig(), mask
     indices = select_frames(project, run, frames)
     result = Tracker(sized_for_run(config, stored, indices)).run(stored, sources, indices, progress)
     result.require_model(run)
-    warning = check_capacity(result.model, run)  # raises when the model ran out of blocks
     folder = Path(out) if out is not None else cache_folder(project, run, result_key(config.as_dict(), names, indices))
-    notes = [g.describe() for g in result.growths] + ([warning] if warning else [])
-    return write_result(result, folder, run, notes)
+    return write_result(result, folder, run, [g.describe() for g in result.growths])

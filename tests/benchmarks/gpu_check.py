@@ -100,8 +100,7 @@ def check_fps(fr1, device: str, work: Path, frames: int | None) -> None:
 
 def check_long_demo(device: str, work: Path, frames: int) -> None:
     from labeling.demo import RUN_NAME, create_demo_project
-    from labeling.errors import BarnlabError
-    from reconstruction.block_budget import check_capacity, estimate_blocks
+    from reconstruction.block_budget import estimate_blocks
     from reconstruction.tracker import TrackerConfig
 
     start = time.perf_counter()
@@ -112,15 +111,12 @@ def check_long_demo(device: str, work: Path, frames: int) -> None:
     estimate = estimate_blocks(run, c.voxel_size, c.block_resolution, c.depth_max, c.trunc)
     result = track(run, device, block_count=estimate.blocks)
     used = result.model.voxel_grid.hashmap().size()
-    try:
-        warning = check_capacity(result.model, RUN_NAME)
-    except BarnlabError as exc:
-        warning = str(exc)
-    ok = used <= estimate.blocks <= 2 * used and warning is None
+    grew = "; ".join(g.describe() for g in result.growths)  # the estimate left too little room
+    ok = used <= estimate.blocks <= 2 * used and not grew
     report("PASS" if ok else "FAIL", "long demo hash map",
            f"{frames} frames ({run.meta['alley_length_m']:.0f} m, rendered in {rendered:.0f} s): {used} blocks used, "
            f"{estimate.blocks} estimated ({estimate.method}, {estimate.megabytes(c.block_resolution):.0f} MB)"
-           + (f"; {warning}" if warning else ""))
+           + (f"; {grew}" if grew else ""))
     check_growth(run, device, result, estimate.blocks // GROWTH_SHORTFALL)
 
 

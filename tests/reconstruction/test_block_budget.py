@@ -7,8 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from labeling.errors import BarnlabError
-from reconstruction.block_budget import capacity_verdict, check_capacity, estimate_blocks, sized_for_run
+from reconstruction.block_budget import estimate_blocks, sized_for_run
 from reconstruction.tracker import Tracker, TrackerConfig
 from labeling.trajectory import Trajectory, write_tum
 from tests.support.demo_subset import demo_subset_project
@@ -55,11 +54,3 @@ def test_estimate_without_poses_sweeps_a_frame_along_the_alley(demo):
 def test_the_cpu_keeps_its_growing_hash_map(demo):
     run, model = demo
     assert sized_for_run(CONFIG, run) is CONFIG
-    assert check_capacity(model, "demo") is None
-
-
-def test_a_full_hash_map_is_an_error_and_a_nearly_full_one_a_warning():
-    assert capacity_verdict("demo", 800, 1000) is None
-    assert "950 of its 1000 voxel blocks (95%)" in capacity_verdict("demo", 950, 1000)
-    with pytest.raises(BarnlabError, match="hash map is full .1000 of 1000 blocks.; integration dropped surface"):
-        capacity_verdict("demo", 1000, 1000)
