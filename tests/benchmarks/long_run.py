@@ -6,7 +6,8 @@ Per run: ms per frame for each tracker stage (median total too), peak memory of 
 at least the used blocks, at most twice), mesh triangles, ATE, silage volume error against the windrow's exact
 volume, and the ghost fraction: the share of model surface points within 5 cm of where any cow was at any
 time (the demo's exact ellipsoids, each grown by 5 cm, at every frame's time; model points mapped into the
-demo's world by the first ground-truth pose) that are not static scene (more than 2 cm from the demo's exact floor, curb,
+demo's world through the camera nearest to them along the path, so that drift is not counted; also, as before,
+through the first pose only) that are not static scene (more than 2 cm from the demo's exact floor, curb,
 platform, wall, windrow, rail and posts: the feed under a muzzle or the platform under a hoof is no ghost).
 
 Masks: ``exact`` (every frame's exact cow masks), ``builtin`` (the built-in segmenter prompted with one box per
@@ -47,7 +48,7 @@ sys.path.append(str(Path(__file__).resolve().parent))  # volume.py; after the re
 
 from labeling.demo import RUN_NAME, create_demo_project, exact_masks  # noqa: E402
 from labeling.project import Project  # noqa: E402
-from tests.support.demo_ghosts import ghost_fraction  # noqa: E402
+from tests.support.demo_ghosts import ghost_fraction, to_demo_world  # noqa: E402
 
 TIME_GROWTH, ATE_GROWTH, GHOST_TARGET = 1.2, 1.5, 0.01
 CARVE_EVERY = 3
@@ -116,7 +117,7 @@ def create_labeled_copy(source: Path, folder: Path) -> Project:
 def measure(folder: str, masks: str) -> dict:
     """Track the project's demo run with ``masks`` and measure everything (runs in its own process)."""
     from reconstruction.block_budget import estimate_blocks
-    from reconstruction.evaluation import evaluate
+    from reconstruction.evaluation import associate, evaluate
     from reconstruction.mask_sources import AnnotationMasks, ResidualMasks
     from reconstruction.silage import measure_silage
     from reconstruction.tracker import Tracker, TrackerConfig
@@ -132,13 +133,18 @@ def measure(folder: str, masks: str) -> dict:
         sources = {"exact": [ExactCowMasks(run)], "builtin": labeled, "labels": labeled, "none": []}[masks] \
             + ([ResidualMasks()] if "residual" in extras else [])
         result = Tracker(config).run(run, sources)
-        accuracy = evaluate(read_tum(run.groundtruth), result.trajectory)
+        truth = read_tum(run.groundtruth)
+        accuracy = evaluate(truth, result.trajectory)
         volume = measure_silage(project, RUN_NAME, result)
         points = extract_points(result).point.positions.numpy().astype(np.float64)
-        # the model's world is the first camera's; the ATE alignment of a nearly straight path is no use here
-        # (it leaves the roll about the path free), the first ground-truth pose is
-        first = read_tum(run.groundtruth).poses[0] @ np.linalg.inv(result.poses[0])
-        world = points @ first[:3, :3].T + first[:3, 3]
+        # the model's world is the first camera's: each stretch goes into the demo's world through the camera
+        # nearest to it, so that drift does not count as ghosts; the first pose alone, as before, for comparison
+        # (the ATE alignment of a nearly straight path is no use here: it leaves the roll about the path free)
+        true_index, estimated_index = associate(truth.timestamps, result.trajectory.timestamps)
+        estimated, true_poses = result.trajectory.poses[estimated_index], truth.poses[true_index]
+        first = true_poses[0] @ np.linalg.inv(estimated[0])
+        ghosts = [ghost_fraction(world, run.meta["seed"], len(run.frames)) for world in
+                  (to_demo_world(points, estimated, true_poses), points @ first[:3, :3].T + first[:3, 3])]
         totals = [sum(f.timings.values()) * 1000 for f in result.frames]
         return {
             "frames": len(result.frames), "stage_ms": {s: 1000 * float(np.mean([f.timings.get(s, 0) for f in result.frames]))
@@ -147,7 +153,7 @@ def measure(folder: str, masks: str) -> dict:
             "blocks": int(result.model.voxel_grid.hashmap().size()), "estimate": estimate.blocks,
             "triangles": len(extract_mesh(result).triangle.indices), "ate_m": accuracy.ate.rmse,
             "volume_error": volume.volume_m3 / run.meta["windrow_volume_m3"] - 1.0,
-            "alley_m": run.meta["alley_length_m"], "ghosts": ghost_fraction(world, run.meta["seed"], len(run.frames)),
+            "alley_m": run.meta["alley_length_m"], "ghosts": ghosts[0], "ghosts_first_pose": ghosts[1],
             "lost": result.status_counts()["lost"],
             "missed": missed_by_labels(project, run) if masks in ("builtin", "labels") else None,
         }
@@ -195,17 +201,23 @@ def main() -> int:
 def print_table(rows) -> None:
     print(f"\n{'frames':>6} {'masks':16} {'alley m':>7} {'load':>5} {'mask':>5} {'ray':>5} {'track':>5} "
           f"{'integ':>5} {'median':>6} {'peak MB':>7} {'MB/m':>5} {'blocks':>7} {'estim':>7} {'tris':>8} "
-          f"{'ATE mm':>6} {'mm/m':>5} {'vol err':>7} {'ghosts':>6} {'lost':>4} {'missed':>6}")
+          f"{'ATE mm':>6} {'mm/m':>5} {'vol err':>7} {'ghosts':>6} {'1st':>6} {'lost':>4} {'missed':>6}")
     for frames, masks, r in rows:
         s = r["stage_ms"]
         print(f"{frames:6d} {masks:16} {r['alley_m']:7.1f} {s['load']:5.0f} {s['mask']:5.0f} {s['raycast']:5.0f} "
               f"{s['track']:5.0f} {s['integrate']:5.0f} {r['median_ms']:6.0f} {r['peak_mb']:7.0f} "
               f"{r['peak_mb'] / r['alley_m']:5.0f} {r['blocks']:7d} {r['estimate']:7d} {r['triangles']:8d} "
               f"{1000 * r['ate_m']:6.1f} {1000 * r['ate_m'] / r['alley_m']:5.2f} {100 * r['volume_error']:+6.1f}% "
-              f"{100 * r['ghosts']:5.2f}% {r['lost']:4d} "
-              + (f"{100 * r['missed']:5.1f}%" if r.get("missed") is not None else f"{'-':>6}"))
+              f"{_percent(r['ghosts'], 2)} {_percent(r.get('ghosts_first_pose'), 2)} {r['lost']:4d} "
+              f"{_percent(r.get('missed'), 1)}")
     print("ms per frame per stage (means), median ms per frame in total; peak memory of the tracking process;"
+          " ghosts: model points mapped into the demo's world stretch by stretch, 1st: through the first pose only;"
           " missed: the share of the cows' pixels on the labeling frames that no cow label covers")
+
+
+def _percent(share: float | None, decimals: int) -> str:
+    """``share`` as a 6-character percentage, "-" where a row has none (measured before it was added)."""
+    return f"{'-':>6}" if share is None else f"{100 * share:5.{decimals}f}%"
 
 
 def check_targets(rows) -> bool:

@@ -3,7 +3,9 @@
 The share of model surface points within GHOST_DISTANCE of where any cow was at any time (the demo's exact
 ellipsoids, each grown by GHOST_DISTANCE, at every frame's time) that are not static scene (more than
 STATIC_DISTANCE from the demo's exact floor, curb, platform, wall, windrow, rail and posts: the feed under a
-muzzle or the platform under a hoof is no ghost). Points are in the demo's world.
+muzzle or the platform under a hoof is no ghost). Points are in the demo's world: :func:`to_demo_world` maps a
+model's points there through the camera nearest along the path, so that drift does not make static surface
+look loose.
 """
 
 from __future__ import annotations
@@ -40,6 +42,28 @@ def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
                 local = (loose[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
                 near_cow[slab] |= np.einsum("ij,ij->i", local, local) <= 1.0
     return float(near_cow.sum()) / len(points)
+
+
+def to_demo_world(points: np.ndarray, estimated: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``points`` of a model (its world: the tracker's) in the demo's world, each moved by the correction
+    ``truth[k] @ inv(estimated[k])`` of the camera ``k`` nearest to it along the path (the path's main axis;
+    the demo's camera looks across it). ``estimated``, ``truth``: N×4×4 world-from-camera poses of the same
+    frames. A drifted path thus leaves each stretch of the model where it belongs."""
+    positions = estimated[:, :3, 3]
+    centre = positions.mean(axis=0)
+    axis = np.linalg.svd(positions - centre)[2][0]
+    along, point_along = (positions - centre) @ axis, (points - centre) @ axis
+    order = np.argsort(along)
+    upper = np.searchsorted(along[order], point_along).clip(1, len(order) - 1)
+    below, above = order[upper - 1], order[upper]
+    camera = np.where(np.abs(along[below] - point_along) <= np.abs(along[above] - point_along), below, above)
+    corrections = truth @ np.linalg.inv(estimated)
+    moved, by_camera = np.empty_like(points), np.argsort(camera, kind="stable")
+    starts = np.searchsorted(camera[by_camera], np.arange(len(estimated) + 1))
+    for k in range(len(estimated)):
+        mine = by_camera[starts[k]:starts[k + 1]]
+        moved[mine] = points[mine] @ corrections[k, :3, :3].T + corrections[k, :3, 3]
+    return moved
 
 
 def static_distance(points: np.ndarray, scene: DemoScene) -> np.ndarray:
