@@ -18,7 +18,8 @@ import time
 from PySide6.QtCore import QObject, QSettings, QSocketNotifier, QTimer, Signal
 from PySide6.QtWidgets import QInputDialog, QLineEdit, QWidget
 
-from labeling.claims import claimed_by_others, in_progress, leave_frame, open_frame
+from app.paths import user_data_dir
+from labeling.claims import ClaimLedger, claimed_by_others, in_progress, leave_frame, open_frame, release_abandoned
 from labeling.errors import BarnlabError
 from labeling.project_changes import watch_changes
 from labeling.project_team import EditConflict, PersonProgress, current_user
@@ -38,6 +39,7 @@ class TeamWatch(QObject):
         self.holder: str | None = None  # who holds the shown frame (None: nobody, or a read-only project)
         self.progress: list[PersonProgress] = []
         self._claimed: tuple[str, int] | None = None  # the frame this window holds
+        self.ledger = ClaimLedger(user_data_dir() / "claims")  # so that a crashed window's claim is released
         self._renewed = time.monotonic()
         self._shown: tuple[str, int] | None = None
         self._changes = None  # the watcher of other sessions' commits (labeling.project_changes)
@@ -81,8 +83,10 @@ class TeamWatch(QObject):
 
     def _project_changed(self) -> None:
         self._claimed = self._shown = self.holder = None
-        if self.editor.project is not None:
-            self.editor.project.user = self.user()
+        project = self.editor.project
+        if project is not None:
+            project.user = self.user()
+            self._guarded(lambda: release_abandoned(project, self.ledger))
         self._watch()
 
     def _watch(self) -> None:
@@ -111,9 +115,9 @@ class TeamWatch(QObject):
         leaving, self._claimed = self._claimed, None
         self._shown, self.holder = where, None
         if where is None:
-            self._guarded(lambda: e.project is not None and leaving and leave_frame(e.project, *leaving))
+            self._guarded(lambda: e.project is not None and leaving and leave_frame(e.project, *leaving, self.ledger))
         else:
-            self._hold(self._guarded(lambda: open_frame(e.project, *where, leaving=leaving)))
+            self._hold(self._guarded(lambda: open_frame(e.project, *where, leaving=leaving, ledger=self.ledger)))
             self._frame_version = self._guarded(lambda: e.project.frame_version(*where)[0])
             project = e.project
             QTimer.singleShot(0, self, lambda: self._look(project, where))
@@ -132,12 +136,12 @@ class TeamWatch(QObject):
     def _active(self) -> None:
         """The user works on the frame (prompts, strokes): keep its claim from expiring."""
         if self._claimed is not None and time.monotonic() - self._renewed > RENEW_S:
-            self._hold(self._guarded(lambda: self.editor.project.claim_frame(*self._claimed)))
+            self._hold(self._guarded(lambda: open_frame(self.editor.project, *self._claimed, ledger=self.ledger)))
 
     def leave(self) -> None:
         """Release the frame this window holds (when it shows another, opens another project or closes)."""
         if self._claimed is not None and self.editor.project is not None:
-            self._guarded(lambda: leave_frame(self.editor.project, *self._claimed))
+            self._guarded(lambda: leave_frame(self.editor.project, *self._claimed, self.ledger))
         self._claimed = None
 
     def reload(self, conflict: EditConflict) -> None:
@@ -180,7 +184,7 @@ class TeamWatch(QObject):
             self.others = self._guarded(lambda: claimed_by_others(e.project, e.run.name)) or {}
             self.progress = self._guarded(lambda: e.project.progress_by_person(e.run.name)) or []
             if self._shown is not None and self._claimed is None and not e.project.readonly:
-                self._hold(self._guarded(lambda: e.project.claim_frame(*self._shown)))  # taken once it is let go
+                self._hold(self._guarded(lambda: open_frame(e.project, *self._shown, ledger=self.ledger)))  # let go
         self.changed.emit()
 
     def _guarded(self, read):

@@ -11,6 +11,7 @@ from PySide6.QtWidgets import QMessageBox
 from labeling.project import Project
 from tests.support.app_gui import isolated_settings  # noqa: F401 (autouse fixture)
 from tests.support.app_gui import key, make_window
+from tests.support.claim_windows import window_process
 from tests.support.labeled_project import make_project
 
 STROKE = [(12.0, 12.0), (30.0, 20.0)]
@@ -160,3 +161,17 @@ def test_on_postgresql_others_saves_arrive_by_notify_not_polling(qtbot, tmp_path
         greta.add_annotation("alley", 2, "cow", np.ones((48, 64), bool), "manual")
         qtbot.waitUntil(lambda: [a.author for a in anna.editor.annotations] == ["greta"], timeout=2000)
     anna.close()
+
+
+def test_opening_a_project_releases_the_frame_a_crashed_window_of_the_same_user_held(qtbot, tmp_path):
+    from app.paths import user_data_dir
+
+    folder = tmp_path / "project"
+    make_project(folder, {"alley": 10}, labeled=0.0).close()
+    window_process(folder, "greta", "alley", 7, user_data_dir() / "claims", crash=True)  # the window's own ledger
+    assert list(Project.open(folder, write=False).claims("alley")) == [7]
+    window = make_window(qtbot)
+    window.team.set_user("greta")
+    assert window.open_project(folder)
+    qtbot.waitUntil(lambda: window.team.holder == "greta", timeout=2000)  # it holds the frame it shows
+    assert list(Project.open(folder, write=False).claims("alley")) == [window.editor.index]  # frame 7 is free

@@ -15,6 +15,7 @@ from labeling.frame_state import next_unlabeled
 from labeling.project import Project
 from labeling.project_team import CLAIM_IDLE, EditConflict, current_user
 from labeling.run import FrameRef, Intrinsics, Run
+from tests.support.claim_windows import window_process
 from tests.support.store_backends import raw_rows
 
 REPO = Path(__file__).resolve().parents[2]
@@ -198,3 +199,41 @@ def test_annotations_from_before_authors_were_recorded_count_as_unknown(folder) 
     with Project.open(folder, write=False) as project:
         assert [p.describe() for p in project.progress_by_person()] == ["anna: 1 frames, 1 annotations",
                                                                         "unknown: 1 frames, 1 annotations"]
+
+
+
+def test_the_next_window_releases_what_a_crashed_window_of_the_same_user_held(folder, tmp_path: Path) -> None:
+    ledger = tmp_path / "ledger"
+    window_process(folder, "greta", "run", 5, ledger, crash=True)
+    window_process(folder, "anna", "run", 9, ledger, crash=True)
+    still_open = window_process(folder, "greta", "run", 7, ledger, crash=False)
+    with session(folder, "greta") as project:
+        assert sorted(project.claims("run")) == [5, 7, 9]
+        released = claims.release_abandoned(project, claims.ClaimLedger(ledger))
+        assert [(c.frame_index, c.user) for c in released] == [(5, "greta")]
+        assert sorted(project.claims("run")) == [7, 9]  # greta's open window and anna's claim stay
+        assert claims.release_abandoned(project, claims.ClaimLedger(ledger)) == []  # its record is gone
+        still_open.stdin.close()
+        assert still_open.wait(timeout=60) == 0  # closed without releasing: gone too, now
+        assert [c.frame_index for c in claims.release_abandoned(project, claims.ClaimLedger(ledger))] == [7]
+        assert sorted(project.claims("run")) == [9]
+    with session(folder, "anna") as project:
+        assert [c.frame_index for c in claims.release_abandoned(project, claims.ClaimLedger(ledger))] == [9]
+        assert project.claims("run") == {}
+
+
+def test_the_ledger_forgets_a_frame_left_and_claims_that_expired(folder, tmp_path: Path) -> None:
+    import json
+    import time
+
+    gone = claims.ClaimLedger(tmp_path / "ledger", pid=2 ** 22 + 12345)  # above Linux's largest pid: no process
+    with session(folder, "greta") as project:
+        claims.open_frame(project, "run", 3, ledger=gone)
+        assert json.loads(gone.path.read_text())["frame"] == 3
+        claims.leave_frame(project, "run", 3, gone)
+        assert not gone.path.exists() and project.claims("run") == {}
+        claims.open_frame(project, "run", 4, ledger=gone)
+    assert [r["frame"] for r in claims.ClaimLedger(tmp_path / "ledger").abandoned()] == [4]
+    record = json.loads(gone.path.read_text())
+    gone.path.write_text(json.dumps({**record, "seen": time.time() - CLAIM_IDLE - 1}))  # expired by now
+    assert claims.ClaimLedger(tmp_path / "ledger").abandoned() == [] and not gone.path.exists()

@@ -12,11 +12,12 @@ from app.main_window import MainWindow
 
 @pytest.fixture(autouse=True)
 def isolated_settings(tmp_path, monkeypatch):
-    """Keep QSettings (recent projects, segmenter) out of the user's real configuration."""
+    """Keep QSettings (recent projects, segmenter) and the claim ledger out of the user's real configuration."""
     from PySide6.QtCore import QSettings
 
     QSettings.setPath(QSettings.Format.NativeFormat, QSettings.Scope.UserScope, str(tmp_path / "settings"))
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "settings"))
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
 
 
 def make_window(qtbot, loader=None, **kwargs) -> MainWindow:
