@@ -38,6 +38,7 @@ def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
             lo, hi = np.searchsorted(xs, [low[0], high[0]])
             slab = near[lo:hi]
             slab = slab[np.all((loose[slab] >= low) & (loose[slab] <= high), axis=1)]  # the cow's box only
+            slab = slab[~near_cow[slab]]  # a point found near a cow once stays so
             for part in parts:
                 local = (loose[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
                 near_cow[slab] |= np.einsum("ij,ij->i", local, local) <= 1.0
