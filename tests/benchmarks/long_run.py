@@ -48,7 +48,7 @@ sys.path.append(str(Path(__file__).resolve().parent))  # volume.py; after the re
 
 from labeling.demo import RUN_NAME, create_demo_project, exact_masks  # noqa: E402
 from labeling.project import Project  # noqa: E402
-from tests.support.demo_ghosts import ghost_fraction, to_demo_world  # noqa: E402
+from tests.support.demo_ghosts import ghost_fractions, to_demo_world  # noqa: E402
 
 TIME_GROWTH, ATE_GROWTH, GHOST_TARGET = 1.2, 1.5, 0.01
 CARVE_EVERY = 3
@@ -143,8 +143,8 @@ def measure(folder: str, masks: str) -> dict:
         true_index, estimated_index = associate(truth.timestamps, result.trajectory.timestamps)
         estimated, true_poses = result.trajectory.poses[estimated_index], truth.poses[true_index]
         first = true_poses[0] @ np.linalg.inv(estimated[0])
-        ghosts = [ghost_fraction(world, run.meta["seed"], len(run.frames)) for world in
-                  (to_demo_world(points, estimated, true_poses), points @ first[:3, :3].T + first[:3, 3])]
+        worlds = [to_demo_world(points, estimated, true_poses), points @ first[:3, :3].T + first[:3, 3]]
+        ghosts = ghost_fractions(worlds, run.meta["seed"], len(run.frames))
         totals = [sum(f.timings.values()) * 1000 for f in result.frames]
         return {
             "frames": len(result.frames), "stage_ms": {s: 1000 * float(np.mean([f.timings.get(s, 0) for f in result.frames]))

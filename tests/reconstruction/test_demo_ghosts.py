@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from labeling.demo import DemoScene
-from tests.support.demo_ghosts import ghost_fraction, static_distance, to_demo_world
+from tests.support.demo_ghosts import ghost_fraction, ghost_fractions, static_distance, to_demo_world
 
 SEED, FRAMES = 0, 30
 
@@ -45,3 +45,14 @@ def test_a_drifted_model_is_mapped_back_stretch_by_stretch() -> None:
                       for k, p in zip(nearest, world)])
     assert np.abs(model - world).max() > 0.5  # the drift moved the far end by more than half a metre
     assert np.abs(to_demo_world(model, estimated, truth) - world).max() < 0.02  # within the ghost distance
+
+
+def test_several_point_sets_give_each_its_own_share() -> None:
+    scene = DemoScene.build(SEED, FRAMES)
+    t = scene.times()[FRAMES // 2]
+    cow_points = np.array([part.center for cow in scene.cows for part in cow.parts(t)])
+    cow_points = cow_points[static_distance(cow_points, scene) > 0.05]
+    air = np.array([[1.0, 0.0, 5.0], [2.0, 0.5, 6.0]])
+    sets = [np.vstack([cow_points, air]), air, np.empty((0, 3))]
+    assert ghost_fractions(sets, SEED, FRAMES) == [ghost_fraction(s, SEED, FRAMES) for s in sets]
+    assert ghost_fractions(sets, SEED, FRAMES)[:2] == [len(cow_points) / (len(cow_points) + 2), 0.0]

@@ -20,11 +20,23 @@ GHOST_DISTANCE, STATIC_DISTANCE = 0.05, 0.02
 def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
     """Share of ``points`` (demo world) within GHOST_DISTANCE of a cow ellipsoid at any frame's time and more
     than STATIC_DISTANCE from the static scene."""
-    if not len(points):
-        return 0.0
+    return ghost_fractions([points], seed, frames)[0]
+
+
+def ghost_fractions(point_sets: list[np.ndarray], seed: int, frames: int) -> list[float]:
+    """:func:`ghost_fraction` of each of ``point_sets`` (the cows are posed once for all of them)."""
+    points = np.vstack([np.reshape(p, (-1, 3)) for p in point_sets])
+    ghost = np.zeros(len(points), bool)
     scene = DemoScene.build(seed, frames)
     # static scene is never a ghost: only the rest (a few per cent of a masked model) is searched for cows
-    loose = points[static_distance(points, scene) > STATIC_DISTANCE]
+    loose = np.flatnonzero(static_distance(points, scene) > STATIC_DISTANCE)
+    ghost[loose] = _near_cows(points[loose], scene)
+    ends = np.cumsum([0] + [len(p) for p in point_sets])
+    return [float(ghost[a:b].sum()) / (b - a) if b > a else 0.0 for a, b in zip(ends[:-1], ends[1:])]
+
+
+def _near_cows(loose: np.ndarray, scene: DemoScene) -> np.ndarray:
+    """Which of ``loose`` lie within GHOST_DISTANCE of a cow ellipsoid at any of the scene's times."""
     times, near_cow = scene.times(), np.zeros(len(loose), bool)
     for cow in scene.cows:
         poses = [cow.parts(t) for t in times]
@@ -42,7 +54,7 @@ def ghost_fraction(points: np.ndarray, seed: int, frames: int) -> float:
             for part in parts:
                 local = (loose[slab] - part.center) @ part.rotation / (part.semi + GHOST_DISTANCE)
                 near_cow[slab] |= np.einsum("ij,ij->i", local, local) <= 1.0
-    return float(near_cow.sum()) / len(points)
+    return near_cow
 
 
 def to_demo_world(points: np.ndarray, estimated: np.ndarray, truth: np.ndarray) -> np.ndarray:
