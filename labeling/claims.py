@@ -43,6 +43,8 @@ class ClaimLedger:
         record = {"host": self.host, "pid": self.pid, "location": project.public_location, "user": claim.user,
                   "run": claim.run, "frame": claim.frame_index, "seen": claim.seen}
         self.folder.mkdir(parents=True, exist_ok=True)
+        # renamed into place, not labeling.atomic.atomic_file: the note is written on every frame change and only
+        # has to outlive this process, not the machine, so it skips that file's fsyncs
         staging = self.path.with_suffix(".tmp")
         staging.write_text(json.dumps(record))
         staging.replace(self.path)

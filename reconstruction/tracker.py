@@ -280,14 +280,13 @@ class _Loop:
         import open3d.core as o3c
 
         cfg = self.cfg
-        extrinsic = o3c.Tensor(np.linalg.inv(pose), o3c.float64)
         grid = self.model.voxel_grid
         if self.integrated_last:
             blocks = self.model.frustum_block_coords
         else:  # the last integrated frustum may be far away: take the blocks this view touches
             blocks = grid.compute_unique_block_coordinates(
-                o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)), self.K, extrinsic,
-                self.scale, cfg.depth_max, cfg.trunc)
+                o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)), self.K,
+                o3c.Tensor(np.linalg.inv(pose), o3c.float64), self.scale, cfg.depth_max, cfg.trunc)
         view = raycast_surface.render(grid, blocks, self.K, pose, self.rays, cfg, self.scale,
                                       self.odo.uses_color, cfg.bend_angle if bends else 0.0)
         # point-to-plane ignores colour; any image of the right size will do
