@@ -11,8 +11,9 @@ starting from the last frame whose pose was accepted (the *anchor*):
    distance of 20 cm, starting from (1) and from the anchor's pose;
 3. global registration: FPFH features and RANSAC between the frame's points and
    the model's surface within reach of the anchor's camera, refined by
-   point-to-plane ICP (Open3D); up to five RANSAC runs, the best fit wins
-   (a scene of boxes and planes has symmetric false matches).
+   point-to-plane ICP (Open3D); up to twelve RANSAC runs (many find nothing),
+   until one fits well; of the fits within 0.05 of the best ICP fitness the one
+   nearest the anchor wins (a scene of boxes and planes has symmetric false matches).
 
 A candidate is only a starting point. The tracker's ``verify`` tracks the frame
 frame-to-model from it with the normal settings, twice (the second time from the
@@ -41,7 +42,8 @@ FEATURE_VOXEL = 0.04  # metres: the point spacing for FPFH and RANSAC (at least 
 FRAME_POINTS, MODEL_POINTS = 2500, 10000  # at most this many points get features (they cost the most time)
 RANSAC_ITERATIONS, RANSAC_CONFIDENCE = 10000, 0.999
 MIN_GLOBAL_FITNESS = 0.3  # share of the frame's points near the model after ICP
-GOOD_GLOBAL_FITNESS, GLOBAL_TRIES = 0.9, 5  # RANSAC runs again (another seed) until ICP reaches this fitness
+GOOD_GLOBAL_FITNESS, GLOBAL_TRIES = 0.9, 12  # RANSAC runs again (another seed) until ICP reaches this fitness
+FITNESS_TIE = 0.05  # fits within this much ICP fitness of the best count as equally good
 MIN_AGREEMENT = 0.8  # inlier share / share of the frame's pixels the model covers
 MIN_POINTS = 30  # fewer downsampled points than this on either side: no global registration
 
@@ -164,7 +166,7 @@ class Relocaliser:
         if source_features is None or target_features is None:
             return None
         distance = 1.5 * self.feature_voxel
-        best = None
+        found = []
         for seed in range(GLOBAL_TRIES):
             o3d.utility.random.seed(seed)
             coarse = reg.registration_ransac_based_on_feature_matching(
@@ -176,8 +178,13 @@ class Relocaliser:
                 continue
             fine = reg.registration_icp(source, target, self.feature_voxel, coarse.transformation,
                                         reg.TransformationEstimationPointToPlane())
-            if best is None or fine.fitness > best.fitness:
-                best = fine
-            if best.fitness >= GOOD_GLOBAL_FITNESS:
+            if fine.fitness >= MIN_GLOBAL_FITNESS:
+                found.append((fine.fitness, np.asarray(fine.transformation)))
+            if fine.fitness >= GOOD_GLOBAL_FITNESS:
                 break
-        return np.asarray(best.transformation) if best is not None and best.fitness >= MIN_GLOBAL_FITNESS else None
+        if not found:
+            return None
+        # a symmetric scene fits a wrong pose as well as the right one: of the best fits, the nearest the anchor
+        top = max(fitness for fitness, _ in found)
+        near = [pose for fitness, pose in found if fitness >= top - FITNESS_TIE]
+        return min(near, key=lambda pose: np.linalg.norm(pose[:3, 3] - anchor_pose[:3, 3]))
