@@ -3,7 +3,8 @@
 The click protocol is the standard one of interactive segmentation: each click
 goes to the point deepest inside the largest error region (farthest from its
 border), positive in a missed region, negative in a wrong one; every proposal
-refines the previous one; at most ``max_clicks`` clicks.
+refines the previous one; at most ``max_clicks`` clicks. The annotator may
+start from a box and click only to correct it.
 """
 
 from __future__ import annotations
@@ -41,23 +42,27 @@ def next_click(mask: np.ndarray, truth: np.ndarray) -> tuple[tuple[float, float]
     return best[1], best[2]
 
 
+def annotated(segmenter: Segmenter, embedding: Embedding, truth: np.ndarray, box=None, max_clicks: int = 20,
+              stop_at: float = 1.0) -> list[Proposal]:
+    """The simulated annotator's proposals: from ``box`` first where one is given, then after each click
+    (refining with ``previous``), until one reaches ``stop_at`` IoU or ``max_clicks`` clicks were made."""
+    prompts = Prompts(box=box)
+    proposals = [segmenter.propose(embedding, prompts)] if box is not None else []
+    mask = proposals[-1].mask if proposals else np.zeros_like(truth)
+    clicks = 0
+    while clicks < max_clicks and not (proposals and iou(mask, truth) >= stop_at) and np.any(mask != truth):
+        point, is_positive = next_click(mask, truth)
+        prompts = Prompts(prompts.positive + ((point,) if is_positive else ()),
+                          prompts.negative + (() if is_positive else (point,)), box)
+        proposals.append(segmenter.propose(embedding, prompts, proposals[-1] if proposals else None))
+        mask, clicks = proposals[-1].mask, clicks + 1
+    return proposals
+
+
 def click_ious(segmenter: Segmenter, embedding: Embedding, truth: np.ndarray, max_clicks: int = 20,
                stop_at: float = 1.0) -> list[float]:
-    """IoU after each simulated click (refining with ``previous``), until ``stop_at`` or ``max_clicks``."""
-    positive: list[tuple[float, float]] = []
-    negative: list[tuple[float, float]] = []
-    mask = np.zeros_like(truth)
-    previous: Proposal | None = None
-    ious: list[float] = []
-    while len(ious) < max_clicks and (not ious or ious[-1] < stop_at):
-        point, is_positive = next_click(mask, truth)
-        (positive if is_positive else negative).append(point)
-        previous = segmenter.propose(embedding, Prompts(tuple(positive), tuple(negative)), previous)
-        mask = previous.mask
-        ious.append(iou(mask, truth))
-        if ious[-1] >= 1.0:
-            break
-    return ious
+    """IoU after each simulated click from no prompt at all, until ``stop_at`` or ``max_clicks``."""
+    return [iou(p.mask, truth) for p in annotated(segmenter, embedding, truth, None, max_clicks, stop_at)]
 
 
 def clicks_needed(ious: list[float], threshold: float, max_clicks: int = 20) -> int:

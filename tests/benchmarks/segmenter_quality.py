@@ -14,7 +14,8 @@ also gives the IoU of our mask dilated by 12 px. A segmenter that offers
 several masks for one box (``Proposal.choices``, the Tab key in the app) also
 gets its second choice and the best of its choices scored. NoC follows the standard
 protocol (labeling.segmenters.evaluation): clicks at the centre of the largest
-error region, each refining the last proposal, 20 at most.
+error region, each refining the last proposal, 20 at most; "after a box" counts the
+clicks that correct the box's proposal (0 where the box alone reaches the IoU).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from labeling.run import Frame, read_color, read_depth  # noqa: E402
 from labeling.segmenters.base import Prompts  # noqa: E402
 from labeling.segmenters.builtin import BuiltinParams, BuiltinSegmenter  # noqa: E402
 from labeling.segmenters.catalog import load_segmenter  # noqa: E402
-from labeling.segmenters.evaluation import box_of, click_ious, clicks_needed, iou  # noqa: E402
+from labeling.segmenters.evaluation import annotated, box_of, click_ious, clicks_needed, iou  # noqa: E402
 
 MIN_FRACTION = 0.005  # objects smaller than this share of the frame are not scored
 REFERENCE_DILATION = 12  # px the fr3 Mask R-CNN reference extends beyond the person
@@ -98,6 +99,9 @@ def measure(segmenter, frame: Frame, masks: list[np.ndarray], with_noc: bool, ro
         if with_noc:
             ious = click_ious(segmenter, embedding, truth, MAX_CLICKS, stop_at=0.9)
             rows.setdefault(f"{key} noc", []).append((clicks_needed(ious, 0.85), clicks_needed(ious, 0.9)))
+            boxed = [iou(p.mask, truth) for p in annotated(segmenter, embedding, truth, box_of(truth), MAX_CLICKS, 0.9)]
+            rows.setdefault(f"{key} box noc", []).append(  # the box's own IoU comes first: 0 clicks
+                tuple(clicks_needed(boxed, t, MAX_CLICKS + 1) - 1 for t in (0.85, 0.9)))
 
 
 def print_noc(label: str, nocs: list[tuple[int, int]]) -> None:
@@ -153,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{label + f', IoU dilated {REFERENCE_DILATION}px':46} {len(values):4d} {np.mean(values):12.3f}")
         if f"{key} noc" in rows:
             print_noc(label, rows[f"{key} noc"])
+            print_noc(label + ", after a box", rows[f"{key} box noc"])
     demo_nocs = rows.get("demo cow noc", []) + rows.get("demo silage noc", [])
     if demo_nocs:
         print_noc("demo objects (cows and silage)", demo_nocs)

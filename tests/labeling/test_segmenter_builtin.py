@@ -202,6 +202,28 @@ def test_clicks_needed_on_a_demo_frame():
     assert len(cows) >= 3 and np.mean(cows) <= 4.0 and max(cows) <= 6
 
 
+def test_clicks_after_a_box_correct_it_near_themselves():
+    """The simulated annotator's corrective clicks after a box (3 at most, until 90 % IoU) on frames with cows
+    in front of others. Where the box found its cow (IoU >= 0.5), no click may cost more than 0.1 IoU: a negative
+    click on a sliver of the cow behind once took the boxed cow's head with it (0.80 -> 0.21), because what
+    it probably removed far from itself was removed for certain. Measured mean IoU 0.82 from the boxes, 0.89
+    after the clicks (frames 0, 24, 48)."""
+    from labeling.demo.scene import SILAGE
+    from labeling.segmenters.evaluation import annotated, box_of
+
+    segmenter = BuiltinSegmenter()
+    boxed, corrected = [], []
+    for embedding, value, truth in demo_objects(segmenter, (0, 24, 30, 48)):
+        if value == SILAGE:
+            continue
+        ious = [iou(p.mask, truth) for p in annotated(segmenter, embedding, truth, box_of(truth), 3, 0.9)]
+        boxed.append(ious[0])
+        corrected.append(ious[-1])
+        if ious[0] >= 0.5:
+            assert min(np.diff(ious), default=0.0) > -0.1, ious
+    assert len(boxed) >= 8 and np.mean(corrected) >= np.mean(boxed) + 0.05
+
+
 def test_the_enclosed_reading_is_a_second_choice_that_separates_overlapping_cows():
     """Frames 6, 30 and 36 have cows in front of others at the frame's edge; measured mean IoU 0.60 for the
     first choice and 0.72 for the second (the silage stays at 0.985)."""

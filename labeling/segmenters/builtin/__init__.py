@@ -105,7 +105,7 @@ class BuiltinSegmenter(Segmenter):
         else:
             edited = edited_mask(p, seed, lab, surfaces, positive, negative)
             if edited is not None:
-                seed = edited.mask
+                last, seed = seed, edited.mask
 
         seed &= ~rails
         occluders |= rails
@@ -141,7 +141,7 @@ class BuiltinSegmenter(Segmenter):
         work = np.zeros((wh, ww), bool)
         work[y0:y1, x0:x1] = fg
         if edited is not None and box is not None:  # a boxed mask is good already: clicks change it near them
-            work = np.where(edited.near_clicks, work, edited.mask)
+            work = np.where(edited.near_clicks, work, last)
         work &= ~rails
         return to_proposal(p, work, embedding.arrays.get("grey"), h, w, agreement(fg, initial), choices,
                            int(enclosed))

@@ -18,9 +18,11 @@ def edited_mask(p: BuiltinParams, mask: np.ndarray, lab: np.ndarray, log_depth: 
     Distances are geodesic on colour and depth (labeling.segmenters.geodesic), so the changed region
     looks and lies like the click. A positive click adds what is nearer to it than ``grow`` times its
     distance to the mask, and the depth surface under it where that is small (a leg); a negative click
-    removes the part of the mask nearer to it than to any positive click (for certain within ``certain_removal``
-    times its reach; GrabCut may take back the rest where it fits the object, as the legs of a cow whose
-    floor was clicked away): each changes about as much as the error it marks.
+    removes the part of the mask nearer to it than to any positive click (without one, than to the mask
+    geodesically past ``grow_negative`` times its reach, so a cow behind a depth step stays), for certain
+    within ``certain_removal`` times its reach; GrabCut may take back the rest where it fits the object, as
+    the legs of a cow whose floor was clicked away (with a box, only near the click). Each changes about as
+    much as the error it marks.
     """
     import cv2
 
@@ -55,9 +57,9 @@ def edited_mask(p: BuiltinParams, mask: np.ndarray, lab: np.ndarray, log_depth: 
             oy, ox = pixel((px, py))
             if y0 <= oy < y1 and x0 <= ox < x1:
                 others[oy - y0, ox - x0] = True
-        if not is_positive and not positive:  # without positive clicks the mask far from the click competes
-            rows, cols = np.ogrid[y0:y1, x0:x1]
-            others |= mask[y0:y1, x0:x1] & ((rows - y) ** 2 + (cols - x) ** 2 > (p.grow_negative * reach) ** 2)
+        if not is_positive and not positive:  # without positive clicks the mask far from the click competes: far
+            # geodesically, so a surface behind a depth step (the cow behind the one clicked away) stays
+            others |= mask[y0:y1, x0:x1] & (near > p.grow_negative * reach)
         if others.any():
             region &= near < distance(roi_right, roi_down, others)
         certain = region
