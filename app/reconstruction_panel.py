@@ -22,7 +22,7 @@ from app.canvas import to_qimage
 from app.profile_chart import ProfileChart
 from app.workers import Task, TaskRunner
 from labeling.errors import BarnlabError, Cancelled
-from reconstruction.choices import ODOMETRY_METHODS
+from reconstruction.choices import CAMERA_PATHS, ODOMETRY_METHODS
 
 if TYPE_CHECKING:
     from reconstruction.comparison import Comparison
@@ -42,11 +42,12 @@ class Settings:
     masking: str
     method: str
     voxel: float
+    path: str = next(iter(CAMERA_PATHS))
 
     def config(self):
         from reconstruction.tracker import TrackerConfig
 
-        return TrackerConfig(method=self.method, voxel_size=self.voxel)
+        return TrackerConfig(method=self.method, voxel_size=self.voxel, track_min_weight=CAMERA_PATHS[self.path])
 
 
 def load_or_reconstruct(folder: Path, settings: Settings, build: bool, progress) -> Comparison | None:
@@ -75,9 +76,12 @@ class ReconstructionPanel(QWidget):
         self.current_settings: Settings | None = None
         self.task: Task | None = None
         self.jobs = TaskRunner(1, self)
-        self.run_box, self.masking_box, self.method_box = QComboBox(), QComboBox(), QComboBox()
+        self.run_box, self.masking_box, self.method_box, self.path_box = (QComboBox() for _ in range(4))
         self.masking_box.addItems(list(MASKINGS))
         self.method_box.addItems(list(ODOMETRY_METHODS))
+        self.path_box.addItems(list(CAMERA_PATHS))
+        self.path_box.setToolTip("Along an alley the model's young edge is left out of tracking, which holds the "
+                                 "heading over a long pass; a hand-held camera needs all the surface")
         self.voxel_box = QDoubleSpinBox()
         self.voxel_box.setRange(0.5, 5.0)
         self.voxel_box.setSingleStep(0.5)
@@ -105,7 +109,7 @@ class ReconstructionPanel(QWidget):
         self.progress.hide()
         self.reconstruct_button.clicked.connect(lambda: self.start(build=True))
         self.cancel_button.clicked.connect(self.cancel)
-        for box in (self.run_box, self.masking_box, self.method_box):
+        for box in (self.run_box, self.masking_box, self.method_box, self.path_box):
             box.currentIndexChanged.connect(lambda _i: self.start(build=False))
         self.voxel_box.valueChanged.connect(lambda _v: self.start(build=False))
         self.colour_box.currentIndexChanged.connect(lambda _i: self._colour())
@@ -115,6 +119,7 @@ class ReconstructionPanel(QWidget):
         form.addRow("Run", self.run_box)
         form.addRow("Masks", self.masking_box)
         form.addRow("Method", self.method_box)
+        form.addRow("Camera", self.path_box)
         form.addRow("Voxel", self.voxel_box)
         form.addRow("Colour by", self.colour_box)
         buttons = QHBoxLayout()
@@ -159,7 +164,7 @@ class ReconstructionPanel(QWidget):
         if self.folder is None or not self.run_box.currentText():
             return None
         return Settings(self.run_box.currentText(), self.masking_box.currentText(), self.method_box.currentText(),
-                        round(self.voxel_box.value() / 100.0, 4))
+                        round(self.voxel_box.value() / 100.0, 4), self.path_box.currentText())
 
     def ensure_view(self) -> None:
         """Create the 3D view (needs an OpenGL context, so only once the tab is shown)."""

@@ -76,9 +76,10 @@ def depth_only_pose(pose: np.ndarray, config) -> np.ndarray:
 
 
 def render(grid, blocks, K, pose: np.ndarray, rays: np.ndarray, config, depth_scale: float, color: bool,
-           bend_angle: float) -> View:
+           bend_angle: float, min_weight: float) -> View:
     """Raycast ``blocks`` of ``grid`` seen from a camera at ``pose`` (world from camera) with the tracker's
-    ``config``: its ``raycast`` surface, depth range, weight threshold and truncation; the bends
+    ``config`` (its ``raycast`` surface, depth range and truncation), voxels fused from at least ``min_weight``
+    frames; the bends
     sharper than ``bend_angle`` are left out of ``tracked`` (0: none). ``K``: the camera matrix (Open3D tensor);
     ``rays``: H×W×3 pixel rays (z = 1)."""
     import open3d.core as o3c
@@ -88,7 +89,7 @@ def render(grid, blocks, K, pose: np.ndarray, rays: np.ndarray, config, depth_sc
     attributes = ["depth"] + (["color"] if color else []) + (ATTRIBUTES if refined else [])
     camera = pose if refined else depth_only_pose(pose, config)
     result = grid.ray_cast(blocks, K, o3c.Tensor(np.linalg.inv(camera), o3c.float64), width, height, attributes,
-                           depth_scale, config.depth_min, config.depth_max, config.raycast_min_weight, config.trunc)
+                           depth_scale, config.depth_min, config.depth_max, min_weight, config.trunc)
     if refined:
         depth = refine(result, grid, depth_scale, config.voxel_size, rays, pose[:3, :3])
     else:

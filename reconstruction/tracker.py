@@ -141,6 +141,7 @@ class _Loop:
         self.keyframe: _Keyframe | None = None
         self.model_empty = True
         self.integrated_last = False
+        self.fused = 0  # frames integrated so far
         self.streak = 0
         self.was_lost = False
         self.lost_last = False
@@ -226,12 +227,12 @@ class _Loop:
         failed = report.note
 
         def verify(candidate: np.ndarray) -> tuple[np.ndarray, float, float] | None:
-            raycast = self._raycast(candidate, frame, prepared, bends=False)
+            raycast = self._raycast(candidate, frame, prepared, filtered=False)
             pose, ok = self._frame_to_model(report, plain, prepared, candidate, raycast, check_jump=True)
             return (pose, report.fitness, report.coverage) if ok else None
 
         found = self.relocaliser.search(anchor, report.timestamp, plain, prepared.depth, prepared.valid_pixels,
-                                        lambda pose: self._raycast(pose, frame, prepared, bends=False), verify)
+                                        lambda pose: self._raycast(pose, frame, prepared, filtered=False), verify)
         if found is None:
             report.note = f"{failed}; relocalisation failed"
             return anchor.predict(report.timestamp)
@@ -273,9 +274,10 @@ class _Loop:
             matrix[:2, 2] += 0.5
         return o3c.Tensor(matrix, o3c.float64)
 
-    def _raycast(self, pose: np.ndarray, frame: Frame, prepared: PreparedFrame, bends: bool = True) -> dict:
-        """Model at ``pose``: RGBDImages on the device, "target" (the bends left out unless ``bends`` is False) and
-        "whole", and "depth_m", the depth in metres (NumPy); :mod:`reconstruction.raycast_surface`."""
+    def _raycast(self, pose: np.ndarray, frame: Frame, prepared: PreparedFrame, filtered: bool = True) -> dict:
+        """Model at ``pose``: RGBDImages on the device, "target" (the bends left out) and "whole", and "depth_m",
+        the depth in metres (NumPy), all without the young surface (``track_min_weight``); nothing left out when
+        ``filtered`` is False. :mod:`reconstruction.raycast_surface`."""
         import open3d as o3d
         import open3d.core as o3c
 
@@ -287,8 +289,10 @@ class _Loop:
             blocks = grid.compute_unique_block_coordinates(
                 o3d.t.geometry.Image(o3c.Tensor(prepared.depth, device=self.device)), self.K,
                 o3c.Tensor(np.linalg.inv(pose), o3c.float64), self.scale, cfg.depth_max, cfg.trunc)
-        view = raycast_surface.render(grid, blocks, self.K, pose, self.rays, cfg, self.scale,
-                                      self.odo.uses_color, cfg.bend_angle if bends else 0.0)
+        # surface fused from track_min_weight frames, or from half the frames fused so far while they are fewer
+        min_weight = max(cfg.raycast_min_weight, min(cfg.track_min_weight, 0.5 * self.fused) if filtered else 0.0)
+        view = raycast_surface.render(grid, blocks, self.K, pose, self.rays, cfg, self.scale, self.odo.uses_color,
+                                      cfg.bend_angle if filtered else 0.0, min_weight)
         # point-to-plane ignores colour; any image of the right size will do
         color = o3d.t.geometry.Image(view.color if view.color is not None else
                                      o3c.Tensor(prepared.color, device=self.device))
@@ -301,7 +305,7 @@ class _Loop:
         cfg = self.cfg
         if raycast is not None:
             pose, ok = self._frame_to_model(report, source, prepared, predicted, raycast, not self.lost_last)
-            if not ok and raycast["left_out"].any():  # what the bends held may be missing: the whole model
+            if not ok and raycast["left_out"].any():  # what was left out may be missing: the whole model
                 whole = {**raycast, "target": raycast["whole"], "left_out": np.zeros_like(raycast["left_out"])}
                 pose, ok = self._frame_to_model(report, source, prepared, predicted, whole, not self.lost_last)
             if ok:
@@ -384,7 +388,7 @@ class _Loop:
             report.note = "nothing to integrate"
             return
         report.integrated = self.integrated_last = True
-        self.model_empty = False
+        self.model_empty, self.fused = False, self.fused + 1
         self.capacity.integrated(report.index)
         self.carver.integrated(self.model, prepared.depth, pose)
 

@@ -44,6 +44,11 @@ class TrackerConfig:
     :mod:`reconstruction.raycast_surface`), "shifted" (Open3D's raycast from a camera moved half
     a voxel, see :mod:`reconstruction.tracker`) or "plain"; ``bend_angle``: model pixels near a
     bend sharper than this are left out of frame-to-model tracking (0: none are).
+    ``track_min_weight`` N > 0: frames are tracked against model surface fused from at least N frames (over
+    the first 2N frames, from half of those fused so far), so the young edge of the model, seen by a few frames
+    at the image's border, cannot turn the camera: for a robot's pass along an alley (30 holds the heading
+    over 90 m); a hand-held camera that sweeps a room sees too little old surface for it. 0: off.
+    ``raycast_min_weight``: the surface the raycasts find (> 0: fused at least once).
     """
 
     method: str = "p2p"
@@ -65,6 +70,7 @@ class TrackerConfig:
     raycast: str = "refined"
     integration_correction: bool = True
     raycast_min_weight: float = 0.5  # > 0: never-observed (weight 0) voxels are not surfaces
+    track_min_weight: float = 0.0
     bend_angle: float = 30.0
     min_fitness: float = 0.3
     max_rmse: float = 0.05
@@ -144,6 +150,8 @@ def _problems(c: TrackerConfig) -> list[str]:
          f"the bend angle must be in [0, 90) degrees (got {c.bend_angle})"),
         (number(c.raycast_min_weight) and c.raycast_min_weight >= 0,
          f"the raycast weight must be >= 0 (got {c.raycast_min_weight})"),
+        (number(c.track_min_weight) and c.track_min_weight >= 0,
+         f"the tracking weight must be >= 0 frames (got {c.track_min_weight})"),
     ]
     for name, value in (("maximum inlier RMSE", c.max_rmse), ("maximum jump", c.max_jump_translation),
                         ("maximum turn", c.max_jump_rotation)):

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from reconstruction.choices import (DEVICES, FRAME_SELECTIONS, MISSING_POLICIES, ODOMETRY_METHODS,
-                                   RAYCAST_SURFACES, TRACKING_MODES)
+from reconstruction.choices import (ALLEY_TRACK_WEIGHT, DEVICES, FRAME_SELECTIONS, MISSING_POLICIES,
+                                   ODOMETRY_METHODS, RAYCAST_SURFACES, TRACKING_MODES)
 
 
 def register(sub) -> None:
@@ -33,6 +33,9 @@ def add_tracking_arguments(p) -> None:
                    help="model surface to track against: sub-voxel (default), half-voxel shifted, or Open3D's as is")
     p.add_argument("--bend-angle", type=float, default=30.0, metavar="DEG",
                    help="leave model pixels near bends sharper than this out of tracking (default 30; 0: keep them)")
+    p.add_argument("--track-weight", type=float, default=ALLEY_TRACK_WEIGHT, metavar="FRAMES",
+                   help="track against model surface fused from at least this many frames (default 30: holds a "
+                        "robot's heading along an alley; 0 for a hand-held camera: all surface)")
     p.add_argument("--carve-every", type=int, default=0, metavar="N",
                    help="clear model surface that every Nth integrated frame sees through (default 0: off)")
     p.add_argument("--frames", choices=(*FRAME_SELECTIONS, "labeled"), default="all",
@@ -47,7 +50,7 @@ def tracking_options(args) -> dict:
 
     config = TrackerConfig(method=args.method, mode=args.mode, voxel_size=args.voxel, depth_max=args.depth_max,
                            device=args.device, carve_every=args.carve_every, raycast=args.raycast,
-                           bend_angle=args.bend_angle)
+                           bend_angle=args.bend_angle, track_min_weight=args.track_weight)
     if args.frames == "labeled":  # prelabel's 'labeled' means the labeling frames: this one was renamed
         print("warning: --frames labeled is deprecated, use --frames annotated", file=sys.stderr)
         args.frames = "annotated"

@@ -58,3 +58,15 @@ def test_the_tab_shows_an_empty_model_as_an_error_with_the_share(qtbot, panel, t
     assert panel.current is None
     assert not (tmp_path / "project" / "cache" / "reconstructions" / "room").exists() or not any(
         (tmp_path / "project" / "cache" / "reconstructions" / "room").rglob("mesh.ply"))
+
+
+def test_the_camera_choice_sets_how_old_the_tracked_surface_must_be(qtbot, panel, tmp_path):
+    """A robot's pass along an alley (the default) tracks against surface fused from 30 frames; a hand-held
+    camera against all of it."""
+    with _project(tmp_path) as project:
+        panel.set_project(project)
+        qtbot.waitUntil(lambda: not panel.busy(), timeout=60000)
+        assert panel.settings().config().track_min_weight == 30.0
+        panel.path_box.setCurrentText("anywhere (hand-held)")
+        qtbot.waitUntil(lambda: not panel.busy(), timeout=60000)
+        assert panel.settings().config().track_min_weight == 0.0

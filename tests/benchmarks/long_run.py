@@ -1,8 +1,9 @@
 """Long-run benchmark: the long demo alley (`barnlab demo --frames N`) at 500, 1,500 and 3,000 frames, each
 reconstructed masked and unmasked on the CPU; prints one table and checks the scale targets.
 
-Per run: ms per frame for each tracker stage (median total too), peak memory of the process that tracked it
-(each run tracks in a fresh process), voxel blocks used and the hash-map estimate made before tracking (issue:
+Each run is tracked as ``barnlab reconstruct`` tracks a robot's pass (``--track-weight 30``: the model's young
+edge left out of tracking). Per run: ms per frame for each tracker stage (median total too), peak memory of the
+process that tracked it (each run tracks in a fresh process), voxel blocks used and the hash-map estimate made before tracking (issue:
 at least the used blocks, at most twice), mesh triangles, ATE, silage volume error against the windrow's exact
 volume, and the ghost fraction: the share of model surface points within 5 cm of where any cow was at any
 time (the demo's exact ellipsoids, each grown by 5 cm, at every frame's time; model points mapped into the
@@ -12,11 +13,12 @@ platform, wall, windrow, rail and posts: the feed under a muzzle or the platform
 
 Masks: ``exact`` (every frame's exact cow masks), ``builtin`` (the built-in segmenter prompted with one box per
 object on the labeling frames, every 6th; the frames between take the nearest labeled frame's mask grown by the
-gap, as the app does), ``labels`` (the exact masks on the labeling frames only, the frames between as for
-``builtin``: what propagation alone costs), ``none`` (unmasked); ``+carve`` after any of them (``exact+carve``)
-also clears model surface that every CARVE_EVERY-th frame sees through (:mod:`reconstruction.free_space`),
-``+residual`` adds the residual masks (``--mask-source ...,residual``). Silage labels for the volume: exact, or
-the built-in segmenter's.
+gap, as the app does), ``clicked`` (as ``builtin``, then up to 3 corrective clicks per object by the simulated
+annotator while the mask's IoU is under 0.9: a user fixing a wrong proposal), ``labels`` (the exact masks on the
+labeling frames only, the frames between as for ``builtin``: what propagation alone costs), ``none``
+(unmasked); ``+carve`` after any of them (``exact+carve``) also clears model surface that every CARVE_EVERY-th
+frame sees through (:mod:`reconstruction.free_space`), ``+residual`` adds the residual masks (``--mask-source
+...,residual``). Silage labels for the volume: exact, or the built-in segmenter's.
 
 Targets: the longest run's median ms/frame within 1.2x of the shortest's; memory in MB per metre of alley
 (reported; linear growth means a flat MB/m); ATE per metre at most 1.5x the shortest run's; ghosts <= 1 %
@@ -51,6 +53,7 @@ from labeling.project import Project  # noqa: E402
 from tests.support.demo_ghosts import ghost_fractions, to_demo_world  # noqa: E402
 
 TIME_GROWTH, ATE_GROWTH, GHOST_TARGET = 1.2, 1.5, 0.01
+LABELED_BY_SEGMENTER = {"builtin", "clicked"}  # mask kinds whose labels the built-in segmenter makes
 CARVE_EVERY = 3
 
 
@@ -78,15 +81,15 @@ def projects(work: Path, frames: int, kinds: set[str]) -> dict[str, Path]:
         with finished(rendered) as partial, create_demo_project(partial, frames=frames) as project:
             label(project, "exact")
     found = {"exact": rendered}
-    if "builtin" in kinds:
-        folder = work / f"alley_{frames}" / "builtin"
+    for kind in kinds & LABELED_BY_SEGMENTER:
+        folder = work / f"alley_{frames}" / kind
         if not folder.exists():
-            print(f"labeling {frames} frames with the built-in segmenter", file=sys.stderr)
+            print(f"labeling {frames} frames with the built-in segmenter ({kind})", file=sys.stderr)
             with finished(folder) as partial:
                 shutil.copytree(rendered, partial, ignore=shutil.ignore_patterns("barnlab.sqlite*", "cache"))
                 with create_labeled_copy(rendered, partial) as project:
-                    label(project, "builtin")
-        found["builtin"] = folder
+                    label(project, kind)
+        found[kind] = folder
     return found
 
 
@@ -117,6 +120,7 @@ def create_labeled_copy(source: Path, folder: Path) -> Project:
 def measure(folder: str, masks: str) -> dict:
     """Track the project's demo run with ``masks`` and measure everything (runs in its own process)."""
     from reconstruction.block_budget import estimate_blocks
+    from reconstruction.choices import ALLEY_TRACK_WEIGHT
     from reconstruction.evaluation import associate, evaluate
     from reconstruction.mask_sources import AnnotationMasks, ResidualMasks
     from reconstruction.silage import measure_silage
@@ -125,12 +129,14 @@ def measure(folder: str, masks: str) -> dict:
     from labeling.trajectory import read_tum
 
     masks, *extras = masks.split("+")
-    config = TrackerConfig(device="cpu", carve_every=CARVE_EVERY if "carve" in extras else 0)
+    config = TrackerConfig(device="cpu", carve_every=CARVE_EVERY if "carve" in extras else 0,
+                           track_min_weight=ALLEY_TRACK_WEIGHT)
     with Project.open(folder) as project:
         run = project.run(RUN_NAME)
         estimate = estimate_blocks(run, config.voxel_size, config.block_resolution, config.depth_max, config.trunc)
         labeled = [AnnotationMasks(project, RUN_NAME, ("cow",), "nearest")]  # the project's labels (builtin, exact)
-        sources = {"exact": [ExactCowMasks(run)], "builtin": labeled, "labels": labeled, "none": []}[masks] \
+        sources = {"exact": [ExactCowMasks(run)], "builtin": labeled, "clicked": labeled, "labels": labeled,
+                   "none": []}[masks] \
             + ([ResidualMasks()] if "residual" in extras else [])
         result = Tracker(config).run(run, sources)
         truth = read_tum(run.groundtruth)
@@ -155,7 +161,7 @@ def measure(folder: str, masks: str) -> dict:
             "volume_error": volume.volume_m3 / run.meta["windrow_volume_m3"] - 1.0,
             "alley_m": run.meta["alley_length_m"], "ghosts": ghosts[0], "ghosts_first_pose": ghosts[1],
             "lost": result.status_counts()["lost"],
-            "missed": missed_by_labels(project, run) if masks in ("builtin", "labels") else None,
+            "missed": missed_by_labels(project, run) if masks in LABELED_BY_SEGMENTER | {"labels"} else None,
         }
 
 
@@ -174,7 +180,8 @@ def missed_by_labels(project: Project, run) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", default="500,1500,3000", help="comma list of run lengths (default 500,1500,3000)")
-    parser.add_argument("--masks", default="exact,builtin,none", help="comma list of exact, builtin, labels, none")
+    parser.add_argument("--masks", default="exact,builtin,none",
+                        help="comma list of exact, builtin, clicked, labels, none")
     parser.add_argument("--quick", action="store_true", help="500 frames, exact masks and unmasked")
     parser.add_argument("--work", type=Path, help="folder for the rendered projects (default: a temporary one)")
     parser.add_argument("--results", type=Path, help="JSON file of rows kept across runs (read, extended, written)")
@@ -189,7 +196,7 @@ def main() -> int:
         folders = projects(work, frames, {k.partition("+")[0] for k in kinds})
         for masks in kinds:
             with context.Pool(1) as pool:  # a fresh process per run: its peak memory is this run's
-                row = pool.apply(measure, (str(folders["builtin" if masks.startswith("builtin") else "exact"]), masks))
+                row = pool.apply(measure, (str(folders.get(masks.partition("+")[0], folders["exact"])), masks))
             rows = sorted([r for r in rows if r[:2] != (frames, masks)] + [(frames, masks, row)],
                           key=lambda r: (r[0], r[1]))
             if args.results:

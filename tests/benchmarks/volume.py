@@ -31,9 +31,8 @@ sys.path.insert(0, str(REPO))
 from labeling import masks  # noqa: E402
 from labeling.demo import RUN_NAME, create_demo_project, exact_masks  # noqa: E402
 from labeling.project import Project  # noqa: E402
-from labeling.segmenters.base import Prompts  # noqa: E402
 from labeling.segmenters.builtin import BuiltinSegmenter  # noqa: E402
-from labeling.segmenters.evaluation import box_of, iou  # noqa: E402
+from labeling.segmenters.evaluation import annotated, box_of, iou  # noqa: E402
 from labeling.demo.scene import DemoScene  # noqa: E402
 from labeling.trajectory import read_tum  # noqa: E402
 from reconstruction.evaluation import associate  # noqa: E402
@@ -46,6 +45,7 @@ from tests.support.profile_truth import exact_per_metre  # noqa: E402
 TARGET_ERROR = 0.05
 TARGET_ROW = ("exact", "annotations", "nearest")
 MIN_FRACTION = 0.002
+CORRECTIONS, CORRECTED_IOU = 3, 0.9  # the ``clicked`` labels: clicks per object at most, and when to stop
 ROWS = (("exact", "annotations", "skip"), ("exact", "annotations", "nearest"), ("exact", "none", "skip"),
         ("builtin", "annotations", "skip"), ("builtin", "annotations", "nearest"))
 
@@ -68,17 +68,21 @@ def objects(run, index: int):
 
 
 def label(project: Project, source: str) -> dict[str, list[float]]:
-    """Annotate the labeling frames with exact or built-in-segmenter masks; IoU with the exact mask per class."""
+    """Annotate the labeling frames with exact or built-in-segmenter masks; IoU with the exact mask per class.
+
+    ``builtin``: one box per object; ``clicked``: the box, then up to CORRECTIONS clicks of the simulated
+    annotator (:mod:`labeling.segmenters.evaluation`) while the mask's IoU is under CORRECTED_IOU."""
     run = project.run(RUN_NAME)
     segmenter = BuiltinSegmenter()
     ious: dict[str, list[float]] = {"cow": [], "silage": []}
+    clicks = CORRECTIONS if source == "clicked" else 0
     for ref in run.labeling_frames():
         frame = run.load(ref.index)
-        embedding = segmenter.embed(frame) if source == "builtin" else None
+        embedding = segmenter.embed(frame) if source != "exact" else None
         for name, exact in objects(run, ref.index):
             mask = exact
             if embedding is not None:
-                mask = segmenter.propose(embedding, Prompts(box=box_of(exact))).mask
+                mask = annotated(segmenter, embedding, exact, box_of(exact), clicks, CORRECTED_IOU)[-1].mask
             ious[name].append(iou(mask, exact))
             project.add_annotation(RUN_NAME, ref.index, name, masks.encode(mask),
                                    "prompt" if embedding is not None else "groundtruth")

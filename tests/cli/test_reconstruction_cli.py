@@ -46,11 +46,14 @@ def test_reconstruct_without_out_goes_to_the_project_cache(tmp_path, capsys):
     assert str(folders[0]) in capsys.readouterr().out
     config = load_result(folders[0]).config
     assert config.voxel_size == 0.02 and config.carve_every == 2
-    assert (config.raycast, config.bend_angle) == ("refined", 30.0)
+    assert (config.raycast, config.bend_angle, config.track_min_weight) == ("refined", 30.0, 30.0)
     assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--mask-source", "none", "--voxel", "0.02",
-                 "--raycast", "shifted", "--bend-angle", "0", "--out", str(tmp_path / "shifted")]) == 0
+                 "--raycast", "shifted", "--bend-angle", "0", "--track-weight", "5",
+                 "--out", str(tmp_path / "shifted")]) == 0
     config = load_result(tmp_path / "shifted").config
-    assert (config.raycast, config.bend_angle) == ("shifted", 0.0)
+    assert (config.raycast, config.bend_angle, config.track_min_weight) == ("shifted", 0.0, 5.0)
+    assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--track-weight", "-1"]) == 1
+    assert "the tracking weight must be >= 0 frames (got -1.0)" in capsys.readouterr().err
     assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--bend-angle", "90"]) == 1
     assert "the bend angle must be in [0, 90) degrees (got 90.0)" in capsys.readouterr().err
     assert main(["reconstruct", str(tmp_path / "project"), "--run", "demo", "--carve-every", "-1"]) == 1

@@ -159,3 +159,18 @@ def test_frame_to_model_tracking_drifts_without_a_correction(room_run, surface, 
     ate_corrected, ate_plain = _ate(run, poses, corrected), _ate(run, poses, plain)
     assert ate_corrected < 0.5 * VOXEL
     assert ate_plain > 2.5 * ate_corrected
+
+
+def test_frames_can_be_tracked_against_surface_fused_from_enough_frames(room_run):
+    """``track_min_weight``: the young edge of the model (fused by few frames, at the image's border) is not
+    rendered for tracking. Over the first frames the threshold is half the frames fused, so every frame is still
+    tracked against the model, and later the model covers less of each frame."""
+    run, poses = room_run
+    results = {weight: Tracker(TrackerConfig(voxel_size=VOXEL, depth_max=4.0, device="cpu",
+                                             track_min_weight=weight)).run(run) for weight in (0.0, 4.0)}
+    for result in results.values():
+        assert result.status == ["tracked"] * len(run.frames)
+        assert _ate(run, poses, result) < 0.5 * VOXEL
+    coverage = {weight: np.array([f.coverage for f in result.frames]) for weight, result in results.items()}
+    assert np.all(coverage[4.0][1:] > 0.5)  # the ramp: never too little model to track against
+    assert np.all(coverage[4.0][9:] < coverage[0.0][9:])  # from frame 9 on (8 fused) it is 4

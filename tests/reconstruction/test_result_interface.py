@@ -91,8 +91,9 @@ def test_a_result_from_before_the_refined_raycast_reads_back_with_the_raycast_it
 
     copy = shutil.copytree(written.folder, tmp_path / "old")
     document = json.loads((copy / "status.json").read_text())
-    del document["config"]["raycast"], document["config"]["bend_angle"]
+    del document["config"]["raycast"], document["config"]["bend_angle"], document["config"]["track_min_weight"]
     document["config"]["raycast_correction"] = corrected
     (copy / "status.json").write_text(json.dumps(document))
     config = load_result(copy).config
     assert config.raycast == surface and config.voxel_size == written.config.voxel_size
+    assert config.track_min_weight == 0.0  # older still: tracked against all the surface
