@@ -29,9 +29,11 @@ def _volume(args) -> int:
     from app.progress_bar import ProgressBar
     from labeling.project import Project
     from reconstruction.cache import latest_result
+    from reconstruction.choices import ALLEY_TRACK_WEIGHT
     from reconstruction.pipeline import reconstruct
     from reconstruction.results import load_result
     from reconstruction.silage import camera_positions, measure_silage, write_height_map
+    from reconstruction.tracker_config import TrackerConfig
     from reconstruction.volume_profile import check_bin_width, volume_profile, write_profile
 
     if args.profile:
@@ -45,8 +47,8 @@ def _volume(args) -> int:
             result = latest_result(project, args.run_name)
             if result is None:
                 project.require_writable("its run has no reconstruction yet, and making one stores it in the project")
-                result = reconstruct(project, args.run_name, missing="nearest",
-                                     progress=ProgressBar(f"reconstruct {args.run_name}"))
+                result = reconstruct(project, args.run_name, TrackerConfig(track_min_weight=ALLEY_TRACK_WEIGHT),
+                                     missing="nearest", progress=ProgressBar(f"reconstruct {args.run_name}"))
         volume = measure_silage(project, args.run_name, result, classes, args.voxel)
     profile = volume_profile(volume, camera_positions(result), args.run_name, args.bin) if args.profile else None
     if args.height_map:

@@ -19,6 +19,7 @@ from labeling.segmenters.cache import EmbeddingCache
 from reconstruction.batch import batch_tasks, make_engine, run_batch
 from reconstruction.cache import cached_result
 from reconstruction.results import load_result
+from reconstruction.choices import ALLEY_TRACK_WEIGHT
 from reconstruction.tracker import TrackerConfig
 from tests.support.batch_project import BROKEN_FRAME, BROKEN_RUN, RUNS, batch_project
 from tests.support.doubles.semantic import semantic_test_double
@@ -67,13 +68,13 @@ def _check_outcomes(report, folder: Path) -> None:
     _check_cache(folder)
 
 
-def _check_cache(folder: Path) -> None:
+def _check_cache(folder: Path, config: TrackerConfig = TrackerConfig(device="cpu")) -> None:
     with Project.open(folder) as project:  # where `barnlab reconstruct` and the app look
         for run in GOOD_RUNS:
-            found = cached_result(project, run, TrackerConfig(device="cpu"))
+            found = cached_result(project, run, config)
             assert found is not None and len(found.frames) == 8
             assert found.mesh().has_triangles()
-        assert cached_result(project, BROKEN_RUN, TrackerConfig(device="cpu")) is None
+        assert cached_result(project, BROKEN_RUN, config) is None
 
 
 def _check_cancel(folder: Path, engine) -> None:
@@ -98,7 +99,7 @@ def test_cli_batch_on_the_process_pool_reports_the_broken_run_and_skips_current_
     assert "2 done, 1 failed, 0 already current" in out
     written = _cache_entries(project)
     assert sorted(written) == GOOD_RUNS and all(len(e) == 1 for e in written.values())
-    _check_cache(project)
+    _check_cache(project, TrackerConfig(device="cpu", track_min_weight=ALLEY_TRACK_WEIGHT))  # the CLI's default
     stamps = {e: e.stat().st_mtime_ns for entries in written.values() for e in entries}
 
     assert main(args) == 1
