@@ -38,6 +38,7 @@ from labeling.trajectory import read_tum  # noqa: E402
 from reconstruction.evaluation import associate  # noqa: E402
 from reconstruction.pipeline import reconstruct  # noqa: E402
 from reconstruction.silage import camera_positions, measure_silage  # noqa: E402
+from reconstruction.choices import ALLEY_TRACK_WEIGHT  # noqa: E402
 from reconstruction.tracker import TrackerConfig  # noqa: E402
 from reconstruction.volume_profile import volume_profile  # noqa: E402
 from tests.support.profile_truth import exact_per_metre  # noqa: E402
@@ -106,9 +107,11 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="small", choices=("small", "large"))
     parser.add_argument("--work", help="folder for the projects (default: a temporary folder)")
+    parser.add_argument("--track-weight", type=float, default=ALLEY_TRACK_WEIGHT,
+                        help="TrackerConfig.track_min_weight (default: the app's and the CLI's, 30)")
     args = parser.parse_args()
     work = Path(args.work or tempfile.mkdtemp(prefix="barnlab-volume-"))
-    config = TrackerConfig(device="cpu")
+    config = TrackerConfig(device="cpu", track_min_weight=args.track_weight)
     projects, ious = {}, {}
     for source in ("exact", "builtin"):
         folder = work / source
@@ -119,7 +122,8 @@ def main() -> int:
         projects[source] = create_demo_project(folder, args.size)
         ious[source] = label(projects[source], source)
     truth = projects["exact"].run(RUN_NAME).meta["windrow_volume_m3"]
-    print(f"demo run ({args.size}), true windrow volume {truth:.4f} m^3; frame-to-model P2P, 1 cm voxels, CPU")
+    print(f"demo run ({args.size}), true windrow volume {truth:.4f} m^3; frame-to-model P2P, 1 cm voxels, CPU, "
+          f"track weight {args.track_weight:g}")
     for source, by_class in ious.items():
         print(f"  {source} labels: " + ", ".join(f"{name} IoU {np.mean(v):.3f} over {len(v)} objects"
                                                  for name, v in by_class.items() if v))
