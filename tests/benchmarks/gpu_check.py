@@ -4,7 +4,8 @@
   CPU's within noise (3 mm or 20 %, whichever is larger).
 - ``fps``: fr1_rpy (640x480, 1 cm voxels) with the demo's cows composited in, on the device, masked by the exact
   masks, by residuals, by both, and unmasked; each masked variant must exceed 30 frames/s on CUDA (thesis).
-- ``long demo``: a long demo alley reconstructed with the hash map sized by the estimate made before tracking;
+- ``long demo``: a long demo alley reconstructed (as the CLI tracks a robot's pass, ``--track-weight 30``) with the
+  hash map sized by the estimate made before tracking;
   the estimate must hold the blocks used (at most twice them) and the model must not run out; then again from an
   eighth of the estimate (``hash map growth``): the model must grow during tracking (reconstruction.model_capacity)
   and end with the same blocks (2 %) and ATE (3 mm).
@@ -101,6 +102,7 @@ def check_fps(fr1, device: str, work: Path, frames: int | None) -> None:
 def check_long_demo(device: str, work: Path, frames: int) -> None:
     from labeling.demo import RUN_NAME, create_demo_project
     from reconstruction.block_budget import estimate_blocks
+    from reconstruction.choices import ALLEY_TRACK_WEIGHT
     from reconstruction.tracker import TrackerConfig
 
     start = time.perf_counter()
@@ -109,7 +111,7 @@ def check_long_demo(device: str, work: Path, frames: int) -> None:
     rendered = time.perf_counter() - start
     c = TrackerConfig(device=device)
     estimate = estimate_blocks(run, c.voxel_size, c.block_resolution, c.depth_max, c.trunc)
-    result = track(run, device, block_count=estimate.blocks)
+    result = track(run, device, block_count=estimate.blocks, track_min_weight=ALLEY_TRACK_WEIGHT)
     used = result.model.voxel_grid.hashmap().size()
     grew = "; ".join(g.describe() for g in result.growths)  # the estimate left too little room
     ok = used <= estimate.blocks <= 2 * used and not grew
@@ -124,9 +126,10 @@ def check_growth(run, device: str, sized, blocks: int) -> None:
     """The run again with a hash map far too small (the guard on, as on CUDA): it must grow during tracking and
     end with the blocks and ATE of the run that was sized by the estimate."""
     from labeling.errors import BarnlabError
+    from reconstruction.choices import ALLEY_TRACK_WEIGHT
 
     try:
-        small = track(run, device, fixed_hashmap=True, block_count=blocks)
+        small = track(run, device, fixed_hashmap=True, block_count=blocks, track_min_weight=ALLEY_TRACK_WEIGHT)
     except BarnlabError as exc:
         report("FAIL", "hash map growth", str(exc))
         return
