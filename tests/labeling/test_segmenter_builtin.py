@@ -224,6 +224,37 @@ def test_clicks_after_a_box_correct_it_near_themselves():
     assert len(boxed) >= 8 and np.mean(corrected) >= np.mean(boxed) + 0.05
 
 
+def test_a_click_after_a_box_only_grows_or_only_shrinks_the_mask():
+    """Cows eating side by side along a long alley (the 500-frame demo scene, frames 312 and 348). With a box, a
+    positive click may only add to the mask and a negative one only take away, each near itself, and a negative
+    click competes with the mask far from it even after positive ones: a negative click on a sliver of the
+    neighbour took the body of the boxed cow with it (0.84 -> 0.20 and 0.85 -> 0.48 IoU), GrabCut rerun after a
+    positive click dropped a leg (0.76 -> 0.64). Measured with the rule: no step below -0.02, mean 0.61 -> 0.79."""
+    from labeling.demo import DemoScene, render_frame
+    from labeling.demo.scene import FIRST_COW
+    from labeling.segmenters.evaluation import annotated, box_of
+
+    segmenter = BuiltinSegmenter()
+    scene = DemoScene.build(0, 500)
+    boxed, corrected = [], []
+    for index in (312, 348):
+        rendered = render_frame(scene, index, "small")
+        embedding = segmenter.embed(Frame(index, 0.0, rendered.color, rendered.depth))
+        for value in np.unique(rendered.labels[rendered.labels >= FIRST_COW]):
+            truth = rendered.labels == value
+            if np.count_nonzero(truth) < 0.005 * truth.size:
+                continue
+            proposals = annotated(segmenter, embedding, truth, box_of(truth), 3, 0.9)
+            ious = [iou(p.mask, truth) for p in proposals]
+            boxed.append(ious[0])
+            corrected.append(ious[-1])
+            assert min(np.diff(ious), default=0.0) > -0.05, (index, value, ious)
+            for before, after in zip(proposals, proposals[1:]):
+                lost, gained = before.mask & ~after.mask, after.mask & ~before.mask
+                assert min(np.count_nonzero(lost), np.count_nonzero(gained)) <= 0.02 * np.count_nonzero(truth)
+    assert len(boxed) >= 4 and np.mean(corrected) >= np.mean(boxed) + 0.1
+
+
 def test_the_enclosed_reading_is_a_second_choice_that_separates_overlapping_cows():
     """Frames 6, 30 and 36 have cows in front of others at the frame's edge; measured mean IoU 0.60 for the
     first choice and 0.72 for the second (the silage stays at 0.985)."""

@@ -17,8 +17,9 @@ seed probable foreground, a disk at each click certain and the similar-looking
 area around it probable. ``previous`` replaces the depth seed with the last
 mask, so extra clicks refine it: each click the last mask disagrees with first
 changes the region geodesically near it (in colour and depth), which GrabCut
-keeps; with a box, the mask changes only near the clicks. At the frame's size a
-guided filter snaps the mask's edge to the image's edges.
+keeps; with a box, a positive click only adds to the mask near itself and a
+negative one only removes. At the frame's size a guided filter snaps the mask's
+edge to the image's edges.
 
 One module per stage: ``embed`` (depth without holes, the rails), ``seeds``
 (the depth seed), ``refine`` (clicks on the last mask), ``grabcut`` (its input
@@ -103,7 +104,7 @@ class BuiltinSegmenter(Segmenter):
             seed, occluders = seed_region(p, log_depth, surfaces, embedding.arrays.get("unmeasured"), lab, box,
                                           positive, ww, wh, enclosed)
         else:
-            edited = edited_mask(p, seed, lab, surfaces, positive, negative)
+            edited = edited_mask(p, seed, lab, surfaces, positive, negative, boxed=box is not None)
             if edited is not None:
                 last, seed = seed, edited.mask
 
@@ -140,8 +141,8 @@ class BuiltinSegmenter(Segmenter):
 
         work = np.zeros((wh, ww), bool)
         work[y0:y1, x0:x1] = fg
-        if edited is not None and box is not None:  # a boxed mask is good already: clicks change it near them
-            work = np.where(edited.near_clicks, work, last)
+        if edited is not None and box is not None:  # a boxed mask is good already: a click grows it (positive)
+            work = (last | (work & edited.may_grow)) & ~(edited.may_shrink & ~work)  # or shrinks it near itself
         work &= ~rails
         return to_proposal(p, work, embedding.arrays.get("grey"), h, w, agreement(fg, initial), choices,
                            int(enclosed))

@@ -107,4 +107,5 @@ class Edit(NamedTuple):
     mask: np.ndarray  # the changed mask
     added: np.ndarray  # what the clicks certainly added
     removed: np.ndarray  # what they certainly removed
-    near_clicks: np.ndarray  # the neighbourhood of the clicks (``local`` times their reach) and both of the above
+    may_grow: np.ndarray  # around the positive clicks (``local`` times their reach), and what they added
+    may_shrink: np.ndarray  # around the negative clicks, and what they removed
