@@ -96,8 +96,6 @@ class Reconstruction(TrackedRun):
         config = {k: tuple(v) if isinstance(v, list) else v for k, v in written.items() if k in settings}
         if "raycast_correction" in written and "raycast" not in written:  # before the refined raycast
             config["raycast"] = "shifted" if written["raycast_correction"] else "plain"
-        if written and "track_min_weight" not in written:  # before tracking waited for surface fused often
-            config["track_min_weight"] = 0.0
         return cls(folder, document.get("run", folder.parent.name), trajectory,
                    [FrameReport(**{k: v for k, v in f.items() if k in reports}) for f in document.get("frames", [])],
                    document.get("device", ""), TrackerConfig(**config), list(document.get("mask_sources", [])),

@@ -35,7 +35,7 @@ def edited_mask(p: BuiltinParams, mask: np.ndarray, lab: np.ndarray, log_depth: 
         return None
     right, down = step_costs(lab, log_depth, p.colour_weight, p.colour_floor, p.depth_weight, p.depth_floor)
     mask, added, removed = mask.copy(), np.zeros_like(mask), np.zeros_like(mask)
-    near = {True: np.zeros((h, w), np.uint8), False: np.zeros((h, w), np.uint8)}  # around positive, negative clicks
+    near_positive, near_negative = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)  # around the clicks
     for (y, x), is_positive in new:
         same = ~mask if is_positive else mask
         # the distance to the other side; the frame's edge is none
@@ -71,5 +71,5 @@ def edited_mask(p: BuiltinParams, mask: np.ndarray, lab: np.ndarray, log_depth: 
         (removed if is_positive else added)[y0:y1, x0:x1] &= ~region
         window = mask[y0:y1, x0:x1]
         window[:] = (window | region) if is_positive else (window & ~region)
-        cv2.circle(near[is_positive], (x, y), int(np.ceil(p.local * reach)), 1, -1)
-    return Edit(mask, added, removed, near[True].astype(bool) | added, near[False].astype(bool) | removed)
+        cv2.circle(near_positive if is_positive else near_negative, (x, y), int(np.ceil(p.local * reach)), 1, -1)
+    return Edit(mask, added, removed, near_positive.astype(bool) | added, near_negative.astype(bool) | removed)
