@@ -3,13 +3,14 @@ reconstructed masked and unmasked on the CPU; prints one table and checks the sc
 
 Each run is tracked as ``barnlab reconstruct`` tracks a robot's pass (``--track-weight 30``: the model's young
 edge left out of tracking). Per run: ms per frame for each tracker stage (median total too), peak memory of the
-process that tracked it (each run tracks in a fresh process), voxel blocks used and the hash-map estimate made before tracking (issue:
-at least the used blocks, at most twice), mesh triangles, ATE, silage volume error against the windrow's exact
-volume, and the ghost fraction: the share of model surface points within 5 cm of where any cow was at any
-time (the demo's exact ellipsoids, each grown by 5 cm, at every frame's time; model points mapped into the
-demo's world through the camera nearest to them along the path, so that drift is not counted; also, as before,
-through the first pose only) that are not static scene (more than 2 cm from the demo's exact floor, curb,
-platform, wall, windrow, rail and posts: the feed under a muzzle or the platform under a hoof is no ghost).
+process that tracked it (each run tracks in a fresh process), voxel blocks used and the hash-map estimate made
+before tracking (issue: at least the used blocks, at most twice), mesh triangles, ATE, silage volume error
+against the windrow's exact volume, and the ghost fraction: the share of model surface points within 5 cm of
+where any cow was at any time (the demo's exact ellipsoids, each grown by 5 cm, at every frame's time; model
+points mapped into the demo's world through the camera nearest to them along the path, so that drift is not
+counted; also, as before, through the first pose only) that are not static scene (more than 2 cm from the demo's
+exact floor, curb, platform, wall, windrow, rail and posts: the feed under a muzzle or the platform under a hoof
+is no ghost).
 
 Masks: ``exact`` (every frame's exact cow masks), ``builtin`` (the built-in segmenter prompted with one box per
 object on the labeling frames, every 6th; the frames between take the nearest labeled frame's mask grown by the
@@ -153,8 +154,8 @@ def measure(folder: str, masks: str) -> dict:
         ghosts = ghost_fractions(worlds, run.meta["seed"], len(run.frames))
         totals = [sum(f.timings.values()) * 1000 for f in result.frames]
         return {
-            "frames": len(result.frames), "stage_ms": {s: 1000 * float(np.mean([f.timings.get(s, 0) for f in result.frames]))
-                                                       for s in STAGES},
+            "frames": len(result.frames),
+            "stage_ms": {s: 1000 * float(np.mean([f.timings.get(s, 0) for f in result.frames])) for s in STAGES},
             "median_ms": float(np.median(totals)), "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "blocks": int(result.model.voxel_grid.hashmap().size()), "estimate": estimate.blocks,
             "triangles": len(extract_mesh(result).triangle.indices), "ate_m": accuracy.ate.rmse,
